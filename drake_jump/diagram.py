@@ -1,0 +1,100 @@
+"""The one function that builds the jumper's Diagram, and its named handles."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import Integrator, VectorLogSink
+
+from drake_jump.params import ModelParameters
+from drake_jump.skeleton import Skeleton, add_skeleton
+from drake_jump.systems import GroundReaction, MuscleTendonSystem, SwitchTimeStimulation
+
+LOGGED_MUSCLE_PORTS: tuple[str, ...] = (
+    "tendon_force",
+    "ce_force",
+    "pe_force",
+    "active_state",
+    "calcium",
+    "ce_length",
+    "ce_velocity",
+    "mtc_length",
+)
+"""MuscleTendonSystem outputs recorded at every integrator step."""
+
+
+@dataclass
+class JumperDiagram:
+    """A built jumper Diagram and handles to its named subsystems."""
+
+    diagram: Diagram
+    skeleton: Skeleton
+    muscles: MuscleTendonSystem
+    controller: SwitchTimeStimulation
+    ground_reaction: GroundReaction
+    mtc_work: Integrator
+    ce_work: Integrator
+    loggers: dict[str, VectorLogSink]
+    """Per-step recordings: ``multibody_state``, ``stimulation``, ``ground_reaction_force``,
+    ``mtc_work``, ``ce_work`` and the muscle outputs of :data:`LOGGED_MUSCLE_PORTS`."""
+
+    @property
+    def plant(self):
+        return self.skeleton.plant
+
+
+def build_jumper_diagram(params: ModelParameters, log: bool = True) -> JumperDiagram:
+    """Plant (from the SDF) + muscles + controller + ground reaction + work integrals.
+
+    ``controller.stimulation -> muscles.stimulation``; ``plant.state ->
+    muscles.multibody_state``; ``muscles.generalized_force -> plant.applied_generalized_force``;
+    ``plant.generalized_acceleration -> ground_reaction``; ``muscles.mtc_power`` and
+    ``ce_power`` feed two integrators whose states are the cumulative work (J). With
+    ``log`` the quantities an analysis needs are recorded at every step.
+    """
+    builder = DiagramBuilder()
+    skeleton = add_skeleton(builder, params)
+    plant = skeleton.plant
+    muscles = builder.AddSystem(MuscleTendonSystem(params, plant.num_positions()))
+    controller = builder.AddSystem(SwitchTimeStimulation())
+    ground = builder.AddSystem(GroundReaction(plant))
+    mtc_work = builder.AddSystem(Integrator(6))
+    mtc_work.set_name("mtc_work")
+    ce_work = builder.AddSystem(Integrator(6))
+    ce_work.set_name("ce_work")
+
+    builder.Connect(controller.get_output_port(), muscles.GetInputPort("stimulation"))
+    builder.Connect(plant.get_state_output_port(), muscles.GetInputPort("multibody_state"))
+    builder.Connect(
+        muscles.GetOutputPort("generalized_force"),
+        plant.get_applied_generalized_force_input_port(),
+    )
+    builder.Connect(plant.get_state_output_port(), ground.GetInputPort("multibody_state"))
+    builder.Connect(
+        plant.get_generalized_acceleration_output_port(),
+        ground.GetInputPort("generalized_acceleration"),
+    )
+    builder.Connect(muscles.GetOutputPort("mtc_power"), mtc_work.get_input_port())
+    builder.Connect(muscles.GetOutputPort("ce_power"), ce_work.get_input_port())
+
+    loggers: dict[str, VectorLogSink] = {}
+    if log:
+        sources = {
+            "multibody_state": plant.get_state_output_port(),
+            "stimulation": controller.get_output_port(),
+            "ground_reaction_force": ground.GetOutputPort("ground_reaction_force"),
+            "mtc_work": mtc_work.get_output_port(),
+            "ce_work": ce_work.get_output_port(),
+        }
+        sources.update({name: muscles.GetOutputPort(name) for name in LOGGED_MUSCLE_PORTS})
+        for name, port in sources.items():
+            logger = builder.AddSystem(VectorLogSink(port.size()))
+            logger.set_name(f"log_{name}")
+            builder.Connect(port, logger.get_input_port())
+            loggers[name] = logger
+    diagram = builder.Build()
+    diagram.set_name("jumper")
+    return JumperDiagram(
+        diagram, skeleton, muscles, controller, ground, mtc_work, ce_work, loggers
+    )

@@ -1,0 +1,310 @@
+"""Drake systems of the jumper: muscles, stimulation controller, ground reaction.
+
+Each is a thin shell around the pure functions of :mod:`drake_jump.physics`: it
+gathers its inputs, calls a kernel once per context (a cache entry) and writes
+derivatives and outputs from that one evaluation.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import JacobianWrtVariable
+from pydrake.systems.framework import (
+    BasicVector,
+    EventStatus,
+    LeafSystem,
+    PublishEvent,
+    ValueProducer,
+    WitnessFunctionDirection,
+)
+
+from drake_jump import physics
+from drake_jump.params import MUSCLE_NAMES, ModelParameters
+from drake_jump.skeleton import GRAVITY
+
+N = physics.N_MUSCLES
+
+
+@dataclass
+class MuscleStateView:
+    """Named view of the MuscleTendonSystem's 12 continuous states."""
+
+    vector: np.ndarray
+
+    @property
+    def calcium(self) -> np.ndarray:
+        """Free calcium gamma per MTC, mol/l (6,)."""
+        return self.vector[:N]
+
+    @property
+    def ce_length(self) -> np.ndarray:
+        """CE length per MTC, m (6,)."""
+        return self.vector[N : 2 * N]
+
+    @staticmethod
+    def pack(calcium, ce_length) -> np.ndarray:
+        return np.concatenate([np.asarray(calcium, float), np.asarray(ce_length, float)])
+
+
+class MtcEvaluation:
+    """Cache value: the kernel's per-MTC outputs and joint moments for one context."""
+
+    __slots__ = ("out", "torque")
+
+    def __init__(self) -> None:
+        self.out = np.zeros((N, physics.N_OUTPUTS))
+        self.torque = np.zeros(physics.N_JOINTS)
+
+
+class MuscleTendonSystem(LeafSystem):
+    """Six Hill-type MTCs (SOL, GAS, VAS, RF, GLU, HAM) with Hatze excitation dynamics.
+
+    .. pydrake_system::
+
+        name: muscles
+        input_ports:
+        - stimulation
+        - multibody_state
+        output_ports:
+        - generalized_force
+        - tendon_force
+        - ce_force
+        - pe_force
+        - active_state
+        - calcium
+        - ce_length
+        - ce_velocity
+        - mtc_length
+        - mtc_velocity
+        - mtc_power
+        - ce_power
+
+    Continuous state (12): free calcium gamma (mol/l) of the six MTCs, then their CE
+    lengths (m); see :class:`MuscleStateView`. ``multibody_state`` is the plant's
+    [q; v] (8); ``generalized_force`` (4, N m) goes to the plant's applied generalized
+    force input: zero on the toe, ``-sum F_SE dl_OI/dx`` on ankle, knee and hip.
+    All per-MTC outputs have six entries in SI units; ``mtc_power`` = F_SE (-dl_OI/dt)
+    and ``ce_power`` = F_CE (-dl_CE/dt), W, whose integrals are MTC and CE work.
+    """
+
+    def __init__(self, params: ModelParameters, num_positions: int = 4) -> None:
+        super().__init__()
+        self.set_name("muscles")
+        self._table, self._const = physics.pack(params)
+        self._nq = num_positions
+        self.DeclareVectorInputPort("stimulation", N)
+        self.DeclareVectorInputPort("multibody_state", 2 * num_positions)
+        self.DeclareContinuousState(2 * N)
+        self._cache = self.DeclareCacheEntry(
+            "mtc_evaluation",
+            ValueProducer(allocate=lambda: AbstractValue.Make(MtcEvaluation()), calc=self._calc),
+            {self.xc_ticket(), self.all_input_ports_ticket()},
+        )
+        self.DeclareVectorOutputPort(
+            "generalized_force", num_positions, self._calc_generalized_force,
+            {self._cache.ticket()},
+        )
+        for port, column in (
+            ("tendon_force", physics.OUT_F_SE),
+            ("ce_force", physics.OUT_F_CE),
+            ("pe_force", physics.OUT_F_PE),
+            ("active_state", physics.OUT_Q),
+            ("ce_velocity", physics.OUT_V_CE),
+            ("mtc_length", physics.OUT_L_OI),
+            ("mtc_velocity", physics.OUT_V_OI),
+        ):
+            self.DeclareVectorOutputPort(
+                port, N, self._column_output(column), {self._cache.ticket()}
+            )
+        self.DeclareVectorOutputPort(
+            "calcium", N, lambda c, o: o.SetFromVector(self.state(c).calcium),
+            {self.xc_ticket()},
+        )
+        self.DeclareVectorOutputPort(
+            "ce_length", N, lambda c, o: o.SetFromVector(self.state(c).ce_length),
+            {self.xc_ticket()},
+        )
+        self.DeclareVectorOutputPort("mtc_power", N, self._calc_mtc_power, {self._cache.ticket()})
+        self.DeclareVectorOutputPort("ce_power", N, self._calc_ce_power, {self._cache.ticket()})
+
+    # -- state helpers
+    def state(self, context) -> MuscleStateView:
+        """Named view of the continuous state in ``context`` (a copy)."""
+        return MuscleStateView(context.get_continuous_state_vector().CopyToVector())
+
+    def set_state(self, context, calcium, ce_length) -> None:
+        """Write gamma (mol/l) and CE length (m) per MTC into ``context``."""
+        context.SetContinuousState(MuscleStateView.pack(calcium, ce_length))
+
+    def evaluate(self, context) -> MtcEvaluation:
+        """The cached kernel evaluation for ``context``."""
+        return self._cache.Eval(context)
+
+    # -- calculations
+    def _calc(self, context, value) -> None:
+        ev = value.get_mutable_value()
+        x = context.get_continuous_state_vector().CopyToVector()
+        stim = self.get_input_port(0).Eval(context)
+        qv = self.get_input_port(1).Eval(context)
+        nq = self._nq
+        physics.evaluate_mtcs(
+            qv[1:nq], qv[nq + 1 : 2 * nq], x[:N], x[N:], stim,
+            self._table, self._const, ev.out, ev.torque,
+        )
+
+    def DoCalcTimeDerivatives(self, context, derivatives) -> None:
+        ev = self._cache.Eval(context)
+        derivatives.get_mutable_vector().SetFromVector(
+            np.concatenate([ev.out[:, physics.OUT_DGAMMA], ev.out[:, physics.OUT_V_CE]])
+        )
+
+    def _calc_generalized_force(self, context, output: BasicVector) -> None:
+        ev = self._cache.Eval(context)
+        tau = np.zeros(self._nq)
+        tau[1:] = ev.torque
+        output.SetFromVector(tau)
+
+    def _column_output(self, column: int):
+        def calc(context, output: BasicVector) -> None:
+            output.SetFromVector(self._cache.Eval(context).out[:, column])
+
+        return calc
+
+    def _calc_mtc_power(self, context, output: BasicVector) -> None:
+        out = self._cache.Eval(context).out
+        output.SetFromVector(-out[:, physics.OUT_F_SE] * out[:, physics.OUT_V_OI])
+
+    def _calc_ce_power(self, context, output: BasicVector) -> None:
+        out = self._cache.Eval(context).out
+        output.SetFromVector(-out[:, physics.OUT_F_CE] * out[:, physics.OUT_V_CE])
+
+
+class SwitchTimeStimulation(LeafSystem):
+    """One switch per MTC from its initial level STIM0 to maximal stimulation.
+
+    .. pydrake_system::
+
+        name: controller
+        output_ports:
+        - stimulation
+
+    Numeric parameters of the context (the decision variables of the optimisers):
+    ``switch_times`` (6, s), ``ramp_rate`` (1, 1/s; ``inf`` for an instant switch)
+    and ``initial_stimulation`` (6, STIM0 in [0, 1]). STIM(t) = STIM0 before the
+    switch time, then ``min(1, STIM0 + ramp_rate (t - t_switch))`` (MODEL.md 3).
+    """
+
+    SWITCH_TIMES, RAMP_RATE, INITIAL_STIMULATION = 0, 1, 2
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.set_name("controller")
+        self.DeclareNumericParameter(BasicVector(np.full(N, 0.1)))
+        self.DeclareNumericParameter(BasicVector([math.inf]))
+        self.DeclareNumericParameter(BasicVector(np.zeros(N)))
+        self.DeclareVectorOutputPort(
+            "stimulation", N, self._calc, {self.time_ticket(), self.all_parameters_ticket()}
+        )
+
+    def set_control(self, context, switch_times, ramp_rate: float, initial_stimulation) -> None:
+        """Write the decision variables into ``context``."""
+        context.get_mutable_numeric_parameter(self.SWITCH_TIMES).SetFromVector(switch_times)
+        context.get_mutable_numeric_parameter(self.RAMP_RATE).SetFromVector([ramp_rate])
+        context.get_mutable_numeric_parameter(self.INITIAL_STIMULATION).SetFromVector(
+            initial_stimulation
+        )
+
+    def switch_times(self, context) -> np.ndarray:
+        return context.get_numeric_parameter(self.SWITCH_TIMES).CopyToVector()
+
+    def _calc(self, context, output: BasicVector) -> None:
+        out = np.empty(N)
+        physics.stimulation(
+            context.get_time(),
+            context.get_numeric_parameter(self.INITIAL_STIMULATION).CopyToVector(),
+            context.get_numeric_parameter(self.SWITCH_TIMES).CopyToVector(),
+            context.get_numeric_parameter(self.RAMP_RATE)[0],
+            out,
+        )
+        output.SetFromVector(out)
+
+
+class GroundReaction(LeafSystem):
+    """Force of the floor on the toe, and the take-off witness.
+
+    .. pydrake_system::
+
+        name: ground_reaction
+        input_ports:
+        - multibody_state
+        - generalized_acceleration
+        output_ports:
+        - ground_reaction_force
+
+    The toe hinge is the only contact, so the ground reaction force (2: horizontal
+    x, vertical z; N) is total mass times (CM acceleration + g), with the CM
+    acceleration ``J_cm vdot + Jdot_cm v`` from the plant's kinematics. Its point of
+    application (centre of pressure) is the toe. A witness function ends the
+    simulation where the vertical component goes from positive to non-positive
+    (take-off, MODEL.md section 1).
+    """
+
+    def __init__(self, plant: MultibodyPlant) -> None:
+        super().__init__()
+        self.set_name("ground_reaction")
+        self._plant = plant
+        self._plant_context = plant.CreateDefaultContext()
+        self._mass = plant.CalcTotalMass(self._plant_context)
+        nq = plant.num_positions()
+        self.DeclareVectorInputPort("multibody_state", 2 * nq)
+        self.DeclareVectorInputPort("generalized_acceleration", plant.num_velocities())
+        self.DeclareVectorOutputPort("ground_reaction_force", 2, self._calc_output)
+        self._witness = self.MakeWitnessFunction(
+            "takeoff: vertical toe force",
+            WitnessFunctionDirection.kPositiveThenNonPositive,
+            self.vertical_force,
+            PublishEvent(self._on_takeoff),
+        )
+
+    def DoGetWitnessFunctions(self, context):
+        return [self._witness]
+
+    def force(self, context) -> np.ndarray:
+        """Ground reaction force on the toe (x, z), N."""
+        x = self.get_input_port(0).Eval(context)
+        vdot = self.get_input_port(1).Eval(context)
+        plant, pc = self._plant, self._plant_context
+        plant.SetPositionsAndVelocities(pc, x)
+        world = plant.world_frame()
+        jac = plant.CalcJacobianCenterOfMassTranslationalVelocity(
+            pc, JacobianWrtVariable.kV, world, world
+        )
+        bias = plant.CalcBiasCenterOfMassTranslationalAcceleration(
+            pc, JacobianWrtVariable.kV, world, world
+        )
+        a_cm = jac @ vdot + bias
+        return self._mass * np.array([a_cm[0], a_cm[2] + GRAVITY])
+
+    def vertical_force(self, context) -> float:
+        """Witness: vertical ground reaction force, N (take-off where it reaches 0)."""
+        return float(self.force(context)[1])
+
+    def _calc_output(self, context, output: BasicVector) -> None:
+        output.SetFromVector(self.force(context))
+
+    def _on_takeoff(self, context, event):
+        return EventStatus.ReachedTermination(self, "take-off")
+
+
+__all__ = [
+    "MUSCLE_NAMES",
+    "GroundReaction",
+    "MuscleStateView",
+    "MuscleTendonSystem",
+    "SwitchTimeStimulation",
+]
