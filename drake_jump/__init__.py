@@ -1,0 +1,36 @@
+"""drake_jump: the squat-jump model of Bobbert (2009) and van Soest & Bobbert (1993) on Drake.
+
+>>> import drake_jump
+>>> model = drake_jump.load_model("revised")
+>>> result = drake_jump.simulate(model, switch_times=[0.111, 0.109, 0.098, 0.101, 0.096, 0.088])
+>>> result.summary["apex_height_m"]
+"""
+
+from drake_jump.equilibrium import InitialState
+from drake_jump.errors import (
+    DrakeJumpError,
+    EquilibriumError,
+    InputError,
+    NoTakeoffError,
+    ParameterError,
+)
+from drake_jump.params import MUSCLE_NAMES, ModelParameters, load_parameters
+from drake_jump.simulation import Model, SimulationResult, load_model, simulate
+from drake_jump.version import __version__
+
+__all__ = [
+    "MUSCLE_NAMES",
+    "DrakeJumpError",
+    "EquilibriumError",
+    "InitialState",
+    "InputError",
+    "Model",
+    "ModelParameters",
+    "NoTakeoffError",
+    "ParameterError",
+    "SimulationResult",
+    "__version__",
+    "load_model",
+    "load_parameters",
+    "simulate",
+]

@@ -32,23 +32,35 @@ N = physics.N_MUSCLES
 
 @dataclass
 class MuscleStateView:
-    """Named view of the MuscleTendonSystem's 12 continuous states."""
+    """Named view of the MuscleTendonSystem's 12 continuous states.
+
+    The states are stored scaled so that all are of order one, which the integrator's
+    error control needs (gamma is ~1e-5 mol/l): free calcium in units of its maximum
+    c (``relative_calcium`` = gamma / c, which equals STIM at steady state) and CE
+    length in units of its optimum (``ce_length_rel``).
+    """
 
     vector: np.ndarray
+    max_calcium: float
+    optimal_ce_length: np.ndarray
+
+    @property
+    def relative_calcium(self) -> np.ndarray:
+        return self.vector[:N]
+
+    @property
+    def ce_length_rel(self) -> np.ndarray:
+        return self.vector[N : 2 * N]
 
     @property
     def calcium(self) -> np.ndarray:
         """Free calcium gamma per MTC, mol/l (6,)."""
-        return self.vector[:N]
+        return self.vector[:N] * self.max_calcium
 
     @property
     def ce_length(self) -> np.ndarray:
         """CE length per MTC, m (6,)."""
-        return self.vector[N : 2 * N]
-
-    @staticmethod
-    def pack(calcium, ce_length) -> np.ndarray:
-        return np.concatenate([np.asarray(calcium, float), np.asarray(ce_length, float)])
+        return self.vector[N : 2 * N] * self.optimal_ce_length
 
 
 class MtcEvaluation:
@@ -84,8 +96,8 @@ class MuscleTendonSystem(LeafSystem):
         - mtc_power
         - ce_power
 
-    Continuous state (12): free calcium gamma (mol/l) of the six MTCs, then their CE
-    lengths (m); see :class:`MuscleStateView`. ``multibody_state`` is the plant's
+    Continuous state (12): free calcium gamma of the six MTCs in units of its maximum
+    c, then their CE lengths in units of l_CE,opt; see :class:`MuscleStateView`. ``multibody_state`` is the plant's
     [q; v] (8); ``generalized_force`` (4, N m) goes to the plant's applied generalized
     force input: zero on the toe, ``-sum F_SE dl_OI/dx`` on ankle, knee and hip.
     All per-MTC outputs have six entries in SI units; ``mtc_power`` = F_SE (-dl_OI/dt)
@@ -97,6 +109,8 @@ class MuscleTendonSystem(LeafSystem):
         self.set_name("muscles")
         self._table, self._const = physics.pack(params)
         self._nq = num_positions
+        self._c = float(self._const[physics.HATZE_C])
+        self._lopt = self._table[:, physics.LCE_OPT].copy()
         self.DeclareVectorInputPort("stimulation", N)
         self.DeclareVectorInputPort("multibody_state", 2 * num_positions)
         self.DeclareContinuousState(2 * N)
@@ -135,11 +149,15 @@ class MuscleTendonSystem(LeafSystem):
     # -- state helpers
     def state(self, context) -> MuscleStateView:
         """Named view of the continuous state in ``context`` (a copy)."""
-        return MuscleStateView(context.get_continuous_state_vector().CopyToVector())
+        return MuscleStateView(
+            context.get_continuous_state_vector().CopyToVector(), self._c, self._lopt
+        )
 
     def set_state(self, context, calcium, ce_length) -> None:
         """Write gamma (mol/l) and CE length (m) per MTC into ``context``."""
-        context.SetContinuousState(MuscleStateView.pack(calcium, ce_length))
+        context.SetContinuousState(
+            np.concatenate([np.asarray(calcium) / self._c, np.asarray(ce_length) / self._lopt])
+        )
 
     def evaluate(self, context) -> MtcEvaluation:
         """The cached kernel evaluation for ``context``."""
@@ -153,14 +171,16 @@ class MuscleTendonSystem(LeafSystem):
         qv = self.get_input_port(1).Eval(context)
         nq = self._nq
         physics.evaluate_mtcs(
-            qv[1:nq], qv[nq + 1 : 2 * nq], x[:N], x[N:], stim,
+            qv[1:nq], qv[nq + 1 : 2 * nq], x[:N] * self._c, x[N:] * self._lopt, stim,
             self._table, self._const, ev.out, ev.torque,
         )
 
     def DoCalcTimeDerivatives(self, context, derivatives) -> None:
         ev = self._cache.Eval(context)
         derivatives.get_mutable_vector().SetFromVector(
-            np.concatenate([ev.out[:, physics.OUT_DGAMMA], ev.out[:, physics.OUT_V_CE]])
+            np.concatenate(
+                [ev.out[:, physics.OUT_DGAMMA] / self._c, ev.out[:, physics.OUT_V_CE] / self._lopt]
+            )
         )
 
     def _calc_generalized_force(self, context, output: BasicVector) -> None:

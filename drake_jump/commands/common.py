@@ -1,0 +1,158 @@
+"""Arguments and output helpers shared by the sub-commands."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from drake_jump.equilibrium import InitialState
+from drake_jump.errors import DrakeJumpError, InputError
+from drake_jump.params import MUSCLE_NAMES, read_yaml
+
+PUBLISHED_RUN_A_SWITCH_TIMES = (0.111, 0.109, 0.098, 0.101, 0.096, 0.088)
+"""s, SOL..HAM: the switch times of the published run A (the default of ``simulate``)."""
+
+
+def add_model_arguments(parser: argparse.ArgumentParser) -> None:
+    """--model, --posture, --initial-state, --ramp-rate."""
+    parser.add_argument(
+        "--model", default="revised", metavar="NAME|PATH",
+        help="parameter set: revised (default), original, or a YAML file in the same schema",
+    )
+    parser.add_argument(
+        "--posture", default=None, metavar="NAME",
+        help="named start posture of the parameter set (default: its default posture)",
+    )
+    parser.add_argument(
+        "--initial-state", default=None, metavar="FILE",
+        help="YAML with posture_phi, stim0, lce_rel0, gamma0 (default: equilibrium of the posture)",
+    )
+    parser.add_argument(
+        "--ramp-rate", default="inf", metavar="R|inf", type=parse_ramp_rate,
+        help="STIM rise rate after the switch, 1/s (default inf: instant)",
+    )
+
+
+def add_json_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--json", default=None, metavar="PATH|-",
+        help="write the result as JSON to PATH, or to standard output with -",
+    )
+
+
+def parse_ramp_rate(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number or inf, got {text!r}") from None
+    if math.isnan(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"must be > 0 or inf, got {text!r}")
+    return value
+
+
+def parse_switch_times(text: str) -> list[float]:
+    parts = [p.strip() for p in text.split(",")]
+    if len(parts) != len(MUSCLE_NAMES):
+        raise argparse.ArgumentTypeError(
+            f"expected 6 comma-separated times T_SOL,T_GAS,T_VAS,T_RF,T_GLU,T_HAM, got {len(parts)}"
+        )
+    values = []
+    for name, p in zip(MUSCLE_NAMES, parts, strict=True):
+        try:
+            v = float(p)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"switch time of {name}: {p!r} is not a number") from None
+        if not math.isfinite(v) or v < 0:
+            raise argparse.ArgumentTypeError(f"switch time of {name}: must be finite and >= 0, got {p}")
+        values.append(v)
+    return values
+
+
+def load_initial_state(path: str | None) -> InitialState | None:
+    """An explicit initial state from a YAML file, or None."""
+    if path is None:
+        return None
+    try:
+        data = read_yaml(path, "initial-state file")
+    except DrakeJumpError as err:
+        raise InputError(str(err)) from None
+    return InitialState.from_mapping(data, where=str(path))
+
+
+def to_jsonable(value: Any) -> Any:
+    """Numbers, arrays and mappings as JSON-ready values (inf/nan as strings)."""
+    if isinstance(value, dict):
+        return {str(k): to_jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [to_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return to_jsonable(value.tolist())
+    if isinstance(value, (np.floating, float)):
+        v = float(value)
+        return v if math.isfinite(v) else ("inf" if v > 0 else "-inf" if v < 0 else "nan")
+    if isinstance(value, np.integer):
+        return int(value)
+    return value
+
+
+def atomic_write_text(path: str | Path, text: str) -> None:
+    """Write ``text`` to ``path`` via a temporary file and a rename: never half-written."""
+    path = Path(path)
+    if path.is_dir():
+        raise InputError(f"{path}: is a folder, expected a file path")
+    if not path.parent.exists():
+        raise InputError(f"{path.parent}: folder does not exist")
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def emit_json(data: Any, destination: str | None) -> None:
+    """Write ``data`` as JSON to a path, or to stdout for ``-``."""
+    if destination is None:
+        return
+    text = json.dumps(to_jsonable(data), indent=2) + "\n"
+    if destination == "-":
+        sys.stdout.write(text)
+    else:
+        atomic_write_text(destination, text)
+
+
+def format_summary(summary: dict[str, Any]) -> str:
+    """A readable multi-line summary of a jump."""
+    s = summary
+    lines = [
+        f"model {s['model']}  (drake_jump {s['version']})",
+        f"apex height         {s['apex_height_m']:.4f} m   (initial CM {s['initial_cm_height_m']:.4f} m, "
+        f"rise {s['rise_m']:.4f} m)",
+        f"take-off            t = {s['takeoff_time_s']:.4f} s, CM {s['takeoff_cm_height_m']:.4f} m, "
+        f"v = ({s['takeoff_horizontal_velocity_m_s']:+.3f}, {s['takeoff_vertical_velocity_m_s']:+.4f}) m/s",
+        "take-off angles     " + ", ".join(
+            f"{k} {v:.1f} deg" for k, v in s["takeoff_joint_angles_deg"].items()
+        ),
+        f"peak vertical GRF   {s['peak_vertical_grf_N']:.0f} N ({s['peak_vertical_grf_body_weights']:.2f} BW)",
+        "                    " + "".join(f"{m:>8}" for m in MUSCLE_NAMES) + "   total",
+        "switch time (s)     " + "".join(f"{s['switch_times_s'][m]:8.4f}" for m in MUSCLE_NAMES),
+        "STIM0               " + "".join(f"{s['stim0'][m]:8.4f}" for m in MUSCLE_NAMES),
+        "MTC work (J)        " + "".join(f"{s['mtc_work_J'][m]:8.2f}" for m in MUSCLE_NAMES)
+        + f"{s['total_mtc_work_J']:8.2f}",
+        "CE work (J)         " + "".join(f"{s['ce_work_J'][m]:8.2f}" for m in MUSCLE_NAMES)
+        + f"{sum(s['ce_work_J'].values()):8.2f}",
+        f"efficacy ratio      {s['efficacy_ratio']:.4f}   (energy balance residual "
+        f"{s['energy_balance_residual_J']:.2g} J)",
+    ]
+    return "\n".join(lines)

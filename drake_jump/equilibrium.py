@@ -1,0 +1,194 @@
+"""Initial muscle states: static equilibrium in a posture (MODEL.md section 3), or explicit.
+
+At rest (v = 0) in a posture, gamma0 = c STIM0 keeps calcium constant, each CE is
+isometric (F_SE = q F_isom F_max + F_PE, so dl_CE/dt = 0) and the MTC moments balance
+gravity at ankle, knee and hip. Six MTCs over three joints leave freedom; the state
+chosen minimises sum over MTCs of (F_SE / (F_max F_isom))^2, with F_isom at the CE
+length the SE law implies for that F_SE, under q0 <= q <= 1.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy.optimize import minimize
+
+from drake_jump import physics
+from drake_jump.errors import EquilibriumError, InputError
+from drake_jump.params import MUSCLE_NAMES, ModelParameters
+
+N = physics.N_MUSCLES
+
+
+@dataclass(frozen=True)
+class InitialState:
+    """Posture and muscle state at t = 0; the plant starts at rest (v = 0)."""
+
+    posture_phi: tuple[float, float, float, float]
+    """Absolute segment angles phi1..phi4, rad."""
+    stim0: tuple[float, ...]
+    """STIM0 per MTC, in [0, 1]: the level before each switch."""
+    lce_rel0: tuple[float, ...]
+    """CE length / optimum length per MTC, > 0."""
+    gamma0: tuple[float, ...]
+    """Free calcium per MTC, mol/l, >= 0."""
+    source: str = "explicit"
+    """``equilibrium`` (solved here) or ``explicit`` (given by the user)."""
+    tendon_force: tuple[float, ...] | None = field(default=None, compare=False)
+    """F_SE per MTC (N) for a solved equilibrium."""
+
+    def __post_init__(self) -> None:
+        _check_vector(self.posture_phi, 4, "posture_phi")
+        _check_vector(self.stim0, N, "stim0", 0.0, 1.0)
+        _check_vector(self.lce_rel0, N, "lce_rel0", 0.0, None, strict_low=True)
+        _check_vector(self.gamma0, N, "gamma0", 0.0, None)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "posture_phi": list(self.posture_phi),
+            "stim0": list(self.stim0),
+            "lce_rel0": list(self.lce_rel0),
+            "gamma0": list(self.gamma0),
+            "source": self.source,
+        }
+
+    @classmethod
+    def from_mapping(cls, data: Any, where: str = "initial state") -> InitialState:
+        """From a mapping with keys posture_phi, stim0, lce_rel0, gamma0 (the format of
+        ``initial_state`` in the published runs); unknown or missing keys are errors."""
+        keys = ("posture_phi", "stim0", "lce_rel0", "gamma0")
+        if not isinstance(data, dict):
+            raise InputError(f"{where}: expected a mapping with keys {', '.join(keys)}")
+        for key in data:
+            if key not in keys and key != "source":
+                raise InputError(f"{where}: unknown key {key!r}")
+        for key in keys:
+            if key not in data:
+                raise InputError(f"{where}: missing key {key!r}")
+        try:
+            return cls(**{k: tuple(_numbers(data[k], f"{where}.{k}")) for k in keys})
+        except InputError as err:
+            raise InputError(f"{where}: {err}") from None
+
+
+def _numbers(value: Any, where: str) -> list[float]:
+    if not isinstance(value, (list, tuple, np.ndarray)):
+        raise InputError(f"{where}: expected a list of numbers")
+    out = []
+    for v in value:
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.floating)):
+            raise InputError(f"{where}: {v!r} is not a number")
+        out.append(float(v))
+    return out
+
+
+def _check_vector(values, n, name, low=None, high=None, strict_low=False) -> None:
+    if len(values) != n:
+        raise InputError(f"{name}: expected {n} values, got {len(values)}")
+    for i, v in enumerate(values):
+        label = f"{name}[{MUSCLE_NAMES[i]}]" if n == N else f"{name}[{i}]"
+        if not math.isfinite(v):
+            raise InputError(f"{label}: must be finite, got {v}")
+        if low is not None and (v <= low if strict_low else v < low):
+            raise InputError(f"{label}: must be {'>' if strict_low else '>='} {low}, got {v}")
+        if high is not None and v > high:
+            raise InputError(f"{label}: must be <= {high}, got {v}")
+
+
+def _muscle_state_from_force(f_se, l_oi, table, const):
+    """CE length, F_isom, F_PE and active state implied by tendon forces (arrays (6,))."""
+    l_se = np.array([physics.se_length(f, table[i, physics.LSE_SLACK], table[i, physics.KSE])
+                     for i, f in enumerate(f_se)])
+    l_ce = l_oi - l_se
+    lopt = table[:, physics.LCE_OPT]
+    f_isom = np.array([physics.force_length(l_ce[i] / lopt[i], table[i, physics.WIDTH],
+                                            const[physics.FISOM_MIN]) for i in range(N)])
+    f_pe = np.array([physics.pe_force(l_ce[i], lopt[i], const[physics.R_PE], table[i, physics.KPE])
+                     for i in range(N)])
+    q = (f_se - f_pe) / (table[:, physics.FMAX] * f_isom)
+    return l_ce, f_isom, f_pe, q
+
+
+def solve_equilibrium(
+    params: ModelParameters,
+    posture_phi,
+    generalized_gravity: np.ndarray,
+    posture_name: str = "posture",
+) -> InitialState:
+    """Static equilibrium of MODEL.md section 3 at ``posture_phi``.
+
+    ``generalized_gravity`` (4,) is the plant's gravity generalized force at the posture
+    (toe, ankle, knee, hip); the MTC moments must cancel its last three entries.
+    Raises EquilibriumError when no admissible state exists.
+    """
+    from drake_jump.skeleton import geometry_angles, posture_to_positions
+
+    table, const = physics.pack(params)
+    angles = geometry_angles(posture_to_positions(posture_phi))
+    grad = np.zeros((N, 3))
+    l_oi = np.zeros(N)
+    for i in range(N):
+        coefs = table[i, physics.COEF : physics.COEF + 9]
+        l_oi[i] = physics.mtc_length(coefs, angles)
+        physics.mtc_length_gradient(coefs, angles, grad[i])
+    fmax = table[:, physics.FMAX]
+    # moment of MTC i on joint j is -F_i grad[i, j]; balance: A @ F = -tau_gravity
+    a_mat = -grad.T * fmax  # in the scaled variable x = F / F_max
+    rhs = -np.asarray(generalized_gravity, float)[1:4]
+    q0 = const[physics.Q0]
+
+    def state(x):
+        return _muscle_state_from_force(x * fmax, l_oi, table, const)
+
+    def cost(x):
+        _, f_isom, _, _ = state(x)
+        return float(np.sum((x / f_isom) ** 2))
+
+    def q_bounds(x):
+        _, _, _, q = state(x)
+        return np.concatenate([q - q0, 1.0 - q])
+
+    x_start, *_ = np.linalg.lstsq(a_mat, rhs, rcond=None)
+    x_start = np.clip(x_start, 1e-3, None)
+    sol = minimize(
+        cost,
+        x_start,
+        method="SLSQP",
+        bounds=[(0.0, None)] * N,
+        constraints=[
+            {"type": "eq", "fun": lambda x: a_mat @ x - rhs, "jac": lambda x: a_mat},
+            {"type": "ineq", "fun": q_bounds},
+        ],
+        options={"ftol": 1e-15, "maxiter": 500},
+    )
+    x = sol.x
+    residual = np.max(np.abs(a_mat @ x - rhs))
+    l_ce, f_isom, f_pe, q = state(x)
+    if (not sol.success) or residual > 1e-6 * max(1.0, np.max(np.abs(rhs))) or (
+        np.any(q < q0 - 1e-9) or np.any(q > 1.0 + 1e-9)
+    ):
+        raise EquilibriumError(
+            f"no static equilibrium in {posture_name} {list(np.round(posture_phi, 4))}: "
+            f"the MTCs cannot balance gravity there (moment residual {residual:.3g} N m, "
+            f"solver: {sol.message})"
+        )
+    q = np.clip(q, q0, 1.0 - 1e-12)
+    lopt = table[:, physics.LCE_OPT]
+    l_rel = l_ce / lopt
+    gamma = np.array([physics.calcium_for_active_state(q[i], l_rel[i], const[physics.ETA],
+                                                       const[physics.HATZE_K], const[physics.NU],
+                                                       q0) for i in range(N)])
+    stim0 = gamma / const[physics.HATZE_C]
+    if np.any(stim0 > 1.0 + 1e-9):
+        raise EquilibriumError(f"no static equilibrium in {posture_name}: STIM0 would exceed 1")
+    return InitialState(
+        posture_phi=tuple(float(v) for v in posture_phi),
+        stim0=tuple(float(v) for v in np.clip(stim0, 0.0, 1.0)),
+        lce_rel0=tuple(float(v) for v in l_rel),
+        gamma0=tuple(float(v) for v in gamma),
+        source="equilibrium",
+        tendon_force=tuple(float(v) for v in x * fmax),
+    )

@@ -1,0 +1,387 @@
+"""Loading a model and simulating a squat jump to take-off on the Drake Diagram.
+
+>>> model = load_model("revised")
+>>> result = simulate(model, switch_times=[0.111, 0.109, 0.098, 0.101, 0.096, 0.088])
+>>> result.summary["apex_height_m"]
+
+One Model builds its Diagram once; every ``simulate`` call on it only rewrites the
+context (posture, muscle state, controller parameters) and re-initialises the
+Simulator.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
+
+from drake_jump import physics
+from drake_jump.diagram import JumperDiagram, build_jumper_diagram
+from drake_jump.equilibrium import InitialState, solve_equilibrium
+from drake_jump.errors import InputError, NoTakeoffError
+from drake_jump.params import JOINT_NAMES, MUSCLE_NAMES, ModelParameters, load_parameters
+from drake_jump.skeleton import (
+    GRAVITY,
+    anatomical_angles,
+    positions_to_posture,
+    posture_to_positions,
+    total_mass,
+)
+from drake_jump.version import __version__
+
+N = physics.N_MUSCLES
+DEFAULT_ACCURACY = 1e-4
+"""Integrator and witness accuracy of the Diagram path: apex within 0.01 mm and each
+MTC's work within 0.05 J of a run at 1e-6 (benchmarks/bench_simulate.py)."""
+DEFAULT_MAX_TIME = 1.0
+"""s: a push-off that has not left the ground by then raises NoTakeoffError."""
+
+
+class Model:
+    """A parameter set plus, built on first use, its Diagram, context and Simulator."""
+
+    def __init__(self, parameters: ModelParameters, manipulations: Sequence[str] = ()) -> None:
+        self.parameters = parameters
+        self.manipulations = tuple(manipulations)
+        self._jumper: JumperDiagram | None = None
+        self._context = None
+        self._simulator: Simulator | None = None
+        self._equilibria: dict[tuple[float, ...], InitialState] = {}
+
+    @property
+    def name(self) -> str:
+        return self.parameters.name
+
+    @property
+    def jumper(self) -> JumperDiagram:
+        """The built Diagram with its named handles (built once)."""
+        if self._jumper is None:
+            self._jumper = build_jumper_diagram(self.parameters)
+            self._context = self._jumper.diagram.CreateDefaultContext()
+        return self._jumper
+
+    @property
+    def context(self):
+        """The Model's root context (reused across simulations)."""
+        self.jumper
+        return self._context
+
+    @property
+    def total_mass(self) -> float:
+        return total_mass(self.jumper.plant)
+
+    def gravity_generalized_forces(self, posture_phi) -> np.ndarray:
+        """Gravity's generalized force (toe, ankle, knee, hip; N m) in a posture."""
+        plant = self.jumper.plant
+        pc = plant.CreateDefaultContext()
+        plant.SetPositions(pc, posture_to_positions(posture_phi))
+        return plant.CalcGravityGeneralizedForces(pc)
+
+    def resolve_posture(self, posture: str | Sequence[float] | None) -> tuple[str, tuple]:
+        """(name, phi) of a named posture, explicit angles, or the default posture."""
+        if posture is None or isinstance(posture, str):
+            phi = self.parameters.posture(posture)
+            return (posture or self.parameters.default_posture), phi
+        phi = tuple(float(v) for v in posture)
+        if len(phi) != 4 or not all(math.isfinite(v) for v in phi):
+            raise InputError(f"posture: expected 4 finite segment angles (rad), got {posture!r}")
+        return "explicit posture", phi
+
+    def equilibrium(self, posture: str | Sequence[float] | None = None) -> InitialState:
+        """Static-equilibrium initial state (MODEL.md section 3) in a posture (cached)."""
+        name, phi = self.resolve_posture(posture)
+        if phi not in self._equilibria:
+            self._equilibria[phi] = solve_equilibrium(
+                self.parameters, phi, self.gravity_generalized_forces(phi), name
+            )
+        return self._equilibria[phi]
+
+    def simulator(self, accuracy: float) -> Simulator:
+        if self._simulator is None:
+            self._simulator = Simulator(self.jumper.diagram, self.context)
+        config = SimulatorConfig(
+            integration_scheme="runge_kutta3", accuracy=accuracy, max_step_size=0.01
+        )
+        ApplySimulatorConfig(config, self._simulator)
+        self.context.SetAccuracy(accuracy)
+        return self._simulator
+
+
+def load_model(name_or_path: str | Path = "revised") -> Model:
+    """A Model from a parameter-set name (``revised``, ``original``) or a YAML path."""
+    return Model(load_parameters(name_or_path))
+
+
+def check_switch_times(switch_times: Any) -> np.ndarray:
+    """Six finite, non-negative switch times (s) as an array, else InputError."""
+    if isinstance(switch_times, (str, bytes)) or not hasattr(switch_times, "__len__"):
+        raise InputError(f"switch times: expected 6 numbers (SOL..HAM), got {switch_times!r}")
+    if len(switch_times) != N:
+        raise InputError(f"switch times: expected 6 values (SOL..HAM), got {len(switch_times)}")
+    out = np.empty(N)
+    for i, v in enumerate(switch_times):
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
+            raise InputError(f"switch time of {MUSCLE_NAMES[i]}: {v!r} is not a number")
+        if not math.isfinite(v):
+            raise InputError(f"switch time of {MUSCLE_NAMES[i]}: must be finite, got {v}")
+        if v < 0:
+            raise InputError(f"switch time of {MUSCLE_NAMES[i]}: must be >= 0 s, got {v}")
+        out[i] = float(v)
+    return out
+
+
+def check_ramp_rate(ramp_rate: Any) -> float:
+    """A ramp rate (1/s) > 0, ``inf`` for an instant switch, else InputError."""
+    try:
+        r = float(ramp_rate)
+    except (TypeError, ValueError):
+        raise InputError(f"ramp rate: expected a number or inf, got {ramp_rate!r}") from None
+    if math.isnan(r) or r <= 0:
+        raise InputError(f"ramp rate: must be > 0 (1/s) or inf, got {ramp_rate!r}")
+    return r
+
+
+@dataclass
+class SimulationResult:
+    """One simulated push-off, from t = 0 to take-off, sampled at every integrator step.
+
+    Arrays have one row per sample; per-MTC arrays have six columns (SOL..HAM).
+    """
+
+    model: str
+    time: np.ndarray
+    """s, (n,)."""
+    q: np.ndarray
+    """Drake joint coordinates (toe, ankle, knee, hip), rad, (n, 4)."""
+    v: np.ndarray
+    """Joint angular velocities, rad/s, (n, 4)."""
+    segment_angles: np.ndarray
+    """Absolute angles phi1..phi4 of foot, shank, thigh, HAT, rad, (n, 4)."""
+    segment_angular_velocities: np.ndarray
+    """rad/s, (n, 4)."""
+    joint_angles: np.ndarray
+    """Anatomical ankle, knee, hip angles, rad (pi = extended), (n, 3)."""
+    cm_position: np.ndarray
+    """Whole-body CM (x, z), m, (n, 2)."""
+    cm_velocity: np.ndarray
+    """Whole-body CM velocity (x, z), m/s, (n, 2)."""
+    ground_reaction_force: np.ndarray
+    """Force of the floor on the toe (x, z), N, (n, 2); applied at the toe."""
+    stim: np.ndarray
+    gamma: np.ndarray
+    """Free calcium, mol/l."""
+    active_state: np.ndarray
+    ce_length: np.ndarray
+    """m."""
+    ce_velocity: np.ndarray
+    """m/s, positive when lengthening."""
+    ce_force: np.ndarray
+    """N."""
+    se_force: np.ndarray
+    """F_SE = MTC force, N."""
+    pe_force: np.ndarray
+    mtc_length: np.ndarray
+    """l_OI, m."""
+    mtc_work: np.ndarray
+    """Cumulative MTC work, integral of F_SE d(-l_OI), J."""
+    ce_work: np.ndarray
+    """Cumulative CE work, integral of F_CE d(-l_CE), J."""
+    kinetic_energy: np.ndarray
+    potential_energy: np.ndarray
+    """J; relative to the floor (z = 0)."""
+    switch_times: np.ndarray
+    ramp_rate: float
+    initial_state: InitialState
+    total_mass: float
+    parameters: dict[str, Any] = field(repr=False, default_factory=dict)
+    manipulations: tuple[str, ...] = ()
+    summary: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def se_work(self) -> np.ndarray:
+        """Cumulative SE work (energy returned by the tendon), J: MTC work - CE work."""
+        return self.mtc_work - self.ce_work
+
+    @property
+    def total_energy(self) -> np.ndarray:
+        return self.kinetic_energy + self.potential_energy
+
+
+def simulate(
+    model: Model,
+    switch_times: Sequence[float],
+    initial_state: InitialState | dict | None = None,
+    ramp_rate: float = math.inf,
+    posture: str | Sequence[float] | None = None,
+    max_time: float = DEFAULT_MAX_TIME,
+    accuracy: float = DEFAULT_ACCURACY,
+) -> SimulationResult:
+    """Simulate a squat jump from rest to take-off on the model's Diagram.
+
+    ``switch_times`` (6, s) switch each MTC's STIM from STIM0 to maximal, instantly or
+    at ``ramp_rate`` (1/s). The start is ``initial_state`` (an InitialState or a
+    mapping of its four fields) or, when None, the static equilibrium of ``posture``
+    (a name of the parameter set, four segment angles, or its default posture).
+    Take-off is located by a witness function on the vertical toe force.
+    """
+    ts = check_switch_times(switch_times)
+    rate = check_ramp_rate(ramp_rate)
+    if not (isinstance(max_time, (int, float)) and math.isfinite(max_time) and max_time > 0):
+        raise InputError(f"max_time: must be a positive number of seconds, got {max_time!r}")
+    init = _initial_state(model, initial_state, posture)
+    jumper = model.jumper
+    simulator = model.simulator(accuracy)
+    context = model.context
+    set_initial_context(jumper, context, init, ts, rate)
+    for logger in jumper.loggers.values():
+        logger.FindMutableLog(context).Clear()
+    simulator.Initialize()
+    status = simulator.AdvanceTo(max_time)
+    if not status.reason().name.endswith("kReachedTerminationCondition"):
+        raise NoTakeoffError(
+            f"no take-off within {max_time} s (switch times {list(ts)}): the vertical "
+            "toe force stayed positive"
+        )
+    return _collect(model, init, ts, rate)
+
+
+def _initial_state(model: Model, initial_state, posture) -> InitialState:
+    if initial_state is None:
+        return model.equilibrium(posture)
+    if isinstance(initial_state, InitialState):
+        return initial_state
+    return InitialState.from_mapping(dict(initial_state))
+
+
+def set_initial_context(jumper: JumperDiagram, context, init: InitialState, ts, rate) -> None:
+    """Write time 0, posture at rest, muscle state and control into a root context."""
+    context.SetTime(0.0)
+    plant = jumper.plant
+    pc = plant.GetMyMutableContextFromRoot(context)
+    plant.SetPositions(pc, posture_to_positions(init.posture_phi))
+    plant.SetVelocities(pc, np.zeros(plant.num_velocities()))
+    lopt = np.array([row[physics.LCE_OPT] for row in jumper.muscles._table])
+    jumper.muscles.set_state(
+        jumper.muscles.GetMyMutableContextFromRoot(context),
+        init.gamma0,
+        np.asarray(init.lce_rel0) * lopt,
+    )
+    for integ in (jumper.mtc_work, jumper.ce_work):
+        integ.set_integral_value(integ.GetMyMutableContextFromRoot(context), np.zeros(N))
+    jumper.controller.set_control(
+        jumper.controller.GetMyMutableContextFromRoot(context), ts, rate, init.stim0
+    )
+
+
+def _collect(model: Model, init: InitialState, ts, rate) -> SimulationResult:
+    jumper, context = model.jumper, model.context
+    logs = {k: lg.FindLog(context) for k, lg in jumper.loggers.items()}
+    time = logs["multibody_state"].sample_times().copy()
+    data = {k: log.data().T.copy() for k, log in logs.items()}
+    # keep one sample per time (an event step can record the same instant twice)
+    keep = np.concatenate([np.diff(time) > 0, [True]])
+    time = time[keep]
+    data = {k: v[keep] for k, v in data.items()}
+    plant = jumper.plant
+    pc = plant.CreateDefaultContext()
+    nq = plant.num_positions()
+    x = data["multibody_state"]
+    n = len(time)
+    cm_p, cm_v = np.zeros((n, 2)), np.zeros((n, 2))
+    ke, pe = np.zeros(n), np.zeros(n)
+    for k in range(n):
+        plant.SetPositionsAndVelocities(pc, x[k])
+        p = plant.CalcCenterOfMassPositionInWorld(pc)
+        vcm = plant.CalcCenterOfMassTranslationalVelocityInWorld(pc)
+        cm_p[k] = p[0], p[2]
+        cm_v[k] = vcm[0], vcm[2]
+        ke[k] = plant.CalcKineticEnergy(pc)
+        pe[k] = plant.CalcPotentialEnergy(pc)
+    q, v = x[:, :nq], x[:, nq:]
+    result = SimulationResult(
+        model=model.name,
+        time=time,
+        q=q,
+        v=v,
+        segment_angles=positions_to_posture(q),
+        segment_angular_velocities=np.cumsum(v, axis=1),
+        joint_angles=anatomical_angles(q),
+        cm_position=cm_p,
+        cm_velocity=cm_v,
+        ground_reaction_force=data["ground_reaction_force"],
+        stim=data["stimulation"],
+        gamma=data["calcium"],
+        active_state=data["active_state"],
+        ce_length=data["ce_length"],
+        ce_velocity=data["ce_velocity"],
+        ce_force=data["ce_force"],
+        se_force=data["tendon_force"],
+        pe_force=data["pe_force"],
+        mtc_length=data["mtc_length"],
+        mtc_work=data["mtc_work"],
+        ce_work=data["ce_work"],
+        kinetic_energy=ke,
+        potential_energy=pe,
+        switch_times=np.asarray(ts, float),
+        ramp_rate=rate,
+        initial_state=init,
+        total_mass=model.total_mass,
+        parameters=model.parameters.to_dict(),
+        manipulations=model.manipulations,
+    )
+    result.summary = summarize(result)
+    return result
+
+
+def _keyed(values) -> dict[str, float]:
+    return {name: float(v) for name, v in zip(MUSCLE_NAMES, values, strict=True)}
+
+
+def apex_height(z: float, vz: float) -> float:
+    """Apex of the CM (m) after take-off at height ``z`` with vertical velocity ``vz``."""
+    return z + max(vz, 0.0) ** 2 / (2.0 * GRAVITY)
+
+
+def summarize(r: SimulationResult) -> dict[str, Any]:
+    """The summary of a push-off: the keys of ``drake-jump simulate --json``."""
+    mass, weight = r.total_mass, r.total_mass * GRAVITY
+    z0, z1 = r.cm_position[0, 1], r.cm_position[-1, 1]
+    vz1 = r.cm_velocity[-1, 1]
+    e_eff = mass * GRAVITY * r.cm_position[:, 1] + 0.5 * mass * r.cm_velocity[:, 1] ** 2
+    total_work = float(r.mtc_work[-1].sum())
+    energy_change = float(r.total_energy[-1] - r.total_energy[0])
+    apex = apex_height(z1, vz1)
+    peak = float(np.max(r.ground_reaction_force[:, 1]))
+    return {
+        "model": r.model,
+        "version": __version__,
+        "manipulations": list(r.manipulations),
+        "apex_height_m": float(apex),
+        "initial_cm_height_m": float(z0),
+        "rise_m": float(apex - z0),
+        "takeoff_time_s": float(r.time[-1]),
+        "takeoff_cm_height_m": float(z1),
+        "takeoff_vertical_velocity_m_s": float(vz1),
+        "takeoff_horizontal_velocity_m_s": float(r.cm_velocity[-1, 0]),
+        "peak_vertical_grf_N": peak,
+        "peak_vertical_grf_body_weights": peak / weight,
+        "mtc_work_J": _keyed(r.mtc_work[-1]),
+        "ce_work_J": _keyed(r.ce_work[-1]),
+        "se_work_J": _keyed(r.mtc_work[-1] - r.ce_work[-1]),
+        "total_mtc_work_J": total_work,
+        "effective_energy_gain_J": float(e_eff[-1] - e_eff[0]),
+        "efficacy_ratio": float((e_eff[-1] - e_eff[0]) / total_work) if total_work > 0 else 0.0,
+        "energy_balance_residual_J": energy_change - total_work,
+        "takeoff_joint_angles_deg": {
+            j: float(np.degrees(a)) for j, a in zip(JOINT_NAMES, r.joint_angles[-1], strict=True)
+        },
+        "switch_times_s": _keyed(r.switch_times),
+        "ramp_rate_per_s": r.ramp_rate if math.isfinite(r.ramp_rate) else "inf",
+        "stim0": _keyed(r.initial_state.stim0),
+        "initial_state": r.initial_state.to_dict(),
+    }
