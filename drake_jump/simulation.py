@@ -104,12 +104,23 @@ class Model:
     def simulator(self, accuracy: float) -> Simulator:
         if self._simulator is None:
             self._simulator = Simulator(self.jumper.diagram, self.context)
-        config = SimulatorConfig(
-            integration_scheme="runge_kutta3", accuracy=accuracy, max_step_size=0.01
-        )
-        ApplySimulatorConfig(config, self._simulator)
-        self.context.SetAccuracy(accuracy)
+        configure_simulator(self._simulator, self.context, accuracy)
         return self._simulator
+
+
+def configure_simulator(simulator: Simulator, context, accuracy: float) -> None:
+    """RK3 with error control at ``accuracy`` for states and witness (a new integrator).
+
+    RK3 was the fastest of Drake's integrators for this mildly stiff system; explicit
+    steps are stability-limited near 1.2 ms, so the maximum step only guards the start.
+    """
+    if not (isinstance(accuracy, float | int) and 0 < accuracy < 1):
+        raise InputError(f"accuracy: must lie in (0, 1), got {accuracy!r}")
+    config = SimulatorConfig(
+        integration_scheme="runge_kutta3", accuracy=float(accuracy), max_step_size=0.01
+    )
+    ApplySimulatorConfig(config, simulator)
+    context.SetAccuracy(float(accuracy))
 
 
 def load_model(name_or_path: str | Path = "revised") -> Model:
@@ -211,6 +222,15 @@ class SimulationResult:
     def total_energy(self) -> np.ndarray:
         return self.kinetic_energy + self.potential_energy
 
+    def record(self, command: str | None = None) -> dict[str, Any]:
+        """The result as a JSON-ready mapping: the summary keys at the top level, plus
+        ``parameters`` (the full parameter set, so the run can be repeated) and
+        ``provenance`` (package version, parameter set, manipulations, command)."""
+        out = dict(self.summary)
+        out["parameters"] = self.parameters
+        out["provenance"] = provenance(self.model, self.manipulations, command)
+        return out
+
 
 def simulate(
     model: Model,
@@ -237,17 +257,27 @@ def simulate(
     jumper = model.jumper
     simulator = model.simulator(accuracy)
     context = model.context
-    set_initial_context(jumper, context, init, ts, rate)
     for logger in jumper.loggers.values():
         logger.FindMutableLog(context).Clear()
-    simulator.Initialize()
-    status = simulator.AdvanceTo(max_time)
-    if not status.reason().name.endswith("kReachedTerminationCondition"):
+    if not advance_to_takeoff(jumper, context, simulator, init, ts, rate, max_time):
         raise NoTakeoffError(
             f"no take-off within {max_time} s (switch times {list(ts)}): the vertical "
             "toe force stayed positive"
         )
     return _collect(model, init, ts, rate)
+
+
+def advance_to_takeoff(
+    jumper: JumperDiagram, context, simulator: Simulator, init: InitialState, ts, rate, max_time
+) -> bool:
+    """Reset ``context`` to the start and simulate; True if the witness found take-off."""
+    set_initial_context(jumper, context, init, ts, rate)
+    # a fresh integrator: a run must not depend on the previous run's step size
+    accuracy = simulator.get_integrator().get_target_accuracy()
+    configure_simulator(simulator, context, accuracy)
+    simulator.Initialize()
+    status = simulator.AdvanceTo(max_time)
+    return status.reason() == status.ReturnReason.kReachedTerminationCondition
 
 
 def _initial_state(model: Model, initial_state, posture) -> InitialState:
@@ -336,6 +366,21 @@ def _collect(model: Model, init: InitialState, ts, rate) -> SimulationResult:
     )
     result.summary = summarize(result)
     return result
+
+
+def provenance(model: str, manipulations=(), command: str | None = None) -> dict[str, Any]:
+    """Where a result came from: package version, parameter set, manipulations, command."""
+    import sys
+    import time
+
+    return {
+        "package": "drake_jump",
+        "version": __version__,
+        "parameter_set": model,
+        "manipulations": list(manipulations),
+        "command": command if command is not None else " ".join(sys.argv),
+        "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    }
 
 
 def _keyed(values) -> dict[str, float]:

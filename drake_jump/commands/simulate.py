@@ -46,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
         max_time=args.max_time,
     )
     if args.json is not None:
-        emit_json(result.summary, args.json)
+        emit_json(result.record(), args.json)
     if args.json != "-":
         print(format_summary(result.summary))
     return 0
