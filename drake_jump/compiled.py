@@ -64,7 +64,8 @@ def generate_skeleton_source(plant: MultibodyPlant) -> str:
     sp.SetVelocities(ctx, v)
     world = sp.world_frame()
     mass_matrix = sp.CalcMassMatrix(ctx)
-    h = sp.CalcGravityGeneralizedForces(ctx) - sp.CalcBiasTerm(ctx)
+    gravity, coriolis = sp.CalcGravityGeneralizedForces(ctx), sp.CalcBiasTerm(ctx)
+    h = [gravity[i] - coriolis[i] for i in range(nq)]
     cm = sp.CalcCenterOfMassPositionInWorld(ctx)
     jac = sp.CalcJacobianCenterOfMassTranslationalVelocity(
         ctx, JacobianWrtVariable.kV, world, world

@@ -84,20 +84,6 @@ def solve_spd(a: np.ndarray, b: np.ndarray, x: np.ndarray) -> None:
 
 
 @jit
-def segment_stimulation(t, active, stim0, switch_times, ramp_rate, out):
-    """STIM within one integration segment: ``active[i]`` says whether MTC i has been
-    switched on at the segment's start (segments break at every switch time, so the
-    bang-bang jump is exact)."""
-    for i in range(N_MUSCLES):
-        if not active[i]:
-            out[i] = stim0[i]
-        elif math.isinf(ramp_rate):
-            out[i] = 1.0
-        else:
-            out[i] = min(1.0, stim0[i] + ramp_rate * max(0.0, t - switch_times[i]))
-
-
-@jit
 def rhs(terms, t, y, active, stim0, switch_times, ramp_rate, table, const, mass, gravity, dydt):
     """Time derivative of the 32-state jumper into ``dydt``; returns the vertical ground
     reaction force (N) at this state (take-off where it reaches zero)."""
@@ -110,7 +96,7 @@ def rhs(terms, t, y, active, stim0, switch_times, ramp_rate, table, const, mass,
     bias = np.empty(2)
     terms(q, v, mass_matrix, h, cm, jac, bias)
     stim = np.empty(N_MUSCLES)
-    segment_stimulation(t, active, stim0, switch_times, ramp_rate, stim)
+    physics.stimulation(t, stim0, switch_times, ramp_rate, active, stim)
     lopt = table[:, physics.LCE_OPT]
     c_max = const[physics.HATZE_C]
     gamma = y[GAMMA : GAMMA + N_MUSCLES] * c_max

@@ -135,45 +135,53 @@ def solve_equilibrium(
         l_oi[i] = physics.mtc_length(coefs, angles)
         physics.mtc_length_gradient(coefs, angles, grad[i])
     fmax = table[:, physics.FMAX]
-    # moment of MTC i on joint j is -F_i grad[i, j]; balance: A @ F = -tau_gravity
-    a_mat = -grad.T * fmax  # in the scaled variable x = F / F_max
+    # Moment of MTC i on joint j is -F_i grad[i, j]; balance: a_mat @ (F / F_max) = rhs.
+    # The unknowns are e_i = sqrt(F_i / F_max) (the SE extension in units of its
+    # extension at F_max): F = F_max e^2 keeps every function smooth where the SE law's
+    # square root is not (F = 0).
+    a_mat = -grad.T * fmax
     rhs = -np.asarray(generalized_gravity, float)[1:4]
     q0 = const[physics.Q0]
 
-    def state(x):
-        return _muscle_state_from_force(x * fmax, l_oi, table, const)
+    def state(e):
+        return _muscle_state_from_force(fmax * e * e, l_oi, table, const)
 
-    def cost(x):
-        _, f_isom, _, _ = state(x)
-        return float(np.sum((x / f_isom) ** 2))
+    def cost(e):
+        _, f_isom, _, _ = state(e)
+        return float(np.sum((e * e / f_isom) ** 2))
 
-    def q_bounds(x):
-        _, _, _, q = state(x)
+    def q_bounds(e):
+        _, _, _, q = state(e)
         return np.concatenate([q - q0, 1.0 - q])
 
-    x_start, *_ = np.linalg.lstsq(a_mat, rhs, rcond=None)
-    x_start = np.clip(x_start, 1e-3, None)
+    # start where every MTC has a small active state (q ~ 0.05) at its slack-SE length:
+    # feasible for the bounds on q even where F_isom is tiny
+    _, f_isom_slack, _, _ = state(np.zeros(N))
+    e_start = np.sqrt(0.05 * f_isom_slack)
     sol = minimize(
         cost,
-        x_start,
+        e_start,
         method="SLSQP",
-        bounds=[(0.0, None)] * N,
+        bounds=[(0.0, 2.0)] * N,
         constraints=[
-            {"type": "eq", "fun": lambda x: a_mat @ x - rhs, "jac": lambda x: a_mat},
+            {"type": "eq", "fun": lambda e: a_mat @ (e * e) - rhs,
+             "jac": lambda e: a_mat * (2.0 * e)},
             {"type": "ineq", "fun": q_bounds},
         ],
-        options={"ftol": 1e-15, "maxiter": 500},
+        options={"ftol": 1e-15, "maxiter": 1000},
     )
-    x = sol.x
-    residual = np.max(np.abs(a_mat @ x - rhs))
-    l_ce, f_isom, f_pe, q = state(x)
-    if (not sol.success) or residual > 1e-6 * max(1.0, np.max(np.abs(rhs))) or (
+    e = sol.x
+    x = e * e
+    residual = float(np.max(np.abs(a_mat @ x - rhs)))
+    l_ce, f_isom, f_pe, q = state(e)
+    where = f"{posture_name} {[round(float(v), 4) for v in posture_phi]}"
+    if residual > 1e-6 * max(1.0, float(np.max(np.abs(rhs)))) or (
         np.any(q < q0 - 1e-9) or np.any(q > 1.0 + 1e-9)
     ):
         raise EquilibriumError(
-            f"no static equilibrium in {posture_name} {list(np.round(posture_phi, 4))}: "
-            f"the MTCs cannot balance gravity there (moment residual {residual:.3g} N m, "
-            f"solver: {sol.message})"
+            f"no static equilibrium in {where}: the MTCs cannot balance the gravitational "
+            f"moments {np.round(rhs, 1).tolist()} N m there (residual {residual:.3g} N m, "
+            f"active states within [{q0}, 1]: {bool(np.all((q >= q0 - 1e-9) & (q <= 1 + 1e-9)))})"
         )
     q = np.clip(q, q0, 1.0 - 1e-12)
     lopt = table[:, physics.LCE_OPT]
@@ -183,7 +191,7 @@ def solve_equilibrium(
                                                        q0) for i in range(N)])
     stim0 = gamma / const[physics.HATZE_C]
     if np.any(stim0 > 1.0 + 1e-9):
-        raise EquilibriumError(f"no static equilibrium in {posture_name}: STIM0 would exceed 1")
+        raise EquilibriumError(f"no static equilibrium in {where}: STIM0 would exceed 1")
     return InitialState(
         posture_phi=tuple(float(v) for v in posture_phi),
         stim0=tuple(float(v) for v in np.clip(stim0, 0.0, 1.0)),

@@ -340,17 +340,24 @@ def evaluate_mtcs(
 
 @jit
 def stimulation(
-    t: float, stim0: np.ndarray, switch_times: np.ndarray, ramp_rate: float, out: np.ndarray
+    t: float,
+    stim0: np.ndarray,
+    switch_times: np.ndarray,
+    ramp_rate: float,
+    switched: np.ndarray,
+    out: np.ndarray,
 ) -> None:
-    """STIM(t) per MTC: ``stim0`` before the switch time, then 1 at once (ramp_rate = inf)
-    or ``min(1, stim0 + ramp_rate (t - t_switch))`` (MODEL.md section 3)."""
+    """STIM(t) per MTC: ``stim0`` up to the switch time, then 1 at once (ramp_rate =
+    inf) or ``min(1, stim0 + ramp_rate (t - t_switch))`` (MODEL.md section 3). An MTC
+    with ``switched[i]`` set is past its switch whatever ``t`` (a simulation that stops
+    exactly at the switch time sets it for the steps that follow)."""
     for i in range(stim0.shape[0]):
-        if t < switch_times[i]:
+        if not (switched[i] or t > switch_times[i]):
             out[i] = stim0[i]
         elif math.isinf(ramp_rate):
             out[i] = 1.0
         else:
-            out[i] = min(1.0, stim0[i] + ramp_rate * (t - switch_times[i]))
+            out[i] = min(1.0, stim0[i] + ramp_rate * max(0.0, t - switch_times[i]))
 
 
 force_length_v = np.vectorize(force_length, otypes=[float])

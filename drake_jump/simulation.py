@@ -270,14 +270,26 @@ def simulate(
 def advance_to_takeoff(
     jumper: JumperDiagram, context, simulator: Simulator, init: InitialState, ts, rate, max_time
 ) -> bool:
-    """Reset ``context`` to the start and simulate; True if the witness found take-off."""
+    """Reset ``context`` to the start and simulate; True if the witness found take-off.
+
+    The simulation stops exactly at every switch time and marks the MTCs switched
+    there, so no integration step straddles a jump of STIM.
+    """
     set_initial_context(jumper, context, init, ts, rate)
     # a fresh integrator: a run must not depend on the previous run's step size
     accuracy = simulator.get_integrator().get_target_accuracy()
     configure_simulator(simulator, context, accuracy)
+    controller = jumper.controller
+    controller_context = controller.GetMyMutableContextFromRoot(context)
     simulator.Initialize()
-    status = simulator.AdvanceTo(max_time)
-    return status.reason() == status.ReturnReason.kReachedTerminationCondition
+    for t_break in [*sorted(set(float(t) for t in ts if t < max_time)), max_time]:
+        status = simulator.AdvanceTo(t_break)
+        if status.reason() == status.ReturnReason.kReachedTerminationCondition:
+            return True
+        if t_break < max_time:
+            controller.set_switched(controller_context, np.asarray(ts) <= t_break)
+            simulator.Initialize()
+    return False
 
 
 def _initial_state(model: Model, initial_state, posture) -> InitialState:

@@ -215,17 +215,23 @@ class SwitchTimeStimulation(LeafSystem):
 
     Numeric parameters of the context (the decision variables of the optimisers):
     ``switch_times`` (6, s), ``ramp_rate`` (1, 1/s; ``inf`` for an instant switch)
-    and ``initial_stimulation`` (6, STIM0 in [0, 1]). STIM(t) = STIM0 before the
+    and ``initial_stimulation`` (6, STIM0 in [0, 1]). STIM(t) = STIM0 up to the
     switch time, then ``min(1, STIM0 + ramp_rate (t - t_switch))`` (MODEL.md 3).
+
+    A fourth parameter, ``switched`` (6 flags), lets a simulation loop that stops
+    exactly at each switch time turn the MTC on for the steps that start there: a
+    step never straddles the discontinuity, and no stage of a step ending at the
+    switch sees the new level (the switch is exact, not left to error control).
     """
 
-    SWITCH_TIMES, RAMP_RATE, INITIAL_STIMULATION = 0, 1, 2
+    SWITCH_TIMES, RAMP_RATE, INITIAL_STIMULATION, SWITCHED = 0, 1, 2, 3
 
     def __init__(self) -> None:
         super().__init__()
         self.set_name("controller")
         self.DeclareNumericParameter(BasicVector(np.full(N, 0.1)))
         self.DeclareNumericParameter(BasicVector([math.inf]))
+        self.DeclareNumericParameter(BasicVector(np.zeros(N)))
         self.DeclareNumericParameter(BasicVector(np.zeros(N)))
         self.DeclareVectorOutputPort(
             "stimulation", N, self._calc, {self.time_ticket(), self.all_parameters_ticket()}
@@ -238,6 +244,13 @@ class SwitchTimeStimulation(LeafSystem):
         context.get_mutable_numeric_parameter(self.INITIAL_STIMULATION).SetFromVector(
             initial_stimulation
         )
+        self.set_switched(context, np.zeros(N, dtype=bool))
+
+    def set_switched(self, context, switched) -> None:
+        """Mark MTCs as switched on (from now on, whatever the time)."""
+        context.get_mutable_numeric_parameter(self.SWITCHED).SetFromVector(
+            np.asarray(switched, dtype=float)
+        )
 
     def switch_times(self, context) -> np.ndarray:
         return context.get_numeric_parameter(self.SWITCH_TIMES).CopyToVector()
@@ -249,6 +262,7 @@ class SwitchTimeStimulation(LeafSystem):
             context.get_numeric_parameter(self.INITIAL_STIMULATION).CopyToVector(),
             context.get_numeric_parameter(self.SWITCH_TIMES).CopyToVector(),
             context.get_numeric_parameter(self.RAMP_RATE)[0],
+            context.get_numeric_parameter(self.SWITCHED).CopyToVector() > 0.5,
             out,
         )
         output.SetFromVector(out)
