@@ -15,16 +15,18 @@ functions of this module.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from xml.etree import ElementTree
 
 import numpy as np
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
-from pydrake.multibody.tree import RotationalInertia, SpatialInertia
 from pydrake.systems.framework import DiagramBuilder
 
-from drake_jump.params import ModelParameters
+from drake_jump.errors import ParameterError
+from drake_jump.params import ModelParameters, SegmentOverride
 from drake_jump.resources import make_parser, resolve_uri
 
 GRAVITY = 9.81
@@ -75,17 +77,13 @@ def add_skeleton(builder: DiagramBuilder, params: ModelParameters) -> Skeleton:
     plant.set_name("plant")
     scene_graph.set_name("scene_graph")
     source = resolve_uri(params.skeleton, relative_to=_folder_of(params.source))
-    make_parser(plant).AddModels(str(source))
-    for seg, override in params.segments.items():
-        body = plant.GetBodyByName(seg)
-        old = body.default_spatial_inertia()
-        mass = override.mass if override.mass is not None else old.get_mass()
-        com = old.get_com()
-        inertia_cm = old.CalcRotationalInertia().ShiftToCenterOfMass(old.get_mass(), com)
-        iyy = override.inertia if override.inertia is not None else inertia_cm[1, 1]
-        body.SetDefaultSpatialInertia(
-            SpatialInertia.MakeFromCentralInertia(mass, com, RotationalInertia(iyy, iyy, iyy))
-        )
+    if params.segments:
+        # pydrake has no setter of a body's *default* inertia, so the overrides are
+        # written into the SDF text before parsing (the SDF holds only primitives)
+        text = sdf_with_segment_overrides(Path(source).read_text(encoding="utf-8"), params.segments)
+        make_parser(plant).AddModelsFromString(text, "sdf")
+    else:
+        make_parser(plant).AddModels(str(source))
     plant.Finalize()
     for i, name in enumerate(JOINTS):
         joint = plant.GetJointByName(name)
@@ -97,6 +95,30 @@ def add_skeleton(builder: DiagramBuilder, params: ModelParameters) -> Skeleton:
         lengths.append(float(np.linalg.norm(x_pj.translation())))
     lengths.append(0.5)  # the HAT has no joint above it; its drawn length (MODEL.md 1)
     return Skeleton(plant, scene_graph, SEGMENTS, np.array(lengths))
+
+
+def sdf_with_segment_overrides(sdf_text: str, segments: Mapping[str, SegmentOverride]) -> str:
+    """The SDF text with the mass (kg) and inertia about the CM (kg m^2) of some links replaced.
+
+    ``segments`` maps link names to :class:`~drake_jump.params.SegmentOverride`; a None
+    field keeps the file's value. As in the shipped SDFs, the planar inertia Iyy is
+    also written to Ixx and Izz (only Iyy acts in the plane) and products stay zero.
+    """
+    root = ElementTree.fromstring(sdf_text)
+    links = {link.get("name"): link for link in root.iter("link")}
+    for seg, override in segments.items():
+        if seg not in links:
+            raise ParameterError(f"segments: the skeleton has no link {seg!r}")
+        inertial = links[seg].find("inertial")
+        if inertial is None or inertial.find("mass") is None or inertial.find("inertia") is None:
+            raise ParameterError(f"segments.{seg}: the skeleton's link has no mass and inertia")
+        if override.mass is not None:
+            inertial.find("mass").text = repr(float(override.mass))
+        if override.inertia is not None:
+            inertia = inertial.find("inertia")
+            for axis in ("ixx", "iyy", "izz"):
+                inertia.find(axis).text = repr(float(override.inertia))
+    return ElementTree.tostring(root, encoding="unicode")
 
 
 def _folder_of(source: str) -> Path | None:
