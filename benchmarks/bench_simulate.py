@@ -43,24 +43,30 @@ def main() -> None:
     init = model.equilibrium()
     print(f"{args.jumps} jumps per engine; revised set, squat equilibrium, bang-bang")
     print("reference: Diagram at accuracy 1e-8 ...", flush=True)
-    reference = [drake_jump.simulate(model, ts, accuracy=1e-8).summary["apex_height_m"]
-                 for ts in cases]
+    reference = [
+        drake_jump.simulate(model, ts, accuracy=1e-8).summary["apex_height_m"] for ts in cases
+    ]
 
     rows = []
     for accuracy in (1e-3, 1e-4):
         ev = DiagramEvaluator(model, accuracy=accuracy)
         ev(cases[0], init)
-        integrator = ev.simulator.get_integrator
 
         def run(ts, ev=ev):
             out = ev(ts, init)
-            run.evals.append(integrator().get_num_derivative_evaluations())
+            run.evals.append(ev.simulator.get_integrator().get_num_derivative_evaluations())
             return out.apex_height_m
 
         run.evals = []
         median, apexes = timed(run, cases)
-        rows.append((f"Diagram, RK3 accuracy {accuracy:g}, no loggers", median,
-                     statistics.median(run.evals), apexes))
+        rows.append(
+            (
+                f"Diagram, RK3 accuracy {accuracy:g}, no loggers",
+                median,
+                statistics.median(run.evals),
+                apexes,
+            )
+        )
 
     def with_logs(ts):
         r = drake_jump.simulate(model, ts)
@@ -69,8 +75,14 @@ def main() -> None:
 
     with_logs.evals = []
     median, apexes = timed(with_logs, cases)
-    rows.append(("simulate(): Diagram 1e-4 + loggers + result", median,
-                 statistics.median(with_logs.evals), apexes))
+    rows.append(
+        (
+            "simulate(): Diagram 1e-4 + loggers + result",
+            median,
+            statistics.median(with_logs.evals),
+            apexes,
+        )
+    )
 
     for rtol in (1e-5, 1e-6):
         fast = CompiledEvaluator(model, rtol=rtol, atol=rtol / 100)
@@ -83,8 +95,14 @@ def main() -> None:
             return r.apex_height_m
 
         median, apexes = timed(run_fast, cases)
-        rows.append((f"compiled (plant.ToSymbolic + numba), DOPRI5 rtol {rtol:g}", median,
-                     statistics.median(evals), apexes))
+        rows.append(
+            (
+                f"compiled (plant.ToSymbolic + numba), DOPRI5 rtol {rtol:g}",
+                median,
+                statistics.median(evals),
+                apexes,
+            )
+        )
 
     print(f"{'engine':58s} {'ms/jump':>8s} {'RHS evals':>10s} {'max |apex err| mm':>18s}")
     for name, median, evals, apexes in rows:

@@ -27,9 +27,9 @@ from pathlib import Path
 import numpy as np
 import pydrake.symbolic as sym
 import sympy
-from sympy.printing.pycode import PythonCodePrinter
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable
+from sympy.printing.pycode import PythonCodePrinter
 
 from drake_jump import compiled_core as core
 from drake_jump import physics
@@ -110,7 +110,9 @@ def generate_skeleton_source(plant: MultibodyPlant) -> str:
     lines += [f"    q{i} = q[{i}]" for i in range(nq)]
     lines += [f"    v{i} = v[{i}]" for i in range(nq)]
     lines += [f"    {s} = {printer.doprint(e)}" for s, e in replacements]
-    lines += [f"    {name} = {printer.doprint(e)}" for (name, _), e in zip(targets, reduced, strict=True)]
+    lines += [
+        f"    {name} = {printer.doprint(e)}" for (name, _), e in zip(targets, reduced, strict=True)
+    ]
     return "\n".join(lines) + "\n"
 
 
@@ -165,8 +167,13 @@ class CompiledEvaluator:
     """Apex heights of a Model's jumps on the compiled path (same call as the Diagram's
     :class:`~drake_jump.evaluate.DiagramEvaluator`)."""
 
-    def __init__(self, model: Model, rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL,
-                 max_time: float = DEFAULT_MAX_TIME) -> None:
+    def __init__(
+        self,
+        model: Model,
+        rtol: float = DEFAULT_RTOL,
+        atol: float = DEFAULT_ATOL,
+        max_time: float = DEFAULT_MAX_TIME,
+    ) -> None:
         self.model = model
         plant = model.jumper.plant
         self.terms = load_skeleton_terms(plant)
@@ -182,8 +189,9 @@ class CompiledEvaluator:
         y[core.LCE : core.LCE + 6] = init.lce_rel0
         return y
 
-    def takeoff(self, switch_times, initial_state: InitialState,
-                ramp_rate: float = math.inf) -> CompiledTakeoff:
+    def takeoff(
+        self, switch_times, initial_state: InitialState, ramp_rate: float = math.inf
+    ) -> CompiledTakeoff:
         """Integrate to take-off and return the state there."""
         ts = np.asarray(switch_times, dtype=float)
         stim0 = np.asarray(initial_state.stim0, dtype=float)
@@ -192,9 +200,20 @@ class CompiledEvaluator:
             breaks += list(ts + (1.0 - stim0) / ramp_rate)
         breakpoints = np.unique(np.array(breaks, dtype=float))
         code, t, y, _, evals = core.integrate_to_takeoff(
-            self.terms, self.initial_vector(initial_state), stim0, ts, float(ramp_rate),
-            breakpoints, self.table, self.const, self.mass, GRAVITY, self.max_time,
-            self.rtol, self.atol, _STATE_SCALE,
+            self.terms,
+            self.initial_vector(initial_state),
+            stim0,
+            ts,
+            float(ramp_rate),
+            breakpoints,
+            self.table,
+            self.const,
+            self.mass,
+            GRAVITY,
+            self.max_time,
+            self.rtol,
+            self.atol,
+            _STATE_SCALE,
         )
         z, vz = self.cm_height_velocity(y)
         took_off = code == core.TOOK_OFF
@@ -220,8 +239,9 @@ class CompiledEvaluator:
         self.terms(y[:4], y[4:8], m, h, cm, jac, bias)
         return float(cm[1]), float(jac[1] @ y[4:8])
 
-    def __call__(self, switch_times, initial_state: InitialState,
-                 ramp_rate: float = math.inf) -> JumpOutcome:
+    def __call__(
+        self, switch_times, initial_state: InitialState, ramp_rate: float = math.inf
+    ) -> JumpOutcome:
         r = self.takeoff(switch_times, initial_state, ramp_rate)
         return JumpOutcome(r.apex_height_m, r.time_s, r.took_off)
 

@@ -139,8 +139,20 @@ def _dopri_step(terms, t, y, k1, h, args, y_new, err, k):
             ytmp[i] = y[i] + h * acc
         if s == 6:
             y_new[:] = ytmp
-        fz = rhs(terms, t + _C[s] * h, ytmp, active, stim0, switch_times, ramp_rate,
-                 table, const, mass, gravity, k[s])
+        fz = rhs(
+            terms,
+            t + _C[s] * h,
+            ytmp,
+            active,
+            stim0,
+            switch_times,
+            ramp_rate,
+            table,
+            const,
+            mass,
+            gravity,
+            k[s],
+        )
     for i in range(n):
         acc = 0.0
         for s in range(7):
@@ -151,8 +163,20 @@ def _dopri_step(terms, t, y, k1, h, args, y_new, err, k):
 
 @jit
 def integrate_to_takeoff(
-    terms, y0, stim0, switch_times, ramp_rate, breakpoints, table, const, mass, gravity,
-    max_time, rtol, atol, scale,
+    terms,
+    y0,
+    stim0,
+    switch_times,
+    ramp_rate,
+    breakpoints,
+    table,
+    const,
+    mass,
+    gravity,
+    max_time,
+    rtol,
+    atol,
+    scale,
 ):
     """Integrate from t = 0 until the vertical toe force falls to zero (or max_time).
 
@@ -168,8 +192,7 @@ def integrate_to_takeoff(
     k = np.empty((7, n))
     y_new = np.empty(n)
     err = np.empty(n)
-    fz = rhs(terms, t, y, active, stim0, switch_times, ramp_rate, table, const, mass,
-             gravity, k1)
+    fz = rhs(terms, t, y, active, stim0, switch_times, ramp_rate, table, const, mass, gravity, k1)
     evals = 1
     h = 1e-4
     ib = 0
@@ -184,8 +207,9 @@ def integrate_to_takeoff(
         if t_end > max_time:
             t_end = max_time
         # the derivative at the segment's start, with its STIM
-        fz = rhs(terms, t, y, active, stim0, switch_times, ramp_rate, table, const, mass,
-                 gravity, k1)
+        fz = rhs(
+            terms, t, y, active, stim0, switch_times, ramp_rate, table, const, mass, gravity, k1
+        )
         evals += 1
         args = (active, stim0, switch_times, ramp_rate, table, const, mass, gravity)
         while t < t_end:

@@ -100,14 +100,28 @@ def _check_vector(values, n, name, low=None, high=None, strict_low=False) -> Non
 
 def _muscle_state_from_force(f_se, l_oi, table, const):
     """CE length, F_isom, F_PE and active state implied by tendon forces (arrays (6,))."""
-    l_se = np.array([physics.se_length(f, table[i, physics.LSE_SLACK], table[i, physics.KSE])
-                     for i, f in enumerate(f_se)])
+    l_se = np.array(
+        [
+            physics.se_length(f, table[i, physics.LSE_SLACK], table[i, physics.KSE])
+            for i, f in enumerate(f_se)
+        ]
+    )
     l_ce = l_oi - l_se
     lopt = table[:, physics.LCE_OPT]
-    f_isom = np.array([physics.force_length(l_ce[i] / lopt[i], table[i, physics.WIDTH],
-                                            const[physics.FISOM_MIN]) for i in range(N)])
-    f_pe = np.array([physics.pe_force(l_ce[i], lopt[i], const[physics.R_PE], table[i, physics.KPE])
-                     for i in range(N)])
+    f_isom = np.array(
+        [
+            physics.force_length(
+                l_ce[i] / lopt[i], table[i, physics.WIDTH], const[physics.FISOM_MIN]
+            )
+            for i in range(N)
+        ]
+    )
+    f_pe = np.array(
+        [
+            physics.pe_force(l_ce[i], lopt[i], const[physics.R_PE], table[i, physics.KPE])
+            for i in range(N)
+        ]
+    )
     q = (f_se - f_pe) / (table[:, physics.FMAX] * f_isom)
     return l_ce, f_isom, f_pe, q
 
@@ -164,8 +178,11 @@ def solve_equilibrium(
         method="SLSQP",
         bounds=[(0.0, 2.0)] * N,
         constraints=[
-            {"type": "eq", "fun": lambda e: a_mat @ (e * e) - rhs,
-             "jac": lambda e: a_mat * (2.0 * e)},
+            {
+                "type": "eq",
+                "fun": lambda e: a_mat @ (e * e) - rhs,
+                "jac": lambda e: a_mat * (2.0 * e),
+            },
             {"type": "ineq", "fun": q_bounds},
         ],
         options={"ftol": 1e-15, "maxiter": 1000},
@@ -186,9 +203,14 @@ def solve_equilibrium(
     q = np.clip(q, q0, 1.0 - 1e-12)
     lopt = table[:, physics.LCE_OPT]
     l_rel = l_ce / lopt
-    gamma = np.array([physics.calcium_for_active_state(q[i], l_rel[i], const[physics.ETA],
-                                                       const[physics.HATZE_K], const[physics.NU],
-                                                       q0) for i in range(N)])
+    gamma = np.array(
+        [
+            physics.calcium_for_active_state(
+                q[i], l_rel[i], const[physics.ETA], const[physics.HATZE_K], const[physics.NU], q0
+            )
+            for i in range(N)
+        ]
+    )
     stim0 = gamma / const[physics.HATZE_C]
     if np.any(stim0 > 1.0 + 1e-9):
         raise EquilibriumError(f"no static equilibrium in {where}: STIM0 would exceed 1")

@@ -45,8 +45,9 @@ class JumpOutcome:
 class DiagramEvaluator:
     """Apex heights from the model's Drake Diagram (built once, without loggers)."""
 
-    def __init__(self, model: Model, accuracy: float = DEFAULT_ACCURACY,
-                 max_time: float = DEFAULT_MAX_TIME) -> None:
+    def __init__(
+        self, model: Model, accuracy: float = DEFAULT_ACCURACY, max_time: float = DEFAULT_MAX_TIME
+    ) -> None:
         self.model = model
         self.jumper = build_jumper_diagram(model.parameters, log=False)
         self.context = self.jumper.diagram.CreateDefaultContext()
@@ -54,11 +55,17 @@ class DiagramEvaluator:
         configure_simulator(self.simulator, self.context, accuracy)
         self.max_time = max_time
 
-    def __call__(self, switch_times, initial_state: InitialState,
-                 ramp_rate: float = math.inf) -> JumpOutcome:
+    def __call__(
+        self, switch_times, initial_state: InitialState, ramp_rate: float = math.inf
+    ) -> JumpOutcome:
         took_off = advance_to_takeoff(
-            self.jumper, self.context, self.simulator, initial_state,
-            np.asarray(switch_times, float), ramp_rate, self.max_time,
+            self.jumper,
+            self.context,
+            self.simulator,
+            initial_state,
+            np.asarray(switch_times, float),
+            ramp_rate,
+            self.max_time,
         )
         plant = self.jumper.plant
         pc = plant.GetMyContextFromRoot(self.context)

@@ -331,7 +331,9 @@ def _parameters_from_dict(data: Any, source: str) -> ModelParameters:
     if data.get("segments"):
         seg_raw = _mapping(data["segments"], "segments")
         for seg, values in seg_raw.items():
-            values = _check_keys(values, f"segments.{seg}", required=(), optional=("mass", "inertia"))
+            values = _check_keys(
+                values, f"segments.{seg}", required=(), optional=("mass", "inertia")
+            )
             segments[str(seg)] = SegmentOverride(
                 **{k: _positive(v, f"segments.{seg}.{k}") for k, v in values.items()}
             )

@@ -68,7 +68,7 @@ class Model:
     @property
     def context(self):
         """The Model's root context (reused across simulations)."""
-        self.jumper
+        _ = self.jumper  # builds the Diagram and its context on first use
         return self._context
 
     @property

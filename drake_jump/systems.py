@@ -97,9 +97,10 @@ class MuscleTendonSystem(LeafSystem):
         - ce_power
 
     Continuous state (12): free calcium gamma of the six MTCs in units of its maximum
-    c, then their CE lengths in units of l_CE,opt; see :class:`MuscleStateView`. ``multibody_state`` is the plant's
-    [q; v] (8); ``generalized_force`` (4, N m) goes to the plant's applied generalized
-    force input: zero on the toe, ``-sum F_SE dl_OI/dx`` on ankle, knee and hip.
+    c, then their CE lengths in units of l_CE,opt; see :class:`MuscleStateView`.
+    ``multibody_state`` is the plant's [q; v] (8); ``generalized_force`` (4, N m)
+    goes to the plant's applied generalized force input: zero on the toe,
+    ``-sum F_SE dl_OI/dx`` on ankle, knee and hip.
     All per-MTC outputs have six entries in SI units; ``mtc_power`` = F_SE (-dl_OI/dt)
     and ``ce_power`` = F_CE (-dl_CE/dt), W, whose integrals are MTC and CE work.
     """
@@ -120,7 +121,9 @@ class MuscleTendonSystem(LeafSystem):
             {self.xc_ticket(), self.all_input_ports_ticket()},
         )
         self.DeclareVectorOutputPort(
-            "generalized_force", num_positions, self._calc_generalized_force,
+            "generalized_force",
+            num_positions,
+            self._calc_generalized_force,
             {self._cache.ticket()},
         )
         for port, column in (
@@ -136,11 +139,15 @@ class MuscleTendonSystem(LeafSystem):
                 port, N, self._column_output(column), {self._cache.ticket()}
             )
         self.DeclareVectorOutputPort(
-            "calcium", N, lambda c, o: o.SetFromVector(self.state(c).calcium),
+            "calcium",
+            N,
+            lambda c, o: o.SetFromVector(self.state(c).calcium),
             {self.xc_ticket()},
         )
         self.DeclareVectorOutputPort(
-            "ce_length", N, lambda c, o: o.SetFromVector(self.state(c).ce_length),
+            "ce_length",
+            N,
+            lambda c, o: o.SetFromVector(self.state(c).ce_length),
             {self.xc_ticket()},
         )
         self.DeclareVectorOutputPort("mtc_power", N, self._calc_mtc_power, {self._cache.ticket()})
@@ -171,8 +178,15 @@ class MuscleTendonSystem(LeafSystem):
         qv = self.get_input_port(1).Eval(context)
         nq = self._nq
         physics.evaluate_mtcs(
-            qv[1:nq], qv[nq + 1 : 2 * nq], x[:N] * self._c, x[N:] * self._lopt, stim,
-            self._table, self._const, ev.out, ev.torque,
+            qv[1:nq],
+            qv[nq + 1 : 2 * nq],
+            x[:N] * self._c,
+            x[N:] * self._lopt,
+            stim,
+            self._table,
+            self._const,
+            ev.out,
+            ev.torque,
         )
 
     def DoCalcTimeDerivatives(self, context, derivatives) -> None:

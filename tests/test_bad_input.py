@@ -152,8 +152,7 @@ def test_posture_without_equilibrium(model, capsys, tmp_path):
 def test_no_takeoff_before_time_limit(model, capsys):
     with pytest.raises(NoTakeoffError, match="no take-off within 0.2 s"):
         drake_jump.simulate(model, [0.3] * 6, max_time=0.2)
-    assert main(["simulate", "--switch-times", "0.3,0.3,0.3,0.3,0.3,0.3",
-                 "--max-time", "0.2"]) == 2
+    assert main(["simulate", "--switch-times", "0.3,0.3,0.3,0.3,0.3,0.3", "--max-time", "0.2"]) == 2
     assert "no take-off" in capsys.readouterr().err
 
 
@@ -186,7 +185,9 @@ def test_cli_prints_no_traceback():
     """The installed entry point: one line on stderr, exit status 2."""
     proc = subprocess.run(
         [sys.executable, "-m", "drake_jump.cli", "simulate", "--model", "/nonexistent.yaml"],
-        capture_output=True, text=True, timeout=120,
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr

@@ -57,9 +57,7 @@ def test_energy_balance_over_push_off(run_a):
     total_work = run_a.mtc_work[-1].sum()
     energy_change = run_a.total_energy[-1] - run_a.total_energy[0]
     assert abs(energy_change - total_work) < 0.005 * total_work
-    assert run_a.summary["energy_balance_residual_J"] == pytest.approx(
-        energy_change - total_work
-    )
+    assert run_a.summary["energy_balance_residual_J"] == pytest.approx(energy_change - total_work)
     # and all along the push-off, not only at its end
     residual = (run_a.total_energy - run_a.total_energy[0]) - run_a.mtc_work.sum(axis=1)
     assert np.abs(residual).max() < 0.005 * total_work

@@ -145,8 +145,11 @@ def test_hatze_dynamics_reach_analytic_steady_state():
     assert x.calcium == pytest.approx(c * stim, rel=1e-9)
     l_rel = x.ce_length / lopt
     act = p.activation
-    rho = act.calcium_sensitivity * (act.length_sensitivity_k - 1) * l_rel / (
-        act.length_sensitivity_k - l_rel
+    rho = (
+        act.calcium_sensitivity
+        * (act.length_sensitivity_k - 1)
+        * l_rel
+        / (act.length_sensitivity_k - l_rel)
     )
     pw = (rho * c * stim) ** act.hill_exponent
     expected_q = (act.min_active_state + pw) / (1 + pw)
@@ -160,7 +163,7 @@ def test_mtc_lengths_at_squat_posture():
     p = load_parameters("revised")
     table, _ = physics.pack(p)
     angles = geometry_angles(posture_to_positions(p.posture("squat")))
-    lengths = [physics.mtc_length(table[i, physics.COEF:], angles) for i in range(6)]
+    lengths = [physics.mtc_length(table[i, physics.COEF :], angles) for i in range(6)]
     assert lengths == pytest.approx([0.3127, 0.4501, 0.2848, 0.4272, 0.3661, 0.5030], abs=6e-5)
 
 
@@ -170,10 +173,12 @@ def test_moment_arms_by_finite_difference():
     angles = np.array([-1.2, 1.5, 1.9])
     grad = np.zeros(3)
     for i in range(6):
-        coefs = table[i, physics.COEF:]
+        coefs = table[i, physics.COEF :]
         physics.mtc_length_gradient(coefs, angles, grad)
         for j in range(3):
             d = np.zeros(3)
             d[j] = 1e-6
-            fd = (physics.mtc_length(coefs, angles + d) - physics.mtc_length(coefs, angles - d)) / 2e-6
+            fd = (
+                physics.mtc_length(coefs, angles + d) - physics.mtc_length(coefs, angles - d)
+            ) / 2e-6
             assert grad[j] == pytest.approx(fd, abs=1e-8)

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 import yaml
@@ -58,8 +56,9 @@ def test_squat_equilibrium(model, published_runs):
     assert init.tendon_force == pytest.approx(ref["tendon_force_N"], abs=0.5)
     gravity = model.gravity_generalized_forces(init.posture_phi)
     balance = ref["joint_moments_to_balance_Nm"]
-    assert -gravity[1:] == pytest.approx([balance["ankle"], balance["knee"], balance["hip"]],
-                                         abs=0.01)
+    assert -gravity[1:] == pytest.approx(
+        [balance["ankle"], balance["knee"], balance["hip"]], abs=0.01
+    )
 
 
 def test_apex_from_equilibrium_with_run_a_switch_times(model, published_runs, run_a_switch_times):
@@ -73,8 +72,7 @@ def test_compiled_path_agrees_with_the_diagram(model, run_a_switch_times, ramp_r
     """The compiled right-hand side is derived from the same plant: at tight accuracy
     both give the same apex to 0.01 mm (issue 3) and the same take-off time and work."""
     init = model.equilibrium()
-    diagram = drake_jump.simulate(model, run_a_switch_times, ramp_rate=ramp_rate,
-                                  accuracy=1e-7)
+    diagram = drake_jump.simulate(model, run_a_switch_times, ramp_rate=ramp_rate, accuracy=1e-7)
     fast = CompiledEvaluator(model).takeoff(run_a_switch_times, init, ramp_rate)
     assert fast.took_off
     assert fast.apex_height_m == pytest.approx(diagram.summary["apex_height_m"], abs=1e-5)

@@ -12,13 +12,36 @@ from drake_jump.cli import main
 from drake_jump.params import JOINT_NAMES, MUSCLE_NAMES
 
 SUMMARY_KEYS = {
-    "apex_height_m", "initial_cm_height_m", "takeoff_time_s", "takeoff_cm_height_m",
-    "takeoff_vertical_velocity_m_s", "takeoff_horizontal_velocity_m_s", "peak_vertical_grf_N",
-    "mtc_work_J", "ce_work_J", "total_mtc_work_J", "efficacy_ratio", "takeoff_joint_angles_deg",
-    "switch_times_s", "stim0", "model", "version",
+    "apex_height_m",
+    "initial_cm_height_m",
+    "takeoff_time_s",
+    "takeoff_cm_height_m",
+    "takeoff_vertical_velocity_m_s",
+    "takeoff_horizontal_velocity_m_s",
+    "peak_vertical_grf_N",
+    "mtc_work_J",
+    "ce_work_J",
+    "total_mtc_work_J",
+    "efficacy_ratio",
+    "takeoff_joint_angles_deg",
+    "switch_times_s",
+    "stim0",
+    "model",
+    "version",
 }
-PER_MTC_SERIES = ("stim", "gamma", "active_state", "ce_length", "ce_velocity", "ce_force",
-                  "se_force", "pe_force", "mtc_length", "mtc_work", "ce_work")
+PER_MTC_SERIES = (
+    "stim",
+    "gamma",
+    "active_state",
+    "ce_length",
+    "ce_velocity",
+    "ce_force",
+    "se_force",
+    "pe_force",
+    "mtc_length",
+    "mtc_work",
+    "ce_work",
+)
 
 
 def test_result_time_series(run_a):
@@ -26,9 +49,14 @@ def test_result_time_series(run_a):
     assert n > 100 and np.all(np.diff(run_a.time) > 0)
     for name in PER_MTC_SERIES:
         assert getattr(run_a, name).shape == (n, 6), name
-    for name, width in (("segment_angles", 4), ("segment_angular_velocities", 4),
-                        ("cm_position", 2), ("cm_velocity", 2), ("ground_reaction_force", 2),
-                        ("joint_angles", 3)):
+    for name, width in (
+        ("segment_angles", 4),
+        ("segment_angular_velocities", 4),
+        ("cm_position", 2),
+        ("cm_velocity", 2),
+        ("ground_reaction_force", 2),
+        ("joint_angles", 3),
+    ):
         assert getattr(run_a, name).shape == (n, width), name
     # F_SE = F_CE + F_PE (massless muscle)
     np.testing.assert_allclose(run_a.se_force, run_a.ce_force + run_a.pe_force)
@@ -57,10 +85,12 @@ def test_repeated_simulations_reuse_one_diagram(model, run_a_switch_times):
     third = drake_jump.simulate(model, run_a_switch_times)
     assert model.jumper.diagram is diagram
     # from an equilibrium start only differences of switch times matter
-    assert second.summary["apex_height_m"] == pytest.approx(first.summary["apex_height_m"],
-                                                            abs=2e-5)
+    assert second.summary["apex_height_m"] == pytest.approx(
+        first.summary["apex_height_m"], abs=2e-5
+    )
     assert second.summary["takeoff_time_s"] == pytest.approx(
-        first.summary["takeoff_time_s"] + 0.01, abs=1e-4)
+        first.summary["takeoff_time_s"] + 0.01, abs=1e-4
+    )
     # a re-run does not depend on what ran before
     assert third.summary["apex_height_m"] == first.summary["apex_height_m"]
 
@@ -71,7 +101,8 @@ def test_ramp_is_slower_than_bang_bang(model, run_a_switch_times):
     i = 2  # VAS: STIM rises at 5 /s after its switch
     k = np.searchsorted(ramp.time, run_a_switch_times[i] + 0.1)
     assert ramp.stim[k, i] == pytest.approx(
-        ramp.initial_state.stim0[i] + 5.0 * (ramp.time[k] - run_a_switch_times[i]))
+        ramp.initial_state.stim0[i] + 5.0 * (ramp.time[k] - run_a_switch_times[i])
+    )
     end = run_a_switch_times[i] + (1.0 - ramp.initial_state.stim0[i]) / 5.0
     assert np.all(ramp.stim[ramp.time >= end, i] == 1.0)
     # a slower rise of STIM gives a slower rise of force: lower peak GRF
@@ -87,8 +118,7 @@ def test_original_set_runs(published_runs):
 
 
 def test_cli_json(capsys, tmp_path):
-    assert main(["simulate", "--initial-state", "sdf/run_a_initial_state.yaml",
-                 "--json", "-"]) == 0
+    assert main(["simulate", "--initial-state", "sdf/run_a_initial_state.yaml", "--json", "-"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert SUMMARY_KEYS <= set(data)
     assert data["apex_height_m"] == pytest.approx(1.4330, abs=1e-3)

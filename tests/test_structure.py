@@ -13,8 +13,15 @@ def _ports(system, kind):
 
 def test_subsystem_names(model):
     names = {s.get_name() for s in model.jumper.diagram.GetSystems()}
-    expected = {"plant", "scene_graph", "muscles", "controller", "ground_reaction",
-                "mtc_work", "ce_work"} | {f"log_{p}" for p in LOGGED_MUSCLE_PORTS}
+    expected = {
+        "plant",
+        "scene_graph",
+        "muscles",
+        "controller",
+        "ground_reaction",
+        "mtc_work",
+        "ce_work",
+    } | {f"log_{p}" for p in LOGGED_MUSCLE_PORTS}
     assert expected <= names
 
 
@@ -22,9 +29,18 @@ def test_muscle_ports_and_state(model):
     muscles = model.jumper.muscles
     assert _ports(muscles, "in") == [("stimulation", 6), ("multibody_state", 8)]
     assert _ports(muscles, "out") == [
-        ("generalized_force", 4), ("tendon_force", 6), ("ce_force", 6), ("pe_force", 6),
-        ("active_state", 6), ("ce_velocity", 6), ("mtc_length", 6), ("mtc_velocity", 6),
-        ("calcium", 6), ("ce_length", 6), ("mtc_power", 6), ("ce_power", 6),
+        ("generalized_force", 4),
+        ("tendon_force", 6),
+        ("ce_force", 6),
+        ("pe_force", 6),
+        ("active_state", 6),
+        ("ce_velocity", 6),
+        ("mtc_length", 6),
+        ("mtc_velocity", 6),
+        ("calcium", 6),
+        ("ce_length", 6),
+        ("mtc_power", 6),
+        ("ce_power", 6),
     ]
     context = muscles.CreateDefaultContext()
     assert context.num_continuous_states() == 12
@@ -38,7 +54,8 @@ def test_controller_and_ground_reaction_ports(model):
     # switch_times, ramp_rate, initial_stimulation, switched
     assert j.controller.CreateDefaultContext().num_numeric_parameter_groups() == 4
     assert _ports(j.ground_reaction, "in") == [
-        ("multibody_state", 8), ("generalized_acceleration", 4),
+        ("multibody_state", 8),
+        ("generalized_acceleration", 4),
     ]
     assert _ports(j.ground_reaction, "out") == [("ground_reaction_force", 2)]
 
@@ -46,7 +63,10 @@ def test_controller_and_ground_reaction_ports(model):
 def test_plant_and_diagram_state(model):
     plant = model.jumper.plant
     assert [plant.get_joint(i).name() for i in plant.GetJointIndices()] == [
-        "toe", "ankle", "knee", "hip",
+        "toe",
+        "ankle",
+        "knee",
+        "hip",
     ]
     assert plant.num_positions() == 4 and plant.num_velocities() == 4
     assert plant.num_actuators() == 0  # muscles act through the generalized-force port
@@ -56,6 +76,10 @@ def test_plant_and_diagram_state(model):
 
 def test_loggers_cover_the_analysis_quantities(model):
     assert set(model.jumper.loggers) == {
-        "multibody_state", "stimulation", "ground_reaction_force", "mtc_work", "ce_work",
+        "multibody_state",
+        "stimulation",
+        "ground_reaction_force",
+        "mtc_work",
+        "ce_work",
         *LOGGED_MUSCLE_PORTS,
     }

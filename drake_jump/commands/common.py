@@ -24,26 +24,37 @@ PUBLISHED_RUN_A_SWITCH_TIMES = (0.111, 0.109, 0.098, 0.101, 0.096, 0.088)
 def add_model_arguments(parser: argparse.ArgumentParser) -> None:
     """--model, --posture, --initial-state, --ramp-rate."""
     parser.add_argument(
-        "--model", default="revised", metavar="NAME|PATH",
+        "--model",
+        default="revised",
+        metavar="NAME|PATH",
         help="parameter set: revised (default), original, or a YAML file in the same schema",
     )
     parser.add_argument(
-        "--posture", default=None, metavar="NAME",
+        "--posture",
+        default=None,
+        metavar="NAME",
         help="named start posture of the parameter set (default: its default posture)",
     )
     parser.add_argument(
-        "--initial-state", default=None, metavar="FILE",
+        "--initial-state",
+        default=None,
+        metavar="FILE",
         help="YAML with posture_phi, stim0, lce_rel0, gamma0 (default: equilibrium of the posture)",
     )
     parser.add_argument(
-        "--ramp-rate", default="inf", metavar="R|inf", type=parse_ramp_rate,
+        "--ramp-rate",
+        default="inf",
+        metavar="R|inf",
+        type=parse_ramp_rate,
         help="STIM rise rate after the switch, 1/s (default inf: instant)",
     )
 
 
 def add_json_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "--json", default=None, metavar="PATH|-",
+        "--json",
+        default=None,
+        metavar="PATH|-",
         help="write the result as JSON to PATH, or to standard output with -",
     )
 
@@ -69,9 +80,13 @@ def parse_switch_times(text: str) -> list[float]:
         try:
             v = float(p)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"switch time of {name}: {p!r} is not a number") from None
+            raise argparse.ArgumentTypeError(
+                f"switch time of {name}: {p!r} is not a number"
+            ) from None
         if not math.isfinite(v) or v < 0:
-            raise argparse.ArgumentTypeError(f"switch time of {name}: must be finite and >= 0, got {p}")
+            raise argparse.ArgumentTypeError(
+                f"switch time of {name}: must be finite and >= 0, got {p}"
+            )
         values.append(v)
     return values
 
@@ -135,23 +150,28 @@ def emit_json(data: Any, destination: str | None) -> None:
 def format_summary(summary: dict[str, Any]) -> str:
     """A readable multi-line summary of a jump."""
     s = summary
+    angles = ", ".join(f"{k} {v:.1f} deg" for k, v in s["takeoff_joint_angles_deg"].items())
+    velocity = (
+        f"({s['takeoff_horizontal_velocity_m_s']:+.3f}, {s['takeoff_vertical_velocity_m_s']:+.4f})"
+    )
+
+    def row(label: str, key: str, fmt: str) -> str:
+        return f"{label:20s}" + "".join(format(s[key][m], fmt) for m in MUSCLE_NAMES)
+
     lines = [
         f"model {s['model']}  (drake_jump {s['version']})",
-        f"apex height         {s['apex_height_m']:.4f} m   (initial CM {s['initial_cm_height_m']:.4f} m, "
-        f"rise {s['rise_m']:.4f} m)",
-        f"take-off            t = {s['takeoff_time_s']:.4f} s, CM {s['takeoff_cm_height_m']:.4f} m, "
-        f"v = ({s['takeoff_horizontal_velocity_m_s']:+.3f}, {s['takeoff_vertical_velocity_m_s']:+.4f}) m/s",
-        "take-off angles     " + ", ".join(
-            f"{k} {v:.1f} deg" for k, v in s["takeoff_joint_angles_deg"].items()
-        ),
-        f"peak vertical GRF   {s['peak_vertical_grf_N']:.0f} N ({s['peak_vertical_grf_body_weights']:.2f} BW)",
-        "                    " + "".join(f"{m:>8}" for m in MUSCLE_NAMES) + "   total",
-        "switch time (s)     " + "".join(f"{s['switch_times_s'][m]:8.4f}" for m in MUSCLE_NAMES),
-        "STIM0               " + "".join(f"{s['stim0'][m]:8.4f}" for m in MUSCLE_NAMES),
-        "MTC work (J)        " + "".join(f"{s['mtc_work_J'][m]:8.2f}" for m in MUSCLE_NAMES)
-        + f"{s['total_mtc_work_J']:8.2f}",
-        "CE work (J)         " + "".join(f"{s['ce_work_J'][m]:8.2f}" for m in MUSCLE_NAMES)
-        + f"{sum(s['ce_work_J'].values()):8.2f}",
+        f"apex height         {s['apex_height_m']:.4f} m   "
+        f"(initial CM {s['initial_cm_height_m']:.4f} m, rise {s['rise_m']:.4f} m)",
+        f"take-off            t = {s['takeoff_time_s']:.4f} s, "
+        f"CM {s['takeoff_cm_height_m']:.4f} m, v = {velocity} m/s",
+        f"take-off angles     {angles}",
+        f"peak vertical GRF   {s['peak_vertical_grf_N']:.0f} N "
+        f"({s['peak_vertical_grf_body_weights']:.2f} BW)",
+        " " * 20 + "".join(f"{m:>8}" for m in MUSCLE_NAMES) + "   total",
+        row("switch time (s)", "switch_times_s", "8.4f"),
+        row("STIM0", "stim0", "8.4f"),
+        row("MTC work (J)", "mtc_work_J", "8.2f") + f"{s['total_mtc_work_J']:8.2f}",
+        row("CE work (J)", "ce_work_J", "8.2f") + f"{sum(s['ce_work_J'].values()):8.2f}",
         f"efficacy ratio      {s['efficacy_ratio']:.4f}   (energy balance residual "
         f"{s['energy_balance_residual_J']:.2g} J)",
     ]

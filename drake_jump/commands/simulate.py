@@ -23,7 +23,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     add_model_arguments(p)
     p.add_argument(
-        "--switch-times", type=parse_switch_times, default=list(PUBLISHED_RUN_A_SWITCH_TIMES),
+        "--switch-times",
+        type=parse_switch_times,
+        default=list(PUBLISHED_RUN_A_SWITCH_TIMES),
         metavar="T_SOL,T_GAS,T_VAS,T_RF,T_GLU,T_HAM",
         help="switch time of each MTC, s (default: those of the published run A)",
     )
