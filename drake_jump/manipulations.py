@@ -733,6 +733,10 @@ def one_leg(parameters: ModelParameters) -> ModelParameters:
     in the revised set, close to the inertia of a 13 kg, 0.9 m rod about its centre,
     i.e. of the carried leg about its own CM.) Masses and inertias are read from the
     plant, so earlier overrides are respected.
+
+    The heavier HAT moves the whole-body CM: in the revised squat it ends 6 mm in front
+    of the toe, so that posture is no longer balanced on the toe hinge; combine with
+    ``posture:depth=1`` for the squat re-balanced with the one-leg masses.
     """
     props = segment_mass_properties(parameters)
     segments = dict(parameters.segments)

@@ -536,3 +536,66 @@ def test_normalised_strings_read_back(base):
     for text, norm in zip(texts, normal, strict=True):
         assert parse_manipulation(norm) == parse_manipulation(text)
         assert parse_manipulation(norm).text == norm
+
+
+# ------------------------------------------------------------------ command line
+
+
+def run_cli(capsys, *argv):
+    from drake_jump.cli import main
+
+    status = main(["simulate", *argv])
+    out = capsys.readouterr()
+    return status, out.out, out.err
+
+
+def test_cli_records_and_applies_manipulations(base, capsys):
+    import json
+
+    status, out, _ = run_cli(
+        capsys,
+        "--manipulation",
+        "strengthen:RF,VAS:1.2",
+        "--manipulation",
+        "ramp-rate:30",
+        "--json",
+        "-",
+    )
+    assert status == 0
+    record = json.loads(out)
+    assert record["manipulations"] == ["strengthen:VAS,RF:1.2", "ramp-rate:30"]
+    assert record["provenance"]["manipulations"] == record["manipulations"]
+    assert record["ramp_rate_per_s"] == 30.0
+    expected = apply_manipulations(base, ["strengthen:VAS,RF:1.2"]).parameters.to_dict()
+    assert record["parameters"]["muscles"] == expected["muscles"]
+
+
+def test_cli_posture_option_is_the_start_posture_of_the_manipulations(base, capsys):
+    import json
+
+    status, out, _ = run_cli(
+        capsys, "--posture", "original", "--manipulation", "monoarticular-gas", "--json", "-"
+    )
+    assert status == 0
+    record = json.loads(out)
+    expected = apply_manipulations(base, ["posture:original", "monoarticular-gas"])
+    assert record["parameters"]["muscles"]["GAS"] == expected.parameters.to_dict()["muscles"]["GAS"]
+    assert record["initial_state"]["posture_phi"] == list(base.posture("original"))
+
+
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [
+        (["--manipulation", "strengthen:VASX:1.2"], "unknown muscle 'VASX'"),
+        (["--posture", "original", "--manipulation", "posture:squat"], "not both"),
+        (["--ramp-rate", "10", "--manipulation", "ramp-rate:20"], "not both"),
+        (
+            ["--initial-state", "sdf/run_a_initial_state.yaml", "--manipulation", "posture:squat"],
+            "--initial-state has its own posture",
+        ),
+    ],
+)
+def test_cli_manipulation_errors_are_one_line(capsys, argv, expected):
+    status, out, err = run_cli(capsys, *argv)
+    assert status == 2
+    assert err.count("\n") == 1 and expected in err

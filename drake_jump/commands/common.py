@@ -50,6 +50,53 @@ def add_model_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def add_manipulation_argument(parser: argparse.ArgumentParser) -> None:
+    """--manipulation TEXT (repeatable): the strings of :mod:`drake_jump.manipulations`."""
+    parser.add_argument(
+        "--manipulation",
+        action="append",
+        default=[],
+        metavar="TEXT",
+        help="manipulate the model, repeatable, applied to a copy and recorded: "
+        "strengthen:MUSCLES:F, tendon-compliance:MUSCLES:F, monoarticular-gas, "
+        "posture:NAME|P1,P2,P3,P4|depth=D, ramp-rate:R, one-leg, set:PATH=VALUE, "
+        "scale:PATH=F (MUSCLES: e.g. VAS,RF or ALL)",
+    )
+
+
+def manipulated_model(args: argparse.Namespace):
+    """(Model, start posture, ramp rate) from --model, --manipulation, --posture, --ramp-rate.
+
+    ``--posture NAME`` with manipulations counts as ``posture:NAME`` (so that
+    ``monoarticular-gas`` freezes GAS at the actual start posture); a posture or ramp
+    rate given both ways is an InputError, as is a posture manipulation together with
+    --initial-state (which has its own posture).
+    """
+    from drake_jump.manipulations import apply_manipulations, normalise_manipulations
+    from drake_jump.params import load_parameters
+    from drake_jump.simulation import Model
+
+    strings = list(getattr(args, "manipulation", None) or [])
+    parameters = load_parameters(args.model)
+    if not strings:
+        return Model(parameters), args.posture, args.ramp_rate
+    kinds = [s.split(":", 1)[0] for s in normalise_manipulations(strings)]
+    if args.posture is not None:
+        if "posture" in kinds:
+            raise InputError("give the start posture by --posture or by posture:, not both")
+        strings.insert(0, f"posture:{args.posture}")
+        kinds.insert(0, "posture")
+    if getattr(args, "initial_state", None) is not None and "posture" in kinds:
+        raise InputError("--initial-state has its own posture: drop the posture manipulation")
+    applied = apply_manipulations(parameters, strings)
+    ramp_rate = args.ramp_rate
+    if "ramp-rate" in kinds:
+        if math.isfinite(args.ramp_rate):
+            raise InputError("give the ramp rate by --ramp-rate or by ramp-rate:, not both")
+        ramp_rate = applied.settings.ramp_rate
+    return applied.model(), applied.settings.posture_name, ramp_rate
+
+
 def add_json_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--json",
@@ -175,4 +222,6 @@ def format_summary(summary: dict[str, Any]) -> str:
         f"efficacy ratio      {s['efficacy_ratio']:.4f}   (energy balance residual "
         f"{s['energy_balance_residual_J']:.2g} J)",
     ]
+    if s.get("manipulations"):
+        lines.insert(1, f"manipulations       {', '.join(s['manipulations'])}")
     return "\n".join(lines)

@@ -7,10 +7,12 @@ import argparse
 from drake_jump.commands.common import (
     PUBLISHED_RUN_A_SWITCH_TIMES,
     add_json_argument,
+    add_manipulation_argument,
     add_model_arguments,
     emit_json,
     format_summary,
     load_initial_state,
+    manipulated_model,
     parse_switch_times,
 )
 
@@ -22,6 +24,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Simulate one squat jump from rest to take-off on the Drake Diagram.",
     )
     add_model_arguments(p)
+    add_manipulation_argument(p)
     p.add_argument(
         "--switch-times",
         type=parse_switch_times,
@@ -35,16 +38,16 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from drake_jump.simulation import load_model, simulate
+    from drake_jump.simulation import simulate
 
     initial_state = load_initial_state(args.initial_state)
-    model = load_model(args.model)
+    model, posture, ramp_rate = manipulated_model(args)
     result = simulate(
         model,
         args.switch_times,
         initial_state=initial_state,
-        ramp_rate=args.ramp_rate,
-        posture=args.posture,
+        ramp_rate=ramp_rate,
+        posture=posture,
         max_time=args.max_time,
     )
     if args.json is not None:
