@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, Role
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Integrator, VectorLogSink
 
@@ -98,3 +99,38 @@ def build_jumper_diagram(params: ModelParameters, log: bool = True) -> JumperDia
     return JumperDiagram(
         diagram, skeleton, muscles, controller, ground, mtc_work, ce_work, loggers
     )
+
+
+@dataclass
+class ReplayDiagram:
+    """A Diagram that shows recorded states: the skeleton, its SceneGraph and a visualizer."""
+
+    diagram: Diagram
+    skeleton: Skeleton
+    visualizer: MeshcatVisualizer
+
+    @property
+    def plant(self):
+        return self.skeleton.plant
+
+
+def build_replay_diagram(
+    params: ModelParameters, meshcat: Meshcat, publish_period: float = 1.0 / 64.0
+) -> ReplayDiagram:
+    """The skeleton of ``params`` (from the SDF, with its visual geometry) and a
+    MeshcatVisualizer of its illustration geometry on ``meshcat``.
+
+    No muscles and no dynamics: a replay sets the plant's positions from a recorded
+    result and publishes (see :func:`drake_jump.figures.write_replay`). The plant's
+    applied-force input is left unconnected (the plant has no actuators).
+    """
+    builder = DiagramBuilder()
+    skeleton = add_skeleton(builder, params)
+    vis_params = MeshcatVisualizerParams()
+    vis_params.role = Role.kIllustration
+    vis_params.publish_period = publish_period
+    visualizer = MeshcatVisualizer.AddToBuilder(builder, skeleton.scene_graph, meshcat, vis_params)
+    visualizer.set_name("meshcat_visualizer")
+    diagram = builder.Build()
+    diagram.set_name("jumper_replay")
+    return ReplayDiagram(diagram, skeleton, visualizer)
