@@ -510,7 +510,7 @@ def write_report(
         name: model_for(r, None if models is None else models.get(name)) for name, r in runs.items()
     }
     analyses = {name: analyse(r, models[name]) for name, r in runs.items()}
-    out = Path(out_dir)
+    out = Path(out_dir).resolve()  # "." or "a/.." name a folder with a parent too
     _prepare_destination(out)
     tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.tmp-"))
     umask = os.umask(0)
