@@ -1,0 +1,545 @@
+"""Optimal control (drake_jump.optimize, drake_jump.parallel): decision variables, back
+ends, parallel evaluation (process pool, Dask), checkpoints and resume, bad input.
+
+Budgets are small (a few generations of 8) so the module stays quick; the acceptance
+runs (default settings, three seeds) are in benchmarks/bench_optimize.py.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import pickle
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+import drake_jump.optimize as opt
+from drake_jump.cli import main
+from drake_jump.errors import InputError
+from drake_jump.optimize import (
+    CheckpointError,
+    CmaesSettings,
+    NloptSettings,
+    OptimizerSettings,
+    SwitchTimeProblem,
+    SwitchTimeVariables,
+    optimize,
+    read_checkpoint,
+    result_record,
+)
+from drake_jump.parallel import EvaluationSpec, PopulationEvaluator, SchedulerError
+from drake_jump.params import MUSCLE_NAMES
+
+SMALL = OptimizerSettings(seed=3, max_evaluations=40, cmaes=CmaesSettings(popsize=8))
+"""Five generations of eight."""
+PARALLEL = OptimizerSettings(seed=3, max_evaluations=8,
+                             cmaes=CmaesSettings(popsize=4, sigma0=0.25))
+"""Two generations of four, close to the start (cheap jumps on the Diagram engine)."""
+LONG_BUDGET = 400
+"""Evaluations of the kill/resume runs: long enough to kill one mid-run."""
+UNREACHABLE = "tcp://127.0.0.1:9"
+"""The discard port: nothing listens there."""
+
+
+def long_settings() -> OptimizerSettings:
+    """What the CLI builds from LONG_CLI."""
+    return OptimizerSettings(
+        seed=5, max_evaluations=LONG_BUDGET,
+        cmaes=CmaesSettings(popsize=8, tolfun_m=0.0, stall_tol_m=0.0),
+    )
+
+
+LONG_CLI = ["--popsize", "8", "--tolfun", "0", "--seed", "5",
+            "--max-evaluations", str(LONG_BUDGET), "--no-progress"]
+
+
+@pytest.fixture(scope="module")
+def problem(model) -> SwitchTimeProblem:
+    return SwitchTimeProblem.create(model)
+
+
+@pytest.fixture(scope="module")
+def diagram_problem(model) -> SwitchTimeProblem:
+    """The parallel machinery does not depend on the engine; the Diagram's has no
+    per-process compilation, which keeps the worker start-up of these tests short."""
+    return SwitchTimeProblem.create(model, engine="diagram")
+
+
+@pytest.fixture(scope="module")
+def parallel_reference(diagram_problem) -> opt.OptimizationResult:
+    return optimize(diagram_problem, PARALLEL)
+
+
+@pytest.fixture(scope="module")
+def small_run(problem) -> opt.OptimizationResult:
+    return optimize(problem, SMALL)
+
+
+@pytest.fixture(scope="module")
+def long_run(problem) -> opt.OptimizationResult:
+    return optimize(problem, long_settings())
+
+
+@contextlib.contextmanager
+def restored_environment():
+    """Undo what LocalCluster does to this process's environment (OMP_NUM_THREADS=1 and
+    friends, inherited by later subprocesses: BLAS threads change scipy's last digits)."""
+    before = dict(os.environ)
+    try:
+        yield
+    finally:
+        for key in set(os.environ) - set(before):
+            del os.environ[key]
+        for key, value in before.items():
+            if os.environ.get(key) != value:
+                os.environ[key] = value
+
+
+def same_run(a: opt.OptimizationResult, b: opt.OptimizationResult) -> None:
+    """The two runs took the same path to the same result (wall times aside)."""
+    assert np.array_equal(a.switch_times_s, b.switch_times_s)
+    assert a.apex_height_m == b.apex_height_m
+    assert a.evaluations == b.evaluations
+    assert a.generations == b.generations
+    for key in ("best_apex_m", "generation_best_apex_m", "evaluations"):
+        assert [h[key] for h in a.history] == [h[key] for h in b.history]
+
+
+# ----------------------------------------------------------------------------- variables
+
+
+def test_variables_fix_the_reference_and_round_trip():
+    v = SwitchTimeVariables.create(
+        initial_switch_times=[0.11, 0.109, 0.098, 0.101, 0.096, 0.088],
+        reference_muscle="VAS", bounds={"GAS": (0.05, 0.3)},
+    )
+    assert v.names == ("SOL", "GAS", "RF", "GLU", "HAM")
+    assert v.reference_time_s == 0.098
+    assert (v.lower[1], v.upper[1]) == (0.05, 0.3)
+    x = np.array([0.2, 0.21, 0.22, 0.23, 0.24])
+    ts = v.switch_times(x)
+    assert ts[MUSCLE_NAMES.index("VAS")] == 0.098
+    assert np.array_equal(v.decision_vector(ts), x)
+
+
+def test_result_does_not_depend_on_the_reference_time(model, small_run):
+    """Only differences matter: every candidate is simulated with its first switch at
+    t = 0, so moving the reference (and the bounds) by a constant changes nothing."""
+    shift = 0.1
+    v = SwitchTimeVariables.create(
+        initial_switch_times=[t + shift for t in opt.PUBLISHED_RUN_A_SWITCH_TIMES],
+        lower_s=opt.DEFAULT_LOWER_S + shift, upper_s=opt.DEFAULT_UPPER_S + shift,
+    )
+    assert v.reference_time_s == pytest.approx(0.088 + shift)
+    shifted = optimize(SwitchTimeProblem.create(model, variables=v), SMALL)
+    assert small_run.switch_times_s.min() == 0.0
+    np.testing.assert_allclose(shifted.switch_times_s, small_run.switch_times_s, atol=1e-12)
+    # the same candidates to 1e-12 s; their apexes differ by the integrator's noise, whose
+    # step sequence reacts to differences of rounding (the objective is smooth to ~1e-6 m)
+    assert shifted.apex_height_m == pytest.approx(small_run.apex_height_m, abs=1e-6)
+
+
+# ----------------------------------------------------------------------------- back ends
+
+
+def test_cmaes_improves_and_is_reproducible(problem, small_run):
+    start = PopulationEvaluator(problem.spec())(
+        problem.variables.simulated_switch_times(problem.variables.initial)
+    )[0]
+    assert small_run.apex_height_m > start.apex_height_m
+    assert small_run.evaluations == 40 and small_run.generations == 5
+    assert small_run.status == "budget"
+    bests = [h["best_apex_m"] for h in small_run.history]
+    assert bests == sorted(bests)
+    v = problem.variables
+    x = small_run.decision_vector_s
+    assert np.all(x >= v.lower) and np.all(x <= v.upper)
+    assert np.array_equal(v.simulated_switch_times(x), small_run.switch_times_s)
+    assert small_run.switch_times_s.min() == 0.0
+    same_run(small_run, optimize(problem, SMALL))
+    other = optimize(problem, OptimizerSettings(seed=4, max_evaluations=40,
+                                                cmaes=CmaesSettings(popsize=8)))
+    assert not np.array_equal(other.switch_times_s, small_run.switch_times_s)
+
+
+def test_nlopt_through_mathematical_program(problem):
+    """NLopt calls the cost with AutoDiff arrays even without gradients; a cost that
+    mishandled them would end in NLopt's failure with a NaN solution."""
+    start = PopulationEvaluator(problem.spec())(
+        problem.variables.simulated_switch_times(problem.variables.initial)
+    )[0]
+    r = optimize(problem, OptimizerSettings(method="nlopt", max_evaluations=30))
+    assert r.stop_reason["nlopt"] == "max_eval reached"
+    assert r.evaluations == 30
+    assert math.isfinite(r.apex_height_m) and r.apex_height_m > start.apex_height_m
+    assert r.history[-1]["evaluations"] == 30
+
+
+def test_cmaes_then_nlopt_polish(problem, small_run):
+    stall = CmaesSettings(popsize=8, stall_tol_m=1e-3, stall_generations=2)
+    r = optimize(problem, OptimizerSettings(method="cmaes+nlopt", seed=3, max_evaluations=80,
+                                            cmaes=stall))
+    phases = [h["phase"] for h in r.history]
+    assert "stalled" in r.stop_reason and "nlopt" in r.stop_reason
+    assert "cmaes" in phases and phases[-1] == "nlopt"
+    cmaes_best = max(h["best_apex_m"] for h in r.history if h["phase"] == "cmaes")
+    assert r.apex_height_m >= cmaes_best
+    assert r.evaluations <= 80
+
+
+# ----------------------------------------------------------------------------- parallel
+
+
+def test_process_pool_gives_the_in_process_result(diagram_problem, parallel_reference):
+    pooled = optimize(diagram_problem, PARALLEL, workers=2)
+    assert pooled.backend == "process pool (2 workers)"
+    same_run(parallel_reference, pooled)
+
+
+def test_dask_local_cluster_gives_the_in_process_result(diagram_problem, parallel_reference):
+    distributed = pytest.importorskip("distributed")
+    with restored_environment(), distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
+        with distributed.Client(cluster) as client:
+            on_client = optimize(diagram_problem, PARALLEL, scheduler=client)
+        on_address = optimize(diagram_problem, PARALLEL, scheduler=cluster.scheduler_address)
+    assert on_address.backend.startswith("dask")
+    same_run(parallel_reference, on_client)
+    same_run(parallel_reference, on_address)
+
+
+def test_chunks_are_about_popsize_over_workers(problem):
+    """One task per worker and generation, not one per candidate."""
+
+    class Recorder:
+        def __init__(self):
+            self.calls = []
+
+        def map(self, fn, *iterables):
+            chunks = list(zip(*iterables, strict=True))
+            self.calls.append([len(c[1]) for c in chunks])
+            return [fn(*c) for c in chunks]
+
+    rec = Recorder()
+    ev = PopulationEvaluator(problem.spec(), executor=rec, n_chunks=3)
+    population = np.tile(problem.variables.simulated_switch_times(problem.variables.initial),
+                         (8, 1))
+    ev(population)
+    assert rec.calls == [[3, 2, 3]]
+
+
+# ----------------------------------------------------------------------------- checkpoints
+
+
+def test_checkpoint_after_every_generation(problem, small_run, tmp_path):
+    path = tmp_path / "run.ckpt"
+    seen = []
+
+    def check(entry):  # called once the generation is checkpointed
+        state = read_checkpoint(path)["state"]
+        seen.append((entry["generation"], state["generations"], state["evaluations"]))
+
+    r = optimize(problem, SMALL, checkpoint=path, callback=check)
+    assert seen == [(g, g, 8 * g) for g in range(1, 6)]
+    assert read_checkpoint(path)["state"]["phase"] == "done"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.ckpt"]  # no temporary left
+    same_run(small_run, r)
+    # resuming a finished run returns its result without evaluating anything
+    again = optimize(problem, SMALL, checkpoint=path, resume=True)
+    same_run(small_run, again)
+    assert again.resumed
+
+
+def test_interrupt_then_resume_gives_the_uninterrupted_result(problem, small_run, tmp_path):
+    path = tmp_path / "run.ckpt"
+
+    def interrupt(entry):
+        if entry["generation"] == 3:
+            raise KeyboardInterrupt
+
+    r = optimize(problem, SMALL, checkpoint=path, callback=interrupt)
+    assert r.status == "interrupted"
+    assert r.evaluations == 24 and math.isfinite(r.apex_height_m)
+    assert read_checkpoint(path)["state"]["generations"] == 3
+    same_run(small_run, optimize(problem, SMALL, checkpoint=path, resume=True))
+
+
+def test_resume_starts_from_the_checkpointed_equilibrium(model, problem, small_run, tmp_path):
+    """A solved equilibrium may differ in its last digits between processes (BLAS
+    threads); a resumed run must start from the first session's state, to the bit."""
+    path = tmp_path / "run.ckpt"
+
+    def interrupt(entry):
+        if entry["generation"] == 2:
+            raise KeyboardInterrupt
+
+    optimize(problem, SMALL, checkpoint=path, callback=interrupt)
+    init = problem.initial_state
+
+    def nudged(factor):
+        state = replace(init, gamma0=tuple(g * factor for g in init.gamma0))
+        return replace(problem, initial_state=state)
+
+    resumed = optimize(nudged(1 + 1e-9), SMALL, checkpoint=path, resume=True)
+    assert resumed.problem.initial_state == init
+    same_run(small_run, resumed)
+    with pytest.raises(CheckpointError, match="gamma0 differs"):
+        optimize(nudged(1 + 1e-3), SMALL, checkpoint=path, resume=True)
+
+
+def test_nlopt_resume_replays_to_the_same_result(problem, tmp_path):
+    settings = OptimizerSettings(method="nlopt", max_evaluations=40,
+                                 nlopt=NloptSettings(evaluations_per_checkpoint=10))
+    full = optimize(problem, settings)
+    path = tmp_path / "nlopt.ckpt"
+
+    def interrupt(entry):
+        if entry["evaluations"] == 20:
+            raise KeyboardInterrupt
+
+    cut = optimize(problem, settings, checkpoint=path, callback=interrupt)
+    assert cut.status == "interrupted" and cut.evaluations == 20
+    same_run(full, optimize(problem, settings, checkpoint=path, resume=True))
+
+
+def test_cli_ctrl_c_writes_the_best_result(tmp_path, capsys, monkeypatch):
+    original = opt._Run.record_history
+
+    def record_then_interrupt(self, entry):
+        original(self, entry)
+        if self.state["generations"] == 2:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(opt._Run, "record_history", record_then_interrupt)
+    out, ckpt = tmp_path / "best.json", tmp_path / "run.ckpt"
+    status = main(["optimize", "--popsize", "8", "--max-evaluations", "40", "--no-progress",
+                   "--checkpoint", str(ckpt), "--json", str(out)])
+    assert status == 130
+    record = json.loads(out.read_text())
+    assert record["optimization"]["status"] == "interrupted"
+    assert record["evaluations"] == 16
+    assert "resume" in capsys.readouterr().err
+    assert read_checkpoint(ckpt)["state"]["generations"] == 1
+
+
+def test_killed_run_resumes_to_the_uninterrupted_result(problem, long_run, tmp_path):
+    """SIGKILL a CLI run mid-way (no chance to clean up), resume it from its checkpoint."""
+    ckpt = tmp_path / "run.ckpt"
+    cmd = [sys.executable, "-m", "drake_jump.cli", "optimize", *LONG_CLI,
+           "--checkpoint", str(ckpt)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 120
+        generations = 0
+        while generations < 3:
+            assert proc.poll() is None, proc.stderr.read().decode()
+            assert time.monotonic() < deadline, "no checkpoint within 120 s"
+            if ckpt.exists():
+                generations = read_checkpoint(ckpt)["state"]["generations"]
+            time.sleep(0.005)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        proc.stderr.close()
+    state = read_checkpoint(ckpt)["state"]
+    assert proc.returncode == -signal.SIGKILL
+    assert state["phase"] == "cmaes" and state["evaluations"] < LONG_BUDGET  # killed mid-run
+    resumed = optimize(problem, long_settings(), checkpoint=ckpt, resume=True)
+    assert resumed.resumed
+    same_run(long_run, resumed)
+
+
+# ----------------------------------------------------------------------------- record
+
+
+def test_result_record_has_the_simulate_keys(small_run, capsys, tmp_path):
+    record = result_record(small_run, command="test")
+    main(["simulate", "--json", str(tmp_path / "sim.json")])
+    simulate_keys = set(json.loads((tmp_path / "sim.json").read_text()))
+    assert simulate_keys <= set(record)
+    assert {"switch_times_s", "evaluations", "wall_time_s", "optimization"} <= set(record)
+    ts = [record["switch_times_s"][m] for m in MUSCLE_NAMES]
+    assert ts == small_run.switch_times_s.tolist()
+    # the Diagram re-simulation agrees with the optimiser's engine to 0.01 mm
+    assert record["apex_height_m"] == pytest.approx(small_run.apex_height_m, abs=1e-5)
+    o = record["optimization"]
+    assert o["switch_order"][0] == min(MUSCLE_NAMES, key=lambda m: record["switch_times_s"][m])
+    assert min(o["switch_times_relative_to_first_s"].values()) == 0.0
+    assert len(o["history"]) == small_run.generations
+    assert o["settings"]["cmaes"]["popsize"] == 8
+    prov = record["provenance"]
+    assert prov["parameter_set"] == "revised" and prov["command"] == "test"
+    assert "version" in prov and prov["manipulations"] == []
+
+
+def test_cli_json_to_stdout(capsys):
+    status = main(["optimize", "--popsize", "8", "--max-evaluations", "16", "--no-progress",
+                   "--json", "-"])
+    assert status == 0
+    record = json.loads(capsys.readouterr().out)
+    assert record["evaluations"] == 16
+    assert set(record["switch_times_s"]) == set(MUSCLE_NAMES)
+    assert record["wall_time_s"] > 0
+
+
+# ----------------------------------------------------------------------------- bad input
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"bounds": {"GAS": (0.3, 0.1)}}, "bounds of GAS are inverted"),
+        ({"bounds": {"GAS": (0.1, 0.1)}}, "bounds of GAS are empty"),
+        ({"lower_s": 0.2, "upper_s": 0.1}, "inverted"),
+        ({"lower_s": -0.1}, "must be >= 0"),
+        ({"upper_s": 0.1}, "outside its bounds"),
+        ({"bounds": {"HAM": (0.0, 0.3)}}, "HAM is the fixed reference"),
+        ({"bounds": {"TOE": (0.0, 0.3)}}, "unknown muscle 'TOE'"),
+        ({"reference_muscle": "TOE"}, "reference muscle 'TOE'"),
+        ({"scale_s": 0.0}, "scale of SOL: must be > 0"),
+        ({"initial_switch_times": [0.1] * 5}, "expected 6 values"),
+    ],
+)
+def test_bad_variables(kwargs, message):
+    with pytest.raises(InputError, match=message):
+        SwitchTimeVariables.create(**kwargs)
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"max_evaluations": 0}, "budget"),
+        ({"max_evaluations": 5}, "less than one CMA-ES generation"),
+        ({"method": "ga"}, "unknown optimizer 'ga'"),
+        ({"seed": -1}, "seed: must be >= 0"),
+        ({"nlopt": NloptSettings(algorithm="LD_SLSQP")}, "derivative-free"),
+        ({"cmaes": CmaesSettings(popsize=1)}, "popsize"),
+    ],
+)
+def test_bad_settings(kwargs, message):
+    with pytest.raises(InputError, match=message):
+        OptimizerSettings(**kwargs)
+
+
+def test_unreachable_scheduler(problem, tmp_path):
+    ckpt = tmp_path / "run.ckpt"
+    t0 = time.monotonic()
+    with pytest.raises(SchedulerError, match="cannot reach the Dask scheduler"):
+        optimize(problem, SMALL, scheduler=UNREACHABLE, checkpoint=ckpt, connect_timeout_s=1)
+    assert time.monotonic() - t0 < 10
+    assert not ckpt.exists()
+    with pytest.raises(InputError, match="either a number of workers or a Dask scheduler"):
+        PopulationEvaluator(problem.spec(), workers=2, scheduler=UNREACHABLE)
+
+
+def test_checkpoint_of_another_problem(model, problem, small_run, tmp_path):
+    path = tmp_path / "run.ckpt"
+    optimize(problem, SMALL, checkpoint=path)
+    before = path.read_bytes()
+    ramp = SwitchTimeProblem.create(model, ramp_rate=20.0)
+    with pytest.raises(CheckpointError, match="another problem .*ramp_rate_per_s"):
+        optimize(ramp, SMALL, checkpoint=path, resume=True)
+    bounds = SwitchTimeProblem.create(model, variables=SwitchTimeVariables.create(upper_s=0.4))
+    with pytest.raises(CheckpointError, match="another problem .*variables"):
+        optimize(bounds, SMALL, checkpoint=path, resume=True)
+    seed = OptimizerSettings(seed=9, max_evaluations=40, cmaes=CmaesSettings(popsize=8))
+    with pytest.raises(CheckpointError, match="optimizer seed"):
+        optimize(problem, seed, checkpoint=path, resume=True)
+    with pytest.raises(CheckpointError, match="checkpoint exists"):
+        optimize(problem, SMALL, checkpoint=path)  # without resume: never overwritten
+    assert path.read_bytes() == before
+
+
+@pytest.mark.parametrize(
+    "content, message",
+    [
+        (b"", "not a readable"),
+        (b"\x80\x05garbage", "not a readable"),
+        (pickle.dumps({"format": "something else"}), "not a drake_jump optimisation"),
+        (pickle.dumps(os.getcwd), "not a readable"),  # a global outside the allowed modules
+    ],
+)
+def test_corrupt_checkpoint(problem, tmp_path, content, message):
+    path = tmp_path / "run.ckpt"
+    path.write_bytes(content)
+    with pytest.raises(CheckpointError, match=message):
+        optimize(problem, SMALL, checkpoint=path, resume=True)
+    assert path.read_bytes() == content
+
+
+def test_truncated_checkpoint(problem, tmp_path):
+    path = tmp_path / "run.ckpt"
+    optimize(problem, SMALL, checkpoint=path)
+    cut = path.read_bytes()[:-100]
+    path.write_bytes(cut)
+    with pytest.raises(CheckpointError, match="not a readable"):
+        optimize(problem, SMALL, checkpoint=path, resume=True)
+    assert path.read_bytes() == cut
+
+
+def run_cli(args: list[str], capsys) -> tuple[int, str]:
+    status = main(["optimize", "--no-progress", *args])
+    return status, capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--bounds", "GAS=0.3:0.1"], "bounds of GAS are inverted"),
+        (["--bounds", "GAS=0.2:0.2"], "bounds of GAS are empty"),
+        (["--lower", "0.3", "--upper", "0.2"], "inverted"),
+        (["--bounds", "GAS:0.1"], "expected MUSCLE=LO:HI"),
+        (["--max-evaluations", "0"], "budget"),
+        (["--resume"], "--resume needs --checkpoint"),
+        (["--scheduler", UNREACHABLE, "--connect-timeout", "1"],
+         "cannot reach the Dask scheduler"),
+        (["--workers", "0"], "workers: must be a whole number >= 1"),
+        (["--nlopt-algorithm", "LD_MMA", "--optimizer", "nlopt"], "derivative-free"),
+    ],
+)
+def test_cli_bad_input(args, message, capsys, tmp_path):
+    out = tmp_path / "result.json"
+    status, err = run_cli([*args, "--json", str(out)], capsys)
+    assert status == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("drake-jump optimize: error:")
+    assert message in lines[0]
+    assert not out.exists()
+
+
+def test_cli_bad_checkpoints(problem, small_run, capsys, tmp_path):
+    path = tmp_path / "run.ckpt"
+    path.write_bytes(b"not a pickle")
+    out = tmp_path / "result.json"
+    status, err = run_cli(["--checkpoint", str(path), "--resume", "--json", str(out)], capsys)
+    assert status == 2 and "not a readable" in err and len(err.strip().splitlines()) == 1
+    path.unlink()
+    optimize(problem, SMALL, checkpoint=path)
+    before = path.read_bytes()
+    status, err = run_cli(["--checkpoint", str(path), "--resume", "--ramp-rate", "20",
+                           "--json", str(out)], capsys)
+    assert status == 2 and "another problem" in err
+    status, err = run_cli(["--checkpoint", str(path), "--json", str(out)], capsys)
+    assert status == 2 and "checkpoint exists" in err
+    status, err = run_cli(["--checkpoint", str(tmp_path / "no" / "x.ckpt")], capsys)
+    assert status == 2 and "folder does not exist" in err
+    assert path.read_bytes() == before and not out.exists()
+
+
+def test_spec_carries_only_plain_data(problem):
+    spec = problem.spec()
+    assert isinstance(spec, EvaluationSpec)
+    clone = pickle.loads(pickle.dumps(spec))
+    assert clone.key == spec.key
+    assert clone.parameters == problem.model.parameters.to_dict()
