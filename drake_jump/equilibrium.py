@@ -10,7 +10,8 @@ length the SE law implies for that F_SE, under q0 <= q <= 1.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -18,7 +19,7 @@ from scipy.optimize import minimize
 
 from drake_jump import physics
 from drake_jump.errors import EquilibriumError, InputError
-from drake_jump.params import MUSCLE_NAMES, ModelParameters
+from drake_jump.params import MUSCLE_NAMES, HeelContactParameters, ModelParameters
 
 N = physics.N_MUSCLES
 
@@ -39,6 +40,9 @@ class InitialState:
     """``equilibrium`` (solved here) or ``explicit`` (given by the user)."""
     tendon_force: tuple[float, ...] | None = field(default=None, compare=False)
     """F_SE per MTC (N) for a solved equilibrium."""
+    heel_force: float | None = field(default=None, compare=False)
+    """Vertical force of the floor on the heel (N) for an equilibrium solved with the
+    heel contact on (0 when the heel is off the floor); None otherwise."""
 
     def __post_init__(self) -> None:
         _check_vector(self.posture_phi, 4, "posture_phi")
@@ -222,3 +226,103 @@ def solve_equilibrium(
         source="equilibrium",
         tendon_force=tuple(float(v) for v in x * fmax),
     )
+
+
+# ----------------------------------------------------------------------------- standing
+
+HEEL_PLACEMENT_TOLERANCE_M = 2e-3
+"""m: with the heel contact on, a posture whose heel lies within this of the floor (above
+or below) stands on its heel; one whose heel is higher stands on the toe alone, and one
+whose heel is deeper is an error (the posture's foot angle is not a standing one)."""
+HEEL_PLACEMENT_PRECISION_M = 1e-12
+"""m: the placed heel's penetration matches F_heel / k to within this."""
+
+
+@dataclass(frozen=True)
+class PostureStatics:
+    """What the standing equilibrium needs of the skeleton in a posture at rest."""
+
+    generalized_gravity: np.ndarray
+    """Gravity's generalized force (toe, ankle, knee, hip), N m, (4,)."""
+    heel_height: float
+    """m, above the floor (negative: penetration)."""
+    heel_jacobian: np.ndarray
+    """d z_heel / d q, m/rad, (4,): only the toe entry is non-zero (the heel is on the foot)."""
+    weight: float
+    """Body weight, N."""
+
+
+def place_heel(
+    posture_phi,
+    heel: HeelContactParameters,
+    statics: Callable[[np.ndarray], PostureStatics],
+    posture_name: str = "posture",
+) -> tuple[tuple[float, float, float, float], float]:
+    """Foot angle and heel force of a posture standing at rest on toe and heel.
+
+    In the plant's relative coordinates the muscles exert no generalized force on the
+    toe coordinate (their moments on the foot and on the shank cancel), so its balance
+    holds gravity against the heel: ``tau_g,toe + (dz_heel/dq_toe) F_heel = 0``. (It is
+    the foot's own moment balance about the toe, gravity on the foot + the ankle
+    muscles' moment + the ankle's joint force + the heel force, summed with that of
+    the segments above it.) That gives F_heel, which must lie in [0, W]: F_heel < 0
+    means the CM is in front of the toe, F_heel > W that it is behind the heel (the toe
+    would have to pull). The heel then sinks by F_heel / k (the penalty contact at
+    rest): phi1 is turned, by about 1e-3 rad, until it does (Newton), with phi2..phi4
+    (the shank, thigh and HAT orientations) kept. Returns the posture (phi1..phi4, rad)
+    and F_heel (N); a posture whose heel is more than
+    :data:`HEEL_PLACEMENT_TOLERANCE_M` above the floor is returned unchanged with
+    F_heel = 0. Raises EquilibriumError when the posture cannot stand.
+    """
+    phi = np.array(posture_phi, dtype=float)
+    where = f"{posture_name} {[round(float(v), 4) for v in posture_phi]}"
+    s = statics(phi)
+    if s.heel_height > HEEL_PLACEMENT_TOLERANCE_M:
+        return tuple(float(v) for v in phi), 0.0
+    if s.heel_height < -HEEL_PLACEMENT_TOLERANCE_M:
+        raise EquilibriumError(
+            f"no static equilibrium in {where}: its heel is {-s.heel_height * 1e3:.1f} mm "
+            f"below the floor (a foot standing flat has phi1 = "
+            f"{heel.foot_flat_angle:.4f} rad)"
+        )
+    force = 0.0
+    for _ in range(50):
+        jac_toe = float(s.heel_jacobian[0])
+        force = -float(s.generalized_gravity[0]) / jac_toe
+        if force < 0.0:
+            raise EquilibriumError(
+                f"no static equilibrium in {where}: the CM is in front of the toe, the heel "
+                f"would have to pull ({force:.0f} N)"
+            )
+        if force > s.weight:
+            raise EquilibriumError(
+                f"no static equilibrium in {where}: the CM is behind the heel, the toe would "
+                f"have to pull ({s.weight - force:.0f} N)"
+            )
+        gap = s.heel_height + force / heel.stiffness  # want height = -F / k
+        if abs(gap) < HEEL_PLACEMENT_PRECISION_M:
+            return tuple(float(v) for v in phi), force
+        phi[0] -= gap / jac_toe
+        s = statics(phi)
+    raise EquilibriumError(f"no static equilibrium in {where}: the heel placement did not converge")
+
+
+def solve_standing_equilibrium(
+    params: ModelParameters,
+    posture_phi,
+    statics: Callable[[np.ndarray], PostureStatics],
+    posture_name: str = "posture",
+) -> InitialState:
+    """Static equilibrium in a posture with the heel contact on (issue 6).
+
+    :func:`place_heel` finds the foot angle at which the heel (if it is on the floor)
+    carries the share of the weight the toe balance leaves it; then the MTCs balance
+    gravity at ankle, knee and hip there exactly as in :func:`solve_equilibrium` (the
+    heel force has no generalized force on those coordinates). ``statics(phi)`` gives
+    the plant's statics in a posture. The returned state records ``heel_force``.
+    """
+    phi, force = place_heel(posture_phi, params.heel_contact, statics, posture_name)
+    init = solve_equilibrium(
+        params, phi, statics(np.asarray(phi)).generalized_gravity, posture_name
+    )
+    return replace(init, heel_force=force)

@@ -167,6 +167,73 @@ class SegmentOverride:
 
 
 @dataclass(frozen=True)
+class HeelContactParameters:
+    """Optional unilateral contact between the heel and the floor (MODEL.md section 1,
+    "Heel contact"); off in the reference model, which stands on its toe hinge alone.
+
+    The heel is a point of the foot. Where it lies is given the way one measures it on a
+    standing subject: the foot angle phi1 at which the foot stands flat (the heel just
+    touching the floor) and the heel's distance behind the toe along the floor then.
+    The defaults are our choice (the reference model has no heel), from Winter (2009,
+    Biomechanics and Motor Control of Human Movement, 4th ed., table 4.1) for a body
+    height of 1.80 m: ankle height 0.039 H = 0.070 m above the floor, so with the
+    model's 0.165 m toe-ankle foot the foot is flat at phi1 = pi - asin(0.070 / 0.165) =
+    2.7035 rad, and the heel 0.05 m behind the ankle, 0.20 m behind the toe (foot length
+    0.152 H = 0.27 m with the toe hinge at the metatarsal heads).
+
+    The contact force is normal to the floor (vertical), zero when the heel is above it,
+    and a compliant Hunt & Crossley (1975, J Appl Mech 42:440-445) penalty force
+    ``F = k d max(0, 1 + c dd/dt)`` for a penetration d > 0, the law of Drake's
+    compliant point contact; it is continuous as the heel lands and lifts off. No
+    friction: with the toe hinged to the floor, the heel moves (almost) vertically
+    near the floor.
+    """
+
+    enabled: bool = False
+    """True: the Diagram (and the compiled path) include the heel contact."""
+    foot_flat_angle: float = 2.7035
+    """rad, in (pi/2, pi): foot angle phi1 (toe->ankle, from +x) at which the heel
+    touches the floor."""
+    toe_to_heel_distance: float = 0.20
+    """m, > 0: distance of the heel behind the toe, along the floor, with the foot flat."""
+    stiffness: float = 1.0e6
+    """k, N/m, > 0: penetration stiffness. Our choice: standing, the heel bears about
+    half the body weight (~400 N) and sinks about 0.4 mm."""
+    dissipation: float = 20.0
+    """c, s/m, >= 0: Hunt-Crossley dissipation. Our choice: the body's bounce on the
+    heel (about 24 Hz) is damped to about 0.6 of critical at the standing penetration."""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.enabled, bool):
+            raise ParameterError(
+                f"heel_contact.enabled: expected true or false, got {self.enabled!r}"
+            )
+        angle = _finite(self.foot_flat_angle, "heel_contact.foot_flat_angle")
+        if not math.pi / 2 < angle <= math.pi:
+            raise ParameterError(
+                f"heel_contact.foot_flat_angle: must lie in (pi/2, pi] rad (the heel behind "
+                f"the toe, the ankle above the floor), got {angle!r}"
+            )
+        _positive(self.toe_to_heel_distance, "heel_contact.toe_to_heel_distance")
+        _positive(self.stiffness, "heel_contact.stiffness")
+        if _finite(self.dissipation, "heel_contact.dissipation") < 0:
+            raise ParameterError(
+                f"heel_contact.dissipation: must be >= 0, got {self.dissipation!r}"
+            )
+
+    @property
+    def heel_in_foot(self) -> tuple[float, float]:
+        """Heel point (x, z), m, in the foot frame (origin at the toe, x towards the
+        ankle): the point that lies ``toe_to_heel_distance`` behind the toe on the
+        floor when phi1 = ``foot_flat_angle``."""
+        a, d = self.foot_flat_angle, self.toe_to_heel_distance
+        return (-d * math.cos(a), d * math.sin(a))
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+@dataclass(frozen=True)
 class ModelParameters:
     """A complete parameter set: skeleton file, postures, CE, activation and six MTCs."""
 
@@ -184,6 +251,8 @@ class ModelParameters:
     """Per-segment mass/inertia overrides of the SDF (empty for the published sets)."""
     source: str = ""
     """File the set was loaded from (provenance)."""
+    heel_contact: HeelContactParameters = field(default_factory=HeelContactParameters)
+    """Optional heel-floor contact (off unless ``enabled``)."""
 
     def __post_init__(self) -> None:
         names = tuple(m.name for m in self.muscles)
@@ -196,6 +265,12 @@ class ModelParameters:
         for seg in self.segments:
             if seg not in SEGMENT_NAMES:
                 raise ParameterError(f"segments: unknown segment {seg!r}, expected {SEGMENT_NAMES}")
+
+    def with_heel_contact(self, enabled: bool = True, **changes: Any) -> ModelParameters:
+        """A copy with the heel contact switched on (or off) and any of its other fields
+        of :class:`HeelContactParameters` replaced."""
+        heel = dataclasses.replace(self.heel_contact, enabled=enabled, **changes)
+        return dataclasses.replace(self, heel_contact=heel)
 
     def muscle(self, name: str) -> MuscleParameters:
         """The MTC called ``name``."""
@@ -230,6 +305,7 @@ class ModelParameters:
                 for m in self.muscles
             },
         }
+        out["heel_contact"] = self.heel_contact.to_dict()
         if self.segments:
             out["segments"] = {
                 k: {kk: vv for kk, vv in dataclasses.asdict(v).items() if vv is not None}
@@ -248,7 +324,7 @@ class ModelParameters:
 # ----------------------------------------------------------------------------- loading
 
 _TOP_REQUIRED = ("name", "skeleton", "postures", "contractile", "activation", "muscles")
-_TOP_OPTIONAL = ("description", "default_posture", "segments")
+_TOP_OPTIONAL = ("description", "default_posture", "segments", "heel_contact")
 _MUSCLE_KEYS = (
     "max_isometric_force",
     "optimal_ce_length",
@@ -337,6 +413,9 @@ def _parameters_from_dict(data: Any, source: str) -> ModelParameters:
             segments[str(seg)] = SegmentOverride(
                 **{k: _positive(v, f"segments.{seg}.{k}") for k, v in values.items()}
             )
+    heel = HeelContactParameters()
+    if data.get("heel_contact") is not None:
+        heel = _heel_contact_from(data["heel_contact"])
     return ModelParameters(
         name=data["name"],
         description=str(data.get("description", "")).strip(),
@@ -348,7 +427,24 @@ def _parameters_from_dict(data: Any, source: str) -> ModelParameters:
         muscles=tuple(muscles),
         segments=segments,
         source=source,
+        heel_contact=heel,
     )
+
+
+def _heel_contact_from(mapping: Any) -> HeelContactParameters:
+    names = tuple(f.name for f in dataclasses.fields(HeelContactParameters))
+    _check_keys(mapping, "heel_contact", required=names)
+    values: dict[str, Any] = {}
+    for key in names:
+        if key == "enabled":
+            if not isinstance(mapping[key], bool):
+                raise ParameterError(
+                    f"heel_contact.enabled: expected true or false, got {mapping[key]!r}"
+                )
+            values[key] = mapping[key]
+        else:
+            values[key] = _finite(mapping[key], f"heel_contact.{key}")
+    return HeelContactParameters(**values)
 
 
 def read_yaml(path: str | Path, what: str = "file") -> Any:

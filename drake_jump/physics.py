@@ -360,6 +360,89 @@ def stimulation(
             out[i] = min(1.0, stim0[i] + ramp_rate * max(0.0, t - switch_times[i]))
 
 
+# ---------------------------------------------------------------- countermovement STIM
+
+PHASE_HOLD, PHASE_DROP, PHASE_RISE = 0, 1, 2
+"""Phases of a countermovement stimulation: at STIM0, switched off, switched on."""
+
+
+@jit
+def move_toward(level: float, target: float, step: float) -> float:
+    """``level`` moved by ``step`` (>= 0) towards ``target``, not beyond it."""
+    if level > target:
+        return max(target, level - step)
+    return min(target, level + step)
+
+
+@jit
+def countermovement_stimulation(
+    t: float,
+    stim0: np.ndarray,
+    stim_min: np.ndarray,
+    off_times: np.ndarray,
+    on_times: np.ndarray,
+    drop_rate: float,
+    rise_rate: float,
+    phase: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """STIM(t) per MTC of a countermovement jump (Bobbert & Casius 2005, MSSE 37:440-446).
+
+    From the standing level ``stim0`` each MTC is switched *off* at ``off_times[i]``: its
+    STIM goes to ``stim_min[i]`` at once (``drop_rate`` = inf) or at ``drop_rate`` (1/s),
+    and switched *on* at ``on_times[i]`` (>= ``off_times[i]``): from the level it has
+    reached then, it rises to 1 at once (``rise_rate`` = inf) or at ``rise_rate`` (1/s),
+    as the squat jump's :func:`stimulation`. ``phase[i]`` (a number: PHASE_HOLD,
+    PHASE_DROP, PHASE_RISE) forces an MTC at least into that phase whatever ``t``: a
+    simulation that stops exactly at a switch time sets it for the steps that follow.
+    An instant drop at ``on_times[i] == off_times[i]`` still drops first, so the level
+    at the switch-on is continuous in the switch times (it is ``stim_min``).
+    """
+    for i in range(stim0.shape[0]):
+        p = phase[i]
+        if t > on_times[i]:
+            p = max(p, PHASE_RISE)
+        elif t > off_times[i]:
+            p = max(p, PHASE_DROP)
+        if p < PHASE_DROP - 0.5:
+            out[i] = stim0[i]
+            continue
+        if p < PHASE_RISE - 0.5:
+            elapsed = max(0.0, t - off_times[i])
+        else:
+            elapsed = max(0.0, on_times[i] - off_times[i])
+        if math.isinf(drop_rate):
+            level = stim_min[i]
+        else:
+            level = move_toward(stim0[i], stim_min[i], drop_rate * elapsed)
+        if p < PHASE_RISE - 0.5:
+            out[i] = level
+        elif math.isinf(rise_rate):
+            out[i] = 1.0
+        else:
+            out[i] = min(1.0, level + rise_rate * max(0.0, t - on_times[i]))
+
+
+# ---------------------------------------------------------------- heel contact
+
+
+@jit
+def heel_normal_force(
+    height: float, vertical_velocity: float, stiffness: float, dissipation: float
+) -> float:
+    """Vertical force of the floor on the heel, N (>= 0): Hunt & Crossley (1975).
+
+    With penetration ``d = -height`` (m) > 0, ``F = k d max(0, 1 + c dd/dt)`` where
+    dd/dt = -``vertical_velocity`` (m/s); zero when the heel is above the floor. The
+    force is continuous in the state (zero at first touch), only pushes, and vanishes
+    when the heel leaves faster than 1/c. ``stiffness`` k in N/m, ``dissipation`` c in s/m.
+    """
+    d = -height
+    if d <= 0.0:
+        return 0.0
+    return stiffness * d * max(0.0, 1.0 - dissipation * vertical_velocity)
+
+
 force_length_v = np.vectorize(force_length, otypes=[float])
 ce_velocity_v = np.vectorize(ce_velocity, otypes=[float])
 ce_force_v = np.vectorize(ce_force, otypes=[float])

@@ -18,11 +18,17 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 
 from drake_jump import physics
 from drake_jump.diagram import JumperDiagram, build_jumper_diagram
-from drake_jump.equilibrium import InitialState, solve_equilibrium
+from drake_jump.equilibrium import (
+    InitialState,
+    PostureStatics,
+    solve_equilibrium,
+    solve_standing_equilibrium,
+)
 from drake_jump.errors import InputError, NoTakeoffError
 from drake_jump.params import JOINT_NAMES, MUSCLE_NAMES, ModelParameters, load_parameters
 from drake_jump.skeleton import (
@@ -52,6 +58,7 @@ class Model:
         self._context = None
         self._simulator: Simulator | None = None
         self._equilibria: dict[tuple[float, ...], InitialState] = {}
+        self._other_jumpers: dict[str, tuple[JumperDiagram, Any, Simulator]] = {}
 
     @property
     def name(self) -> str:
@@ -93,13 +100,55 @@ class Model:
         return "explicit posture", phi
 
     def equilibrium(self, posture: str | Sequence[float] | None = None) -> InitialState:
-        """Static-equilibrium initial state (MODEL.md section 3) in a posture (cached)."""
+        """Static-equilibrium initial state (MODEL.md section 3) in a posture (cached).
+
+        With the heel contact on, a posture whose heel is on the floor stands on toe and
+        heel (:func:`~drake_jump.equilibrium.solve_standing_equilibrium`: its foot angle
+        is set so the heel carries its share of the weight)."""
         name, phi = self.resolve_posture(posture)
         if phi not in self._equilibria:
-            self._equilibria[phi] = solve_equilibrium(
-                self.parameters, phi, self.gravity_generalized_forces(phi), name
-            )
+            if self.parameters.heel_contact.enabled:
+                self._equilibria[phi] = solve_standing_equilibrium(
+                    self.parameters, phi, self.posture_statics, name
+                )
+            else:
+                self._equilibria[phi] = solve_equilibrium(
+                    self.parameters, phi, self.gravity_generalized_forces(phi), name
+                )
         return self._equilibria[phi]
+
+    def posture_statics(self, posture_phi) -> PostureStatics:
+        """Gravity's generalized force, the heel's height and its Jacobian in a posture
+        at rest, from the plant (the heel point of ``parameters.heel_contact``)."""
+        plant = self.jumper.plant
+        pc = plant.CreateDefaultContext()
+        plant.SetPositions(pc, posture_to_positions(posture_phi))
+        x, z = self.parameters.heel_contact.heel_in_foot
+        point = np.array([x, 0.0, z])
+        foot, world = plant.GetBodyByName("foot").body_frame(), plant.world_frame()
+        p = plant.CalcPointsPositions(pc, foot, point, world)
+        jac = plant.CalcJacobianTranslationalVelocity(
+            pc, JacobianWrtVariable.kV, foot, point, world, world
+        )
+        return PostureStatics(
+            generalized_gravity=plant.CalcGravityGeneralizedForces(pc),
+            heel_height=float(p[2, 0]),
+            heel_jacobian=jac[2].copy(),
+            weight=self.total_mass * GRAVITY,
+        )
+
+    def jumper_for(self, stimulation: str = "switch_time") -> tuple[JumperDiagram, Any, Simulator]:
+        """(Diagram handles, root context, Simulator) of the Diagram with the controller
+        ``stimulation`` (:data:`~drake_jump.diagram.STIMULATIONS`), each built once."""
+        if stimulation == "switch_time":
+            return self.jumper, self.context, self.simulator(DEFAULT_ACCURACY)
+        if stimulation not in self._other_jumpers:
+            jumper = build_jumper_diagram(self.parameters, stimulation=stimulation)
+            context = jumper.diagram.CreateDefaultContext()
+            simulator = Simulator(jumper.diagram, context)
+            configure_simulator(simulator, context, DEFAULT_ACCURACY)
+            self._other_jumpers[stimulation] = (jumper, context, simulator)
+        return self._other_jumpers[stimulation]
 
     def simulator(self, accuracy: float) -> Simulator:
         if self._simulator is None:
@@ -212,6 +261,10 @@ class SimulationResult:
     parameters: dict[str, Any] = field(repr=False, default_factory=dict)
     manipulations: tuple[str, ...] = ()
     summary: dict[str, Any] = field(default_factory=dict)
+    heel_force: np.ndarray | None = None
+    """Force of the floor on the heel (x, z), N, (n, 2); None without heel contact."""
+    heel_work: np.ndarray | None = None
+    """Cumulative work of the heel contact on the body, J, (n,); None without heel contact."""
 
     @property
     def se_work(self) -> np.ndarray:
@@ -221,6 +274,13 @@ class SimulationResult:
     @property
     def total_energy(self) -> np.ndarray:
         return self.kinetic_energy + self.potential_energy
+
+    @property
+    def external_work(self) -> np.ndarray:
+        """Cumulative work on the segments, J, (n,): total MTC work plus the heel
+        contact's (the toe hinge does none). The change of total energy equals it."""
+        work = self.mtc_work.sum(axis=1)
+        return work if self.heel_work is None else work + self.heel_work
 
     def record(self, command: str | None = None) -> dict[str, Any]:
         """The result as a JSON-ready mapping: the summary keys at the top level, plus
@@ -302,6 +362,15 @@ def _initial_state(model: Model, initial_state, posture) -> InitialState:
 
 def set_initial_context(jumper: JumperDiagram, context, init: InitialState, ts, rate) -> None:
     """Write time 0, posture at rest, muscle state and control into a root context."""
+    set_initial_body_state(jumper, context, init)
+    jumper.controller.set_control(
+        jumper.controller.GetMyMutableContextFromRoot(context), ts, rate, init.stim0
+    )
+
+
+def set_initial_body_state(jumper: JumperDiagram, context, init: InitialState) -> None:
+    """Write time 0, the posture at rest, the muscle state and zero work integrals into a
+    root context (everything but the controller's parameters)."""
     context.SetTime(0.0)
     plant = jumper.plant
     pc = plant.GetMyMutableContextFromRoot(context)
@@ -315,13 +384,27 @@ def set_initial_context(jumper: JumperDiagram, context, init: InitialState, ts, 
     )
     for integ in (jumper.mtc_work, jumper.ce_work):
         integ.set_integral_value(integ.GetMyMutableContextFromRoot(context), np.zeros(N))
-    jumper.controller.set_control(
-        jumper.controller.GetMyMutableContextFromRoot(context), ts, rate, init.stim0
-    )
+    if jumper.heel_work is not None:
+        jumper.heel_work.set_integral_value(
+            jumper.heel_work.GetMyMutableContextFromRoot(context), np.zeros(1)
+        )
 
 
-def _collect(model: Model, init: InitialState, ts, rate) -> SimulationResult:
-    jumper, context = model.jumper, model.context
+def _collect(
+    model: Model,
+    init: InitialState,
+    ts,
+    rate,
+    jumper=None,
+    context=None,
+    result_type=None,
+    **extra,
+) -> SimulationResult:
+    """The logged samples of the last run on ``jumper``/``context`` (default: the Model's
+    squat-jump Diagram) as a ``result_type`` (default SimulationResult) with ``extra``
+    fields."""
+    if jumper is None:
+        jumper, context = model.jumper, model.context
     logs = {k: lg.FindLog(context) for k, lg in jumper.loggers.items()}
     time = logs["multibody_state"].sample_times().copy()
     data = {k: log.data().T.copy() for k, log in logs.items()}
@@ -345,7 +428,10 @@ def _collect(model: Model, init: InitialState, ts, rate) -> SimulationResult:
         ke[k] = plant.CalcKineticEnergy(pc)
         pe[k] = plant.CalcPotentialEnergy(pc)
     q, v = x[:, :nq], x[:, nq:]
-    result = SimulationResult(
+    if "heel_force" in data:
+        extra["heel_force"] = data["heel_force"]
+        extra["heel_work"] = data["heel_work"][:, 0]
+    result = (result_type or SimulationResult)(
         model=model.name,
         time=time,
         q=q,
@@ -375,6 +461,7 @@ def _collect(model: Model, init: InitialState, ts, rate) -> SimulationResult:
         total_mass=model.total_mass,
         parameters=model.parameters.to_dict(),
         manipulations=model.manipulations,
+        **extra,
     )
     result.summary = summarize(result)
     return result
@@ -412,8 +499,12 @@ def summarize(r: SimulationResult) -> dict[str, Any]:
     e_eff = mass * GRAVITY * r.cm_position[:, 1] + 0.5 * mass * r.cm_velocity[:, 1] ** 2
     total_work = float(r.mtc_work[-1].sum())
     energy_change = float(r.total_energy[-1] - r.total_energy[0])
+    external_work = total_work if r.heel_work is None else total_work + float(r.heel_work[-1])
     apex = apex_height(z1, vz1)
-    peak = float(np.max(r.ground_reaction_force[:, 1]))
+    vertical_grf = r.ground_reaction_force[:, 1]
+    if r.heel_force is not None:
+        vertical_grf = vertical_grf + r.heel_force[:, 1]  # toe + heel
+    peak = float(np.max(vertical_grf))
     return {
         "model": r.model,
         "version": __version__,
@@ -433,7 +524,7 @@ def summarize(r: SimulationResult) -> dict[str, Any]:
         "total_mtc_work_J": total_work,
         "effective_energy_gain_J": float(e_eff[-1] - e_eff[0]),
         "efficacy_ratio": float((e_eff[-1] - e_eff[0]) / total_work) if total_work > 0 else 0.0,
-        "energy_balance_residual_J": energy_change - total_work,
+        "energy_balance_residual_J": energy_change - external_work,
         "takeoff_joint_angles_deg": {
             j: float(np.degrees(a)) for j, a in zip(JOINT_NAMES, r.joint_angles[-1], strict=True)
         },
@@ -441,4 +532,22 @@ def summarize(r: SimulationResult) -> dict[str, Any]:
         "ramp_rate_per_s": r.ramp_rate if math.isfinite(r.ramp_rate) else "inf",
         "stim0": _keyed(r.initial_state.stim0),
         "initial_state": r.initial_state.to_dict(),
+        **_heel_summary(r),
+    }
+
+
+def _heel_summary(r: SimulationResult) -> dict[str, Any]:
+    """Summary keys of the heel contact (none without it)."""
+    if r.heel_force is None:
+        return {}
+    loaded = np.flatnonzero(r.heel_force[:, 1] > 0.0)
+    last = int(loaded[-1]) if loaded.size else None
+    return {
+        "heel_contact": True,
+        "heel_work_J": float(r.heel_work[-1]),
+        "initial_heel_force_N": float(r.heel_force[0, 1]),
+        "peak_heel_force_N": float(np.max(r.heel_force[:, 1])),
+        "heel_off_time_s": (
+            float(r.time[last + 1]) if last is not None and last + 1 < r.time.size else None
+        ),
     }

@@ -24,7 +24,7 @@ from pydrake.systems.framework import (
 )
 
 from drake_jump import physics
-from drake_jump.params import MUSCLE_NAMES, ModelParameters
+from drake_jump.params import MUSCLE_NAMES, HeelContactParameters, ModelParameters
 from drake_jump.skeleton import GRAVITY
 
 N = physics.N_MUSCLES
@@ -282,6 +282,192 @@ class SwitchTimeStimulation(LeafSystem):
         output.SetFromVector(out)
 
 
+class CountermovementStimulation(LeafSystem):
+    """Two switches per MTC: off (down to a minimum level), then on (up to maximal).
+
+    .. pydrake_system::
+
+        name: controller
+        output_ports:
+        - stimulation
+
+    Numeric parameters of the context (the decision variables of the optimisers live
+    in the first two): ``off_times`` (6, s), ``on_times`` (6, s, each >= its off time),
+    ``rates`` (2, 1/s: the drop rate after the switch-off and the rise rate after the
+    switch-on; ``inf`` for an instant change), ``initial_stimulation`` (6, the standing
+    levels STIM0), ``minimum_stimulation`` (6, the level a switch-off goes to) and
+    ``phase`` (6: :data:`~drake_jump.physics.PHASE_HOLD`, ``PHASE_DROP`` or
+    ``PHASE_RISE``), which a simulation loop that stops exactly at every switch time
+    sets for the steps that start there, as ``switched`` of
+    :class:`SwitchTimeStimulation`. STIM(t) is
+    :func:`drake_jump.physics.countermovement_stimulation`.
+    """
+
+    OFF_TIMES, ON_TIMES, RATES, INITIAL_STIMULATION, MINIMUM_STIMULATION, PHASE = range(6)
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.set_name("controller")
+        self.DeclareNumericParameter(BasicVector(np.full(N, 0.1)))
+        self.DeclareNumericParameter(BasicVector(np.full(N, 0.2)))
+        self.DeclareNumericParameter(BasicVector([math.inf, math.inf]))
+        self.DeclareNumericParameter(BasicVector(np.zeros(N)))
+        self.DeclareNumericParameter(BasicVector(np.zeros(N)))
+        self.DeclareNumericParameter(BasicVector(np.zeros(N)))
+        self.DeclareVectorOutputPort(
+            "stimulation", N, self._calc, {self.time_ticket(), self.all_parameters_ticket()}
+        )
+
+    def set_control(
+        self,
+        context,
+        off_times,
+        on_times,
+        drop_rate: float,
+        rise_rate: float,
+        initial_stimulation,
+        minimum_stimulation,
+    ) -> None:
+        """Write the control into ``context`` (and reset every MTC to PHASE_HOLD)."""
+        params = (
+            (self.OFF_TIMES, off_times),
+            (self.ON_TIMES, on_times),
+            (self.RATES, [drop_rate, rise_rate]),
+            (self.INITIAL_STIMULATION, initial_stimulation),
+            (self.MINIMUM_STIMULATION, minimum_stimulation),
+        )
+        for index, value in params:
+            context.get_mutable_numeric_parameter(index).SetFromVector(
+                np.asarray(value, dtype=float)
+            )
+        self.set_phase(context, np.full(N, physics.PHASE_HOLD))
+
+    def set_phase(self, context, phase) -> None:
+        """Force MTCs into a phase (PHASE_HOLD/DROP/RISE) from now on, whatever the time."""
+        context.get_mutable_numeric_parameter(self.PHASE).SetFromVector(
+            np.asarray(phase, dtype=float)
+        )
+
+    def off_times(self, context) -> np.ndarray:
+        return context.get_numeric_parameter(self.OFF_TIMES).CopyToVector()
+
+    def on_times(self, context) -> np.ndarray:
+        return context.get_numeric_parameter(self.ON_TIMES).CopyToVector()
+
+    def _calc(self, context, output: BasicVector) -> None:
+        out = np.empty(N)
+        rates = context.get_numeric_parameter(self.RATES).CopyToVector()
+        physics.countermovement_stimulation(
+            context.get_time(),
+            context.get_numeric_parameter(self.INITIAL_STIMULATION).CopyToVector(),
+            context.get_numeric_parameter(self.MINIMUM_STIMULATION).CopyToVector(),
+            context.get_numeric_parameter(self.OFF_TIMES).CopyToVector(),
+            context.get_numeric_parameter(self.ON_TIMES).CopyToVector(),
+            float(rates[0]),
+            float(rates[1]),
+            context.get_numeric_parameter(self.PHASE).CopyToVector(),
+            out,
+        )
+        output.SetFromVector(out)
+
+
+class HeelEvaluation:
+    """Cache value: the heel's height (m), vertical velocity (m/s), the vertical row of
+    its translational Jacobian (nv,), and the floor's vertical force on it (N)."""
+
+    __slots__ = ("height", "vertical_velocity", "jacobian_z", "force")
+
+    def __init__(self, nv: int = 4) -> None:
+        self.height = 0.0
+        self.vertical_velocity = 0.0
+        self.jacobian_z = np.zeros(nv)
+        self.force = 0.0
+
+
+class HeelContact(LeafSystem):
+    """Unilateral compliant contact of the heel with the floor (optional; MODEL.md 1).
+
+    .. pydrake_system::
+
+        name: heel_contact
+        input_ports:
+        - multibody_state
+        output_ports:
+        - generalized_force
+        - heel_force
+        - heel_power
+        - heel_height
+
+    The heel is a point of the foot (``HeelContactParameters.heel_in_foot``). Its height
+    and vertical velocity come from the plant's kinematics (``CalcPointsPositions`` and
+    the translational Jacobian ``J_heel``); the floor's vertical force on it is
+    :func:`drake_jump.physics.heel_normal_force`, and ``generalized_force`` (nv, N m) is
+    ``J_heel,z^T F``, summed with the muscles' into the plant's applied generalized
+    force. ``heel_force`` (2: x, z; N) is the force on the heel, ``heel_power`` (1, W)
+    its power ``F v_z`` (whose integral is the work the contact does on the body: the
+    energy stored in its spring and lost in its damper, with the sign reversed) and
+    ``heel_height`` (1, m) the heel's height above the floor (negative: penetration).
+    """
+
+    def __init__(self, plant: MultibodyPlant, heel: HeelContactParameters) -> None:
+        super().__init__()
+        self.set_name("heel_contact")
+        self._plant = plant
+        self._plant_context = plant.CreateDefaultContext()
+        self._foot = plant.GetBodyByName("foot").body_frame()
+        x, z = heel.heel_in_foot
+        self.point_in_foot = np.array([x, 0.0, z])
+        """Heel point in the foot frame (x, y, z), m."""
+        self._k = float(heel.stiffness)
+        self._c = float(heel.dissipation)
+        nq, nv = plant.num_positions(), plant.num_velocities()
+        self._nq = nq
+        self.DeclareVectorInputPort("multibody_state", nq + nv)
+        self._cache = self.DeclareCacheEntry(
+            "heel_evaluation",
+            ValueProducer(allocate=lambda: AbstractValue.Make(HeelEvaluation(nv)), calc=self._calc),
+            {self.all_input_ports_ticket()},
+        )
+        ticket = {self._cache.ticket()}
+        self.DeclareVectorOutputPort("generalized_force", nv, self._calc_tau, ticket)
+        self.DeclareVectorOutputPort("heel_force", 2, self._calc_force, ticket)
+        self.DeclareVectorOutputPort("heel_power", 1, self._calc_power, ticket)
+        self.DeclareVectorOutputPort("heel_height", 1, self._calc_height, ticket)
+
+    def evaluate(self, context) -> HeelEvaluation:
+        """The cached heel evaluation for ``context``."""
+        return self._cache.Eval(context)
+
+    def _calc(self, context, value) -> None:
+        ev = value.get_mutable_value()
+        x = self.get_input_port(0).Eval(context)
+        plant, pc = self._plant, self._plant_context
+        plant.SetPositionsAndVelocities(pc, x)
+        world = plant.world_frame()
+        p = plant.CalcPointsPositions(pc, self._foot, self.point_in_foot, world)
+        jac = plant.CalcJacobianTranslationalVelocity(
+            pc, JacobianWrtVariable.kV, self._foot, self.point_in_foot, world, world
+        )
+        ev.height = float(p[2, 0])
+        ev.jacobian_z = jac[2].copy()
+        ev.vertical_velocity = float(ev.jacobian_z @ x[self._nq :])
+        ev.force = physics.heel_normal_force(ev.height, ev.vertical_velocity, self._k, self._c)
+
+    def _calc_tau(self, context, output: BasicVector) -> None:
+        ev = self._cache.Eval(context)
+        output.SetFromVector(ev.jacobian_z * ev.force)
+
+    def _calc_force(self, context, output: BasicVector) -> None:
+        output.SetFromVector([0.0, self._cache.Eval(context).force])
+
+    def _calc_power(self, context, output: BasicVector) -> None:
+        ev = self._cache.Eval(context)
+        output.SetFromVector([ev.force * ev.vertical_velocity])
+
+    def _calc_height(self, context, output: BasicVector) -> None:
+        output.SetFromVector([self._cache.Eval(context).height])
+
+
 class GroundReaction(LeafSystem):
     """Force of the floor on the toe, and the take-off witness.
 
@@ -291,29 +477,39 @@ class GroundReaction(LeafSystem):
         input_ports:
         - multibody_state
         - generalized_acceleration
+        - heel_force (only with the heel contact)
         output_ports:
         - ground_reaction_force
 
-    The toe hinge is the only contact, so the ground reaction force (2: horizontal
-    x, vertical z; N) is total mass times (CM acceleration + g), with the CM
-    acceleration ``J_cm vdot + Jdot_cm v`` from the plant's kinematics. Its point of
-    application (centre of pressure) is the toe. A witness function ends the
-    simulation where the vertical component goes from positive to non-positive
-    (take-off, MODEL.md section 1).
+    The total force of the floor on the body is total mass times (CM acceleration +
+    g), with the CM acceleration ``J_cm vdot + Jdot_cm v`` from the plant's
+    kinematics. Without heel contact the toe hinge is the only contact, so that is the
+    force on the toe; with it (``heel=True``) the force on the heel (its ``heel_force``
+    input) is subtracted. ``ground_reaction_force`` (2: horizontal x, vertical z; N) is
+    the force on the toe, applied at the toe. A witness function ends the simulation
+    where the *total* vertical force (toe + heel) goes from positive to non-positive
+    (take-off, MODEL.md section 1): the heel can only push, so then the toe is unloaded
+    and the heel is off the floor as well. Without heel contact this is the vertical
+    toe force.
     """
 
-    def __init__(self, plant: MultibodyPlant) -> None:
+    def __init__(self, plant: MultibodyPlant, heel: bool = False) -> None:
         super().__init__()
         self.set_name("ground_reaction")
         self._plant = plant
         self._plant_context = plant.CreateDefaultContext()
         self._mass = plant.CalcTotalMass(self._plant_context)
+        self._heel = bool(heel)
         nq = plant.num_positions()
         self.DeclareVectorInputPort("multibody_state", 2 * nq)
         self.DeclareVectorInputPort("generalized_acceleration", plant.num_velocities())
+        if self._heel:
+            self.DeclareVectorInputPort("heel_force", 2)
         self.DeclareVectorOutputPort("ground_reaction_force", 2, self._calc_output)
         self._witness = self.MakeWitnessFunction(
-            "takeoff: vertical toe force",
+            "takeoff: vertical ground force (toe + heel)"
+            if self._heel
+            else "takeoff: vertical toe force",
             WitnessFunctionDirection.kPositiveThenNonPositive,
             self.vertical_force,
             PublishEvent(self._on_takeoff),
@@ -322,8 +518,8 @@ class GroundReaction(LeafSystem):
     def DoGetWitnessFunctions(self, context):
         return [self._witness]
 
-    def force(self, context) -> np.ndarray:
-        """Ground reaction force on the toe (x, z), N."""
+    def total_force(self, context) -> np.ndarray:
+        """Total force of the floor on the body (x, z), N: toe plus heel."""
         x = self.get_input_port(0).Eval(context)
         vdot = self.get_input_port(1).Eval(context)
         plant, pc = self._plant, self._plant_context
@@ -338,9 +534,16 @@ class GroundReaction(LeafSystem):
         a_cm = jac @ vdot + bias
         return self._mass * np.array([a_cm[0], a_cm[2] + GRAVITY])
 
+    def force(self, context) -> np.ndarray:
+        """Ground reaction force on the toe (x, z), N."""
+        total = self.total_force(context)
+        if self._heel:
+            return total - self.GetInputPort("heel_force").Eval(context)
+        return total
+
     def vertical_force(self, context) -> float:
-        """Witness: vertical ground reaction force, N (take-off where it reaches 0)."""
-        return float(self.force(context)[1])
+        """Witness: total vertical ground reaction force, N (take-off where it reaches 0)."""
+        return float(self.total_force(context)[1])
 
     def _calc_output(self, context, output: BasicVector) -> None:
         output.SetFromVector(self.force(context))
@@ -351,7 +554,10 @@ class GroundReaction(LeafSystem):
 
 __all__ = [
     "MUSCLE_NAMES",
+    "CountermovementStimulation",
     "GroundReaction",
+    "HeelContact",
+    "HeelEvaluation",
     "MuscleStateView",
     "MuscleTendonSystem",
     "SwitchTimeStimulation",

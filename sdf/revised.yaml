@@ -9,6 +9,18 @@ postures:
   # absolute segment angles phi1..phi4 (foot, shank, thigh, HAT), rad, CCW from +x
   squat: [2.5277, 0.8295, 2.5385, 0.7504]
   original: [2.28376, 0.83685, 2.59113, 0.731983]
+  # upright standing, the foot flat on the floor (phi1 = heel_contact.foot_flat_angle):
+  # ankle 107, knee 170, hip 174 deg anatomical; the CM 0.06 m in front of the ankle.
+  # Our choice, for countermovement jumps; it needs the heel contact to be in balance.
+  standing: [2.7035, 1.4312, 1.6057, 1.5010]
+heel_contact:
+  # Optional unilateral heel-floor contact; off in the reference model (MODEL.md 1).
+  # Heel location and contact law: see drake_jump.params.HeelContactParameters.
+  enabled: false
+  foot_flat_angle: 2.7035       # rad, phi1 with the foot flat: pi - asin(0.070 / 0.165)
+  toe_to_heel_distance: 0.20    # m, heel behind the toe along the floor (Winter 2009)
+  stiffness: 1.0e+6             # N/m, Hunt-Crossley penetration stiffness (our choice)
+  dissipation: 20.0             # s/m, Hunt-Crossley dissipation (our choice)
 contractile:
   hill_a_rel: 0.41
   hill_b_rel: 5.2
