@@ -21,6 +21,7 @@ import math
 import os
 import sys
 import tempfile
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -33,6 +34,7 @@ from sympy.printing.pycode import PythonCodePrinter
 
 from drake_jump import compiled_core as core
 from drake_jump import physics
+from drake_jump.countermovement import CountermovementControl
 from drake_jump.equilibrium import InitialState
 from drake_jump.evaluate import JumpOutcome
 from drake_jump.params import MUSCLE_NAMES
@@ -48,12 +50,22 @@ _STATE_SCALE = np.concatenate([np.ones(20), np.full(12, 100.0)])
 """Absolute-tolerance scale per state: work integrals (J) are ~100 times larger."""
 
 
-def generate_skeleton_source(plant: MultibodyPlant) -> str:
+HEEL_FUNCTION = "skeleton_heel_terms"
+"""Name of the generated function with the heel kinematics (see generate_skeleton_source)."""
+
+
+def generate_skeleton_source(plant: MultibodyPlant, heel: bool = False) -> str:
     """Python/numba source of ``skeleton_terms(q, v, M, h, cm, jac, bias)`` for ``plant``.
 
     The expressions are the plant's own: CalcMassMatrix, CalcBiasTerm,
     CalcGravityGeneralizedForces, CalcCenterOfMassPositionInWorld and the CM Jacobian
     and bias acceleration, evaluated on ``plant.ToSymbolic()``.
+
+    With ``heel`` the function is ``skeleton_heel_terms(q, v, heel_point, M, h, cm, jac,
+    bias, heel)``: it also takes a point of the foot (``heel_point``: x, z in the foot
+    frame, m) and writes its height above the floor (``heel[0]``, m) and the vertical
+    row of its translational Jacobian (``heel[1:]``, m/rad), from the symbolic plant's
+    CalcPointsPositions and CalcJacobianTranslationalVelocity at a symbolic point.
     """
     nq = plant.num_positions()
     sp = plant.ToSymbolic()
@@ -79,6 +91,23 @@ def generate_skeleton_source(plant: MultibodyPlant) -> str:
             s = sympy.Symbol(name, real=True)
             memo[var.get_id()] = s
             memo[s] = var
+    heel_targets: list[tuple[str, object]] = []
+    if heel:
+        foot = sp.GetBodyByName("foot").body_frame()
+        point = sym.MakeVectorVariable(2, "heel")
+        p_foot = np.array(
+            [[sym.Expression(point[0])], [sym.Expression(0.0)], [sym.Expression(point[1])]]
+        )
+        p_world = sp.CalcPointsPositions(ctx, foot, p_foot, world)
+        jac_heel = sp.CalcJacobianTranslationalVelocity(
+            ctx, JacobianWrtVariable.kV, foot, p_foot, world, world
+        )
+        heel_targets.append(("heel[0]", p_world[2, 0]))
+        heel_targets += [(f"heel[{1 + i}]", jac_heel[2, i]) for i in range(nq)]
+        for i, name in enumerate(("hx", "hz")):
+            s = sympy.Symbol(name, real=True)
+            memo[point[i].get_id()] = s
+            memo[s] = point[i]
     targets: list[tuple[str, object]] = []
     for i in range(nq):
         for j in range(nq):
@@ -88,6 +117,7 @@ def generate_skeleton_source(plant: MultibodyPlant) -> str:
     for row, axis in ((0, 0), (1, 2)):
         targets += [(f"jac[{row}, {i}]", jac[axis, i]) for i in range(nq)]
     targets += [("bias[0]", bias[0]), ("bias[1]", bias[2])]
+    targets += heel_targets
 
     def to_sympy(e):
         if isinstance(e, sym.Expression):
@@ -105,10 +135,14 @@ def generate_skeleton_source(plant: MultibodyPlant) -> str:
         "",
         "",
         "@numba.njit(cache=True, nogil=True)",
-        "def skeleton_terms(q, v, M, h, cm, jac, bias):",
+        f"def {HEEL_FUNCTION}(q, v, heel_point, M, h, cm, jac, bias, heel):"
+        if heel
+        else "def skeleton_terms(q, v, M, h, cm, jac, bias):",
     ]
     lines += [f"    q{i} = q[{i}]" for i in range(nq)]
     lines += [f"    v{i} = v[{i}]" for i in range(nq)]
+    if heel:
+        lines += ["    hx = heel_point[0]", "    hz = heel_point[1]"]
     lines += [f"    {s} = {printer.doprint(e)}" for s, e in replacements]
     lines += [
         f"    {name} = {printer.doprint(e)}" for (name, _), e in zip(targets, reduced, strict=True)
@@ -127,9 +161,10 @@ def cache_directory() -> Path:
 _LOADED: dict[str, object] = {}
 
 
-def load_skeleton_terms(plant: MultibodyPlant):
-    """The compiled ``skeleton_terms`` of ``plant`` (generated, written, imported once)."""
-    source = generate_skeleton_source(plant)
+def load_skeleton_terms(plant: MultibodyPlant, heel: bool = False):
+    """The compiled ``skeleton_terms`` of ``plant`` (generated, written, imported once);
+    with ``heel`` its ``skeleton_heel_terms`` (see :func:`generate_skeleton_source`)."""
+    source = generate_skeleton_source(plant, heel=heel)
     digest = hashlib.sha256(source.encode()).hexdigest()[:16]
     if digest in _LOADED:
         return _LOADED[digest]
@@ -144,8 +179,9 @@ def load_skeleton_terms(plant: MultibodyPlant):
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module
     spec.loader.exec_module(module)
-    _LOADED[digest] = module.skeleton_terms
-    return module.skeleton_terms
+    function = getattr(module, HEEL_FUNCTION if heel else "skeleton_terms")
+    _LOADED[digest] = function
+    return function
 
 
 @dataclass(frozen=True)
@@ -246,4 +282,130 @@ class CompiledEvaluator:
         return JumpOutcome(r.apex_height_m, r.time_s, r.took_off)
 
 
-__all__ = ["CompiledEvaluator", "CompiledTakeoff", "MUSCLE_NAMES", "generate_skeleton_source"]
+_STATE_SCALE_HEEL = np.concatenate([_STATE_SCALE, [100.0]])
+"""Absolute-tolerance scale of the countermovement state (33): the heel work (J) last."""
+
+DEFAULT_MAX_TIME_COUNTERMOVEMENT = 2.0
+"""s: a countermovement jump sinks before it pushes off; give up after this."""
+
+
+class CompiledCountermovementEvaluator:
+    """Countermovement jumps on the compiled path (the counterpart of
+    :class:`~drake_jump.countermovement.CountermovementDiagramEvaluator`).
+
+    The skeleton *and* the heel's kinematics come from the plant's symbolic form
+    (``generate_skeleton_source(plant, heel=True)``); STIM is
+    :func:`~drake_jump.physics.countermovement_stimulation` and the heel force
+    :func:`~drake_jump.physics.heel_normal_force`, the functions the Diagram's systems
+    call. The state has 33 entries: those of the squat path and the heel work (J).
+    Called with twelve times (off SOL..HAM, on SOL..HAM; s) and the initial state.
+    """
+
+    def __init__(
+        self,
+        model: Model,
+        drop_rate: float = math.inf,
+        rise_rate: float | None = None,
+        minimum_stimulation: float | Sequence[float] = 0.0,
+        rtol: float = DEFAULT_RTOL,
+        atol: float = DEFAULT_ATOL,
+        max_time: float = DEFAULT_MAX_TIME_COUNTERMOVEMENT,
+    ) -> None:
+        self.model = model
+        self.options = {
+            "drop_rate": drop_rate,
+            "rise_rate": rise_rate,
+            "minimum_stimulation": minimum_stimulation,
+        }
+        plant = model.jumper.plant
+        self.terms = load_skeleton_terms(plant, heel=True)
+        self.table, self.const = physics.pack(model.parameters)
+        self.mass = total_mass(plant)
+        heel = model.parameters.heel_contact
+        self.heel_point = np.array(heel.heel_in_foot)
+        self.heel = (float(heel.stiffness), float(heel.dissipation), bool(heel.enabled))
+        self.rtol, self.atol, self.max_time = rtol, atol, max_time
+
+    def initial_vector(self, init: InitialState) -> np.ndarray:
+        """The 33-state vector at rest in ``init``."""
+        y = np.zeros(core.N_STATES_HEEL)
+        y[core.Q : core.Q + 4] = posture_to_positions(init.posture_phi)
+        y[core.GAMMA : core.GAMMA + 6] = np.asarray(init.gamma0) / self.const[physics.HATZE_C]
+        y[core.LCE : core.LCE + 6] = init.lce_rel0
+        return y
+
+    def control(self, times) -> CountermovementControl:
+        """The control of twelve times (or a CountermovementControl, unchanged)."""
+        if isinstance(times, CountermovementControl):
+            return times
+        return CountermovementControl.from_vector(times, **self.options)
+
+    def takeoff(self, times, initial_state: InitialState) -> CompiledTakeoff:
+        """Integrate to take-off and return the state there (``state[32]``: heel work, J)."""
+        control = self.control(times)
+        stim0 = np.asarray(initial_state.stim0, dtype=float)
+        k, c, on = self.heel
+        args = (
+            np.zeros(6),
+            stim0,
+            np.asarray(control.minimum_stimulation, dtype=float),
+            np.asarray(control.off_times, dtype=float),
+            np.asarray(control.on_times, dtype=float),
+            float(control.drop_rate),
+            float(control.rise_rate),
+            self.table,
+            self.const,
+            self.mass,
+            GRAVITY,
+            self.heel_point,
+            k,
+            c,
+            on,
+        )
+        code, t, y, _, evals = core.integrate_countermovement_to_takeoff(
+            self.terms,
+            self.initial_vector(initial_state),
+            args,
+            control.break_times(stim0),
+            self.max_time,
+            self.rtol,
+            self.atol,
+            _STATE_SCALE_HEEL,
+        )
+        z, vz = self.cm_height_velocity(y)
+        took_off = code == core.TOOK_OFF
+        return CompiledTakeoff(
+            took_off=took_off,
+            time_s=float(t) if took_off else math.inf,
+            cm_height_m=z,
+            cm_vertical_velocity_m_s=vz,
+            apex_height_m=apex_height(z, vz) if took_off else z,
+            mtc_work_J=y[core.WMTC : core.WMTC + 6].copy(),
+            ce_work_J=y[core.WCE : core.WCE + 6].copy(),
+            state=y,
+            evaluations=int(evals),
+        )
+
+    def cm_height_velocity(self, y: np.ndarray) -> tuple[float, float]:
+        """CM height (m) and vertical velocity (m/s) of a state vector."""
+        m = np.empty((4, 4))
+        h = np.empty(4)
+        cm = np.empty(2)
+        jac = np.empty((2, 4))
+        bias = np.empty(2)
+        heel = np.empty(5)
+        self.terms(y[:4], y[4:8], self.heel_point, m, h, cm, jac, bias, heel)
+        return float(cm[1]), float(jac[1] @ y[4:8])
+
+    def __call__(self, times, initial_state: InitialState) -> JumpOutcome:
+        r = self.takeoff(times, initial_state)
+        return JumpOutcome(r.apex_height_m, r.time_s, r.took_off)
+
+
+__all__ = [
+    "CompiledCountermovementEvaluator",
+    "CompiledEvaluator",
+    "CompiledTakeoff",
+    "MUSCLE_NAMES",
+    "generate_skeleton_source",
+]

@@ -16,10 +16,14 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
 from drake_jump import physics
 from drake_jump.physics import jit
+
+_compile_per_process = numba.njit(cache=False, nogil=True)
+"""numba's decorator for functions it cannot cache on disk (closures over other functions)."""
 
 NQ = 4
 Q, V, GAMMA, LCE, WMTC, WCE = 0, 4, 8, 14, 20, 26
@@ -84,19 +88,12 @@ def solve_spd(a: np.ndarray, b: np.ndarray, x: np.ndarray) -> None:
 
 
 @jit
-def rhs(terms, t, y, active, stim0, switch_times, ramp_rate, table, const, mass, gravity, dydt):
-    """Time derivative of the 32-state jumper into ``dydt``; returns the vertical ground
-    reaction force (N) at this state (take-off where it reaches zero)."""
-    q = y[Q : Q + NQ]
-    v = y[V : V + NQ]
-    mass_matrix = np.empty((NQ, NQ))
-    h = np.empty(NQ)
-    cm = np.empty(2)
-    jac = np.empty((2, NQ))
-    bias = np.empty(2)
-    terms(q, v, mass_matrix, h, cm, jac, bias)
-    stim = np.empty(N_MUSCLES)
-    physics.stimulation(t, stim0, switch_times, ramp_rate, active, stim)
+def _muscles_and_dynamics(
+    q, v, y, stim, mass_matrix, h, jac, bias, table, const, mass, gravity, dydt
+):
+    """Add the muscles' moments to ``h`` (the other generalized forces), solve
+    M vdot = h and write the derivatives of the first 32 states into ``dydt``; returns
+    the total vertical ground reaction force (N), mass (a_z + g)."""
     lopt = table[:, physics.LCE_OPT]
     c_max = const[physics.HATZE_C]
     gamma = y[GAMMA : GAMMA + N_MUSCLES] * c_max
@@ -123,10 +120,124 @@ def rhs(terms, t, y, active, stim0, switch_times, ramp_rate, table, const, mass,
 
 
 @jit
-def _dopri_step(terms, t, y, k1, h, args, y_new, err, k):
-    """One Dormand-Prince step of size h from (t, y) with k1 = f(t, y); stages into k
-    (7, n); returns the vertical force at y_new, whose derivative is k[6] (FSAL)."""
+def rhs(terms, t, y, active, stim0, switch_times, ramp_rate, table, const, mass, gravity, dydt):
+    """Time derivative of the 32-state jumper into ``dydt``; returns the vertical ground
+    reaction force (N) at this state (take-off where it reaches zero)."""
+    q = y[Q : Q + NQ]
+    v = y[V : V + NQ]
+    mass_matrix = np.empty((NQ, NQ))
+    h = np.empty(NQ)
+    cm = np.empty(2)
+    jac = np.empty((2, NQ))
+    bias = np.empty(2)
+    terms(q, v, mass_matrix, h, cm, jac, bias)
+    stim = np.empty(N_MUSCLES)
+    physics.stimulation(t, stim0, switch_times, ramp_rate, active, stim)
+    return _muscles_and_dynamics(
+        q, v, y, stim, mass_matrix, h, jac, bias, table, const, mass, gravity, dydt
+    )
+
+
+@jit
+def _squat_rhs(terms, t, y, args, dydt):
+    """:func:`rhs` with the squat jump's ``args`` = (active, stim0, switch_times,
+    ramp_rate, table, const, mass, gravity)."""
     active, stim0, switch_times, ramp_rate, table, const, mass, gravity = args
+    return rhs(
+        terms, t, y, active, stim0, switch_times, ramp_rate, table, const, mass, gravity, dydt
+    )
+
+
+@jit
+def _squat_segment(t, args):
+    """At the start of a smooth segment at ``t``: the MTCs whose switch time has come."""
+    active = args[0]
+    switch_times = args[2]
+    for i in range(N_MUSCLES):
+        active[i] = switch_times[i] <= t
+
+
+# Countermovement jumps with the heel contact: one more state, the heel's work.
+WHEEL = 32
+N_STATES_HEEL = 33
+
+
+@jit
+def rhs_countermovement(terms, t, y, args, dydt):
+    """Time derivative of the 33-state countermovement jumper into ``dydt``.
+
+    ``terms`` is the generated ``skeleton_heel_terms`` (skeleton plus heel kinematics);
+    ``args`` = (phase, stim0, stim_min, off_times, on_times, drop_rate, rise_rate,
+    table, const, mass, gravity, heel_point (2,), heel_stiffness, heel_dissipation,
+    heel_on). STIM is :func:`drake_jump.physics.countermovement_stimulation`, the heel
+    force :func:`drake_jump.physics.heel_normal_force` (zero without ``heel_on``), its
+    generalized force ``J_heel,z^T F`` and its power (state 32) ``F v_z``. Returns the
+    total vertical ground force (toe + heel, N), zero at take-off.
+    """
+    (
+        phase,
+        stim0,
+        stim_min,
+        off_times,
+        on_times,
+        drop_rate,
+        rise_rate,
+        table,
+        const,
+        mass,
+        gravity,
+        heel_point,
+        heel_k,
+        heel_c,
+        heel_on,
+    ) = args
+    q = y[Q : Q + NQ]
+    v = y[V : V + NQ]
+    mass_matrix = np.empty((NQ, NQ))
+    h = np.empty(NQ)
+    cm = np.empty(2)
+    jac = np.empty((2, NQ))
+    bias = np.empty(2)
+    heel = np.empty(NQ + 1)
+    terms(q, v, heel_point, mass_matrix, h, cm, jac, bias, heel)
+    force = 0.0
+    v_z = 0.0
+    if heel_on:
+        for i in range(NQ):
+            v_z += heel[1 + i] * v[i]
+        force = physics.heel_normal_force(heel[0], v_z, heel_k, heel_c)
+        for i in range(NQ):
+            h[i] += heel[1 + i] * force
+    stim = np.empty(N_MUSCLES)
+    physics.countermovement_stimulation(
+        t, stim0, stim_min, off_times, on_times, drop_rate, rise_rate, phase, stim
+    )
+    dydt[WHEEL] = force * v_z
+    return _muscles_and_dynamics(
+        q, v, y, stim, mass_matrix, h, jac, bias, table, const, mass, gravity, dydt
+    )
+
+
+@jit
+def _countermovement_segment(t, args):
+    """At the start of a smooth segment at ``t``: each MTC's phase (hold, drop, rise)."""
+    phase = args[0]
+    off_times = args[3]
+    on_times = args[4]
+    for i in range(N_MUSCLES):
+        if on_times[i] <= t:
+            phase[i] = physics.PHASE_RISE
+        elif off_times[i] <= t:
+            phase[i] = physics.PHASE_DROP
+        else:
+            phase[i] = physics.PHASE_HOLD
+
+
+@jit
+def _dopri_step(f, terms, t, y, k1, h, args, y_new, err, k):
+    """One Dormand-Prince step of size h from (t, y) with k1 = f(t, y); stages into k
+    (7, n); returns the vertical force at y_new, whose derivative is k[6] (FSAL).
+    ``f(terms, t, y, args, dydt)`` is the right-hand side."""
     n = y.shape[0]
     k[0, :] = k1
     ytmp = np.empty(n)
@@ -139,20 +250,7 @@ def _dopri_step(terms, t, y, k1, h, args, y_new, err, k):
             ytmp[i] = y[i] + h * acc
         if s == 6:
             y_new[:] = ytmp
-        fz = rhs(
-            terms,
-            t + _C[s] * h,
-            ytmp,
-            active,
-            stim0,
-            switch_times,
-            ramp_rate,
-            table,
-            const,
-            mass,
-            gravity,
-            k[s],
-        )
+        fz = f(terms, t + _C[s] * h, ytmp, args, k[s])
     for i in range(n):
         acc = 0.0
         for s in range(7):
@@ -161,7 +259,112 @@ def _dopri_step(terms, t, y, k1, h, args, y_new, err, k):
     return fz
 
 
-@jit
+def make_integrator(f, segment):
+    """A compiled ``integrate(terms, y0, args, breakpoints, max_time, rtol, atol, scale)``
+    for the right-hand side ``f(terms, t, y, args, dydt)`` (returning the vertical
+    ground force) and the segment hook ``segment(t, args)``.
+
+    The integrator closes over ``f`` and ``segment``, so numba cannot cache it on disk
+    (it compiles once per process, on first use).
+    """
+
+    @_compile_per_process
+    def integrate(terms, y0, args, breakpoints, max_time, rtol, atol, scale):
+        """Dormand-Prince with error control from t = 0 until the vertical ground force
+        returned by ``f(terms, t, y, args, dydt)`` falls to zero (located within the step
+        by the Illinois method), or until ``max_time``.
+
+        ``breakpoints`` (sorted) are the times where STIM is not smooth: steps end exactly
+        there, and ``segment(t, args)`` updates the switch flags in ``args`` for the smooth
+        segment that starts at t. Returns (outcome code, t, y, vertical force, number of
+        RHS evaluations).
+        """
+        n = y0.shape[0]
+        y = y0.copy()
+        t = 0.0
+        k1 = np.empty(n)
+        k = np.empty((7, n))
+        y_new = np.empty(n)
+        err = np.empty(n)
+        fz = f(terms, t, y, args, k1)
+        evals = 1
+        h = 1e-4
+        ib = 0
+        nb = breakpoints.shape[0]
+        while True:
+            # the segment [t, t_end]: STIM is smooth within it
+            while ib < nb and breakpoints[ib] <= t:
+                ib += 1
+            segment(t, args)
+            t_end = breakpoints[ib] if ib < nb else max_time
+            if t_end > max_time:
+                t_end = max_time
+            # the derivative at the segment's start, with its STIM
+            fz = f(terms, t, y, args, k1)
+            evals += 1
+            while t < t_end:
+                last = False
+                if t + h >= t_end:
+                    h = t_end - t
+                    last = True
+                fz_new = _dopri_step(f, terms, t, y, k1, h, args, y_new, err, k)
+                evals += 6
+                enorm = 0.0
+                for i in range(n):
+                    tol = atol * scale[i] + rtol * max(abs(y[i]), abs(y_new[i]))
+                    enorm = max(enorm, abs(err[i]) / tol)
+                if not math.isfinite(enorm):
+                    enorm = 1e10
+                if enorm <= 1.0:
+                    if fz > 0.0 and fz_new <= 0.0:
+                        # take-off inside this step: find h* with Fz(step(h*)) = 0 (Illinois)
+                        lo, hi, f_lo, f_hi = 0.0, h, fz, fz_new
+                        side = 0
+                        for _ in range(60):
+                            hm = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
+                            fm = _dopri_step(f, terms, t, y, k1, hm, args, y_new, err, k)
+                            evals += 6
+                            if fm > 0.0:
+                                lo, f_lo = hm, fm
+                                if side == -1:
+                                    f_hi *= 0.5
+                                side = -1
+                            else:
+                                hi, f_hi = hm, fm
+                                if side == 1:
+                                    f_lo *= 0.5
+                                side = 1
+                            if hi - lo < 1e-12 or abs(fm) < 1e-9:
+                                break
+                        fz_hi = _dopri_step(f, terms, t, y, k1, hi, args, y_new, err, k)
+                        evals += 6
+                        return TOOK_OFF, t + hi, y_new.copy(), fz_hi, evals
+                    t = t_end if last else t + h
+                    y[:] = y_new
+                    k1[:] = k[6]
+                    fz = fz_new
+                    factor = 0.9 * max(enorm, 1e-10) ** -0.2
+                else:
+                    factor = max(0.2, 0.9 * enorm**-0.2)
+                h = h * min(5.0, max(0.2, factor))
+                if h < 1e-12:
+                    return STEP_FAILURE, t, y, fz, evals
+            if t >= max_time:
+                return TIME_LIMIT, t, y, fz, evals
+
+    return integrate
+
+
+_integrate_squat = make_integrator(_squat_rhs, _squat_segment)
+
+integrate_countermovement_to_takeoff = make_integrator(
+    rhs_countermovement, _countermovement_segment
+)
+"""``integrate_countermovement_to_takeoff(terms, y0, args, breakpoints, max_time, rtol,
+atol, scale)``: a countermovement jump (:func:`rhs_countermovement` and its ``args``)
+from t = 0 to take-off or max_time; returns as :func:`integrate_to_takeoff`."""
+
+
 def integrate_to_takeoff(
     terms,
     y0,
@@ -178,86 +381,13 @@ def integrate_to_takeoff(
     atol,
     scale,
 ):
-    """Integrate from t = 0 until the vertical toe force falls to zero (or max_time).
+    """Integrate a squat jump from t = 0 until the vertical toe force falls to zero (or
+    max_time): the integrator of :func:`make_integrator` with :func:`rhs`.
 
     ``breakpoints`` (sorted) are the times where STIM is not smooth (switch times and
     the ends of ramps): steps end exactly there. ``scale`` (32,) multiplies ``atol`` per
     state. Returns (outcome code, t, y, vertical force, number of RHS evaluations).
     """
-    n = y0.shape[0]
-    y = y0.copy()
-    t = 0.0
     active = np.zeros(N_MUSCLES, dtype=np.bool_)
-    k1 = np.empty(n)
-    k = np.empty((7, n))
-    y_new = np.empty(n)
-    err = np.empty(n)
-    fz = rhs(terms, t, y, active, stim0, switch_times, ramp_rate, table, const, mass, gravity, k1)
-    evals = 1
-    h = 1e-4
-    ib = 0
-    nb = breakpoints.shape[0]
-    while True:
-        # the segment [t, t_end]: STIM is smooth within it
-        while ib < nb and breakpoints[ib] <= t:
-            ib += 1
-        for i in range(N_MUSCLES):
-            active[i] = switch_times[i] <= t
-        t_end = breakpoints[ib] if ib < nb else max_time
-        if t_end > max_time:
-            t_end = max_time
-        # the derivative at the segment's start, with its STIM
-        fz = rhs(
-            terms, t, y, active, stim0, switch_times, ramp_rate, table, const, mass, gravity, k1
-        )
-        evals += 1
-        args = (active, stim0, switch_times, ramp_rate, table, const, mass, gravity)
-        while t < t_end:
-            last = False
-            if t + h >= t_end:
-                h = t_end - t
-                last = True
-            fz_new = _dopri_step(terms, t, y, k1, h, args, y_new, err, k)
-            evals += 6
-            enorm = 0.0
-            for i in range(n):
-                tol = atol * scale[i] + rtol * max(abs(y[i]), abs(y_new[i]))
-                enorm = max(enorm, abs(err[i]) / tol)
-            if not math.isfinite(enorm):
-                enorm = 1e10
-            if enorm <= 1.0:
-                if fz > 0.0 and fz_new <= 0.0:
-                    # take-off inside this step: find h* with Fz(step(h*)) = 0 (Illinois)
-                    lo, hi, f_lo, f_hi = 0.0, h, fz, fz_new
-                    side = 0
-                    for _ in range(60):
-                        hm = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
-                        fm = _dopri_step(terms, t, y, k1, hm, args, y_new, err, k)
-                        evals += 6
-                        if fm > 0.0:
-                            lo, f_lo = hm, fm
-                            if side == -1:
-                                f_hi *= 0.5
-                            side = -1
-                        else:
-                            hi, f_hi = hm, fm
-                            if side == 1:
-                                f_lo *= 0.5
-                            side = 1
-                        if hi - lo < 1e-12 or abs(fm) < 1e-9:
-                            break
-                    fz_hi = _dopri_step(terms, t, y, k1, hi, args, y_new, err, k)
-                    evals += 6
-                    return TOOK_OFF, t + hi, y_new.copy(), fz_hi, evals
-                t = t_end if last else t + h
-                y[:] = y_new
-                k1[:] = k[6]
-                fz = fz_new
-                factor = 0.9 * max(enorm, 1e-10) ** -0.2
-            else:
-                factor = max(0.2, 0.9 * enorm**-0.2)
-            h = h * min(5.0, max(0.2, factor))
-            if h < 1e-12:
-                return STEP_FAILURE, t, y, fz, evals
-        if t >= max_time:
-            return TIME_LIMIT, t, y, fz, evals
+    args = (active, stim0, switch_times, ramp_rate, table, const, mass, gravity)
+    return _integrate_squat(terms, y0, args, breakpoints, max_time, rtol, atol, scale)

@@ -1,0 +1,203 @@
+"""Countermovement jumps (issue 6): the stimulation, its controller, the Diagram
+simulation with exact switches, the energy balance, and the compiled fast path."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from drake_jump import physics
+from drake_jump.compiled import CompiledCountermovementEvaluator
+from drake_jump.countermovement import (
+    CountermovementControl,
+    CountermovementDiagramEvaluator,
+    load_countermovement_model,
+    lowest_cm,
+    simulate_countermovement,
+)
+from drake_jump.errors import InputError
+
+N = physics.N_MUSCLES
+HOLD, DROP, RISE = physics.PHASE_HOLD, physics.PHASE_DROP, physics.PHASE_RISE
+
+PLAIN_CMJ = ([0.0] * 6, [0.25] * 6)
+"""s: every MTC off at 0 and on at 0.25 s: a (poor but) complete countermovement jump."""
+
+
+@pytest.fixture(scope="module")
+def cmj_model():
+    return load_countermovement_model("revised")
+
+
+@pytest.fixture(scope="module")
+def cmj(cmj_model):
+    return simulate_countermovement(cmj_model, CountermovementControl.create(*PLAIN_CMJ))
+
+
+def _stim(t, stim0, low, off, on, drop, rise, phase=None):
+    out = np.empty(N)
+    phase = np.zeros(N) if phase is None else np.asarray(phase, float)
+    physics.countermovement_stimulation(
+        t,
+        np.full(N, stim0),
+        np.full(N, low),
+        np.full(N, off),
+        np.full(N, on),
+        drop,
+        rise,
+        phase,
+        out,
+    )
+    return out[0]
+
+
+# ----------------------------------------------------------------------------- STIM
+
+
+def test_instant_countermovement_stimulation():
+    assert _stim(0.10, 0.05, 0.0, 0.1, 0.3, math.inf, math.inf) == 0.05  # at t_off: not yet
+    assert _stim(0.1001, 0.05, 0.0, 0.1, 0.3, math.inf, math.inf) == 0.0
+    assert _stim(0.30, 0.05, 0.0, 0.1, 0.3, math.inf, math.inf) == 0.0
+    assert _stim(0.3001, 0.05, 0.0, 0.1, 0.3, math.inf, math.inf) == 1.0
+    # forced phases: a loop stopped exactly at a switch applies it to the next steps
+    assert _stim(0.10, 0.05, 0.0, 0.1, 0.3, math.inf, math.inf, [DROP] * N) == 0.0
+    assert _stim(0.30, 0.05, 0.0, 0.1, 0.3, math.inf, math.inf, [RISE] * N) == 1.0
+
+
+def test_ramped_countermovement_stimulation():
+    s0, low, off, on, r = 0.05, 0.01, 0.1, 0.3, 0.2  # 1/s: the drop takes 0.2 s
+    assert _stim(0.15, s0, low, off, on, r, 5.0) == pytest.approx(s0 - r * 0.05)
+    assert _stim(0.29, s0, low, off, on, r, 5.0) == pytest.approx(s0 - r * 0.19)
+    # the rise starts from the level the drop had reached at the switch-on
+    reached = s0 - r * (on - off)
+    assert _stim(0.35, s0, low, off, on, r, 5.0) == pytest.approx(reached + 5.0 * 0.05)
+    assert _stim(0.60, s0, low, off, on, r, 5.0) == 1.0
+    # a drop that reaches the minimum stays there
+    assert _stim(0.29, s0, low, off, on, 1.0, 5.0) == pytest.approx(low)
+    # a minimum above STIM0 is approached from below
+    assert _stim(0.2, 0.01, 0.05, off, on, 0.2, 5.0) == pytest.approx(0.01 + 0.2 * 0.1)
+
+
+def test_switch_on_level_is_continuous_in_the_times():
+    """An instant drop at t_on == t_off still drops: the level at the switch-on is
+    continuous as t_on approaches t_off (a ramped rise starts from the minimum)."""
+    at = _stim(0.35, 0.05, 0.0, 0.3, 0.3, math.inf, 2.0)
+    after = _stim(0.35, 0.05, 0.0, 0.3, 0.3 + 1e-9, math.inf, 2.0)
+    assert at == pytest.approx(after, abs=1e-8)
+    assert at == pytest.approx(2.0 * 0.05)
+
+
+def test_control_validation():
+    with pytest.raises(
+        InputError,
+        match="inconsistent times of VAS: switch-on at 0.1 s is before its switch-off at 0.2 s",
+    ):
+        CountermovementControl.create([0.0, 0.0, 0.2, 0.0, 0.0, 0.0], [0.1] * 6)
+    with pytest.raises(InputError, match="switch-off time of SOL: must be >= 0 s"):
+        CountermovementControl.create([-0.1] + [0.0] * 5, [0.1] * 6)
+    with pytest.raises(InputError, match="expected 6 values"):
+        CountermovementControl.create([0.0] * 5, [0.1] * 6)
+    with pytest.raises(InputError, match="ramp rate"):
+        CountermovementControl.create([0.0] * 6, [0.1] * 6, drop_rate=0.0)
+    with pytest.raises(InputError, match="minimum stimulation of SOL: must lie in"):
+        CountermovementControl.create([0.0] * 6, [0.1] * 6, minimum_stimulation=1.5)
+    with pytest.raises(InputError, match="expected 12 values"):
+        CountermovementControl.from_vector([0.1] * 6)
+    c = CountermovementControl.create(
+        {m: 0.0 for m in ("SOL", "GAS", "VAS", "RF", "GLU", "HAM")}, [0.1] * 6, drop_rate=4.0
+    )
+    assert c.rise_rate == 4.0  # one dSTIM/dt unless told otherwise
+    assert np.array_equal(
+        CountermovementControl.from_vector(c.vector(), drop_rate=4.0).vector(), c.vector()
+    )
+
+
+def test_controller_ports_and_parameters(cmj_model):
+    jumper, _, _ = cmj_model.jumper_for("countermovement")
+    controller = jumper.controller
+    assert controller.get_name() == "controller"
+    assert controller.num_input_ports() == 0
+    assert [
+        (controller.get_output_port(i).get_name(), controller.get_output_port(i).size())
+        for i in range(controller.num_output_ports())
+    ] == [("stimulation", 6)]
+    # off_times, on_times, rates, initial_stimulation, minimum_stimulation, phase
+    assert controller.CreateDefaultContext().num_numeric_parameter_groups() == 6
+
+
+# ----------------------------------------------------------------------------- simulation
+
+
+def test_simulation_stops_exactly_at_each_switch(cmj_model):
+    """A step ends exactly at every switch time (a sample lies there), the sample before
+    it has the old level and the one there, recorded as the next step starts, the new
+    level: no step straddles a switch."""
+    control = CountermovementControl.create(
+        [0.02, 0.03, 0.0, 0.05, 0.04, 0.01], [0.27, 0.26, 0.25, 0.28, 0.24, 0.23]
+    )
+    result = simulate_countermovement(cmj_model, control)
+    stim0 = np.asarray(result.initial_state.stim0)
+    for i in range(N):
+        for t_switch, before, after in (
+            (control.off_times[i], stim0[i], 0.0),
+            (control.on_times[i], 0.0, 1.0),
+        ):
+            if t_switch == 0.0:
+                continue
+            k = int(np.flatnonzero(result.time == t_switch)[0])
+            assert result.stim[k - 1, i] == pytest.approx(before)
+            assert result.stim[k, i] == pytest.approx(after)
+    assert result.summary["control"]["on_times_s"]["HAM"] == 0.23
+
+
+def test_countermovement_sinks_then_takes_off_with_heel_lifting_first(cmj):
+    s = cmj.summary
+    k, t_low, z_low = lowest_cm(cmj)
+    assert s["lowest_cm_height_m"] == z_low < cmj.cm_position[0, 1] - 0.05  # a real dip
+    assert 0.0 < t_low < s["takeoff_time_s"]
+    assert s["countermovement_depth_m"] == pytest.approx(cmj.cm_position[0, 1] - z_low)
+    assert s["heel_off_time_s"] is not None and s["heel_off_time_s"] < s["takeoff_time_s"]
+    assert cmj.heel_force[-1, 1] == 0.0  # the heel is off the floor at take-off
+    total_vertical = cmj.ground_reaction_force[:, 1] + cmj.heel_force[:, 1]
+    assert total_vertical[:-1].min() > 0.0 and abs(total_vertical[-1]) < 1.0
+    assert s["apex_height_m"] > s["initial_cm_height_m"]
+
+
+def test_energy_balance_of_a_countermovement_jump(cmj):
+    """Acceptance (issue 6): change of total mechanical energy == MTC work + heel work,
+    within 0.5 % of the MTC work, at take-off and all along the jump."""
+    total_work = cmj.mtc_work[-1].sum()
+    assert total_work > 100.0
+    residual = (cmj.total_energy - cmj.total_energy[0]) - cmj.external_work
+    assert abs(residual[-1]) < 0.005 * total_work
+    assert np.abs(residual).max() < 0.005 * total_work
+    assert cmj.summary["energy_balance_residual_J"] == pytest.approx(residual[-1])
+    # the heel did work (its spring and damper), and it is accounted for
+    assert cmj.heel_work.min() < -0.05
+    assert cmj.summary["heel_work_J"] == pytest.approx(cmj.heel_work[-1])
+
+
+@pytest.mark.parametrize("rate", [math.inf, 5.0])
+def test_compiled_countermovement_agrees_with_the_diagram(cmj_model, rate):
+    """The compiled path (skeleton and heel kinematics from the plant's symbolic form)
+    and the Diagram at tight accuracy: apex within 0.01 mm, take-off time within
+    0.01 ms, each MTC's work and the heel's work within 0.01 J."""
+    init = cmj_model.equilibrium("standing")
+    times = np.concatenate(PLAIN_CMJ)
+    control = CountermovementControl.from_vector(times, drop_rate=rate)
+    diagram = simulate_countermovement(cmj_model, control, accuracy=1e-7)
+    fast = CompiledCountermovementEvaluator(cmj_model, drop_rate=rate).takeoff(times, init)
+    assert fast.took_off
+    assert fast.apex_height_m == pytest.approx(diagram.summary["apex_height_m"], abs=1e-5)
+    assert fast.time_s == pytest.approx(diagram.summary["takeoff_time_s"], abs=1e-5)
+    np.testing.assert_allclose(fast.mtc_work_J, diagram.mtc_work[-1], atol=0.01)
+    assert fast.state[32] == pytest.approx(diagram.heel_work[-1], abs=0.01)
+
+
+def test_diagram_evaluator_matches_the_logged_simulation(cmj_model, cmj):
+    evaluator = CountermovementDiagramEvaluator(cmj_model)
+    outcome = evaluator(np.concatenate(PLAIN_CMJ), cmj.initial_state)
+    assert outcome.took_off
+    assert outcome.apex_height_m == pytest.approx(cmj.summary["apex_height_m"], abs=1e-9)
