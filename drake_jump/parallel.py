@@ -27,6 +27,7 @@ import json
 import math
 import multiprocessing
 import signal
+import threading
 from collections.abc import Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass
@@ -95,18 +96,23 @@ class EvaluationSpec:
 
 # ----------------------------------------------------------------------------- worker side
 
-_EVALUATORS: dict[str, tuple[Any, InitialState]] = {}
-"""Per process: spec key -> (evaluator, initial state), built on first use and kept."""
+_CACHE = threading.local()
+"""Per process and thread (a Diagram's context serves one simulation at a time, and a
+Dask worker may run several tasks at once): ``evaluators``, spec key -> (evaluator,
+initial state), built on first use and kept."""
 
 
 def _evaluator_for(spec: EvaluationSpec) -> tuple[Any, InitialState]:
+    if not hasattr(_CACHE, "evaluators"):
+        _CACHE.evaluators = {}
+    evaluators: dict[str, tuple[Any, InitialState]] = _CACHE.evaluators
     key = spec.key
-    if key not in _EVALUATORS:
+    if key not in evaluators:
         params = parameters_from_dict(spec.parameters, source=spec.parameter_source)
         model = Model(params, spec.manipulations)
         init = InitialState.from_mapping({k: spec.initial_state[k] for k in STATE_KEYS})
-        _EVALUATORS[key] = (make_evaluator(model, spec.engine), init)
-    return _EVALUATORS[key]
+        evaluators[key] = (make_evaluator(model, spec.engine), init)
+    return evaluators[key]
 
 
 def evaluate_chunk(
