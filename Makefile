@@ -19,7 +19,7 @@ $(VENV)/.installed: pyproject.toml
 venv: $(VENV)/.installed
 
 run: venv
-	$(VENV)/bin/drake-jump simulate --initial-state sdf/run_a_initial_state.yaml
+	$(VENV)/bin/drake-jump study strengthening --out $(OUT)
 
 test: venv
 	$(PY) -m pytest

@@ -81,7 +81,17 @@ OPTIMISE, REUSE, EXPLICIT = "optimise", "reuse", "explicit"
 """The three kinds of control of a condition."""
 
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+-]*$")
-_STUDY_KEYS = ("name", "description", "model", "manipulations", "conditions", "comparisons")
+_STUDY_KEYS = (
+    "name",
+    "description",
+    "model",
+    "manipulations",
+    "conditions",
+    "comparisons",
+    "published",
+)
+_PUBLISHED_KEYS = ("source", "conditions")
+_PUBLISHED_VALUE_KEYS = ("mtc_work_J", "total_J", "efficacy_ratio")
 _CONDITION_KEYS = ("name", "description", "manipulations", "control")
 
 
@@ -163,6 +173,10 @@ class Study:
     description: str = ""
     source: str = "<dict>"
     """The study file (provenance)."""
+    published: dict[str, Any] = field(default_factory=dict, compare=False)
+    """Published figures to put beside the study's (key ``published``): ``source`` (a
+    citation) and ``conditions``, per condition name ``mtc_work_J`` (6, J, SOL..HAM),
+    ``total_J`` and optionally ``efficacy_ratio``."""
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -392,7 +406,9 @@ def _study_from_dict(data, source, base_dir, default_name) -> Study:
     _check_reuse(conditions)
     names = [c.name for c in conditions]
     comparisons = _comparisons(data.get("comparisons"), names)
+    published = _published(data.get("published"), names)
     return Study(
+        published=published,
         name=name,
         description=description.strip(),
         base_model=model,
@@ -402,6 +418,40 @@ def _study_from_dict(data, source, base_dir, default_name) -> Study:
         comparisons=comparisons,
         source=source,
     )
+
+
+def _published(value: Any, names: list[str]) -> dict[str, Any]:
+    if value is None:
+        return {}
+    value = _keys(value, "published", _PUBLISHED_KEYS, _PUBLISHED_KEYS)
+    if not isinstance(value["source"], str):
+        raise InputError("published.source: expected a citation string")
+    conditions = value["conditions"]
+    if not isinstance(conditions, Mapping):
+        raise InputError("published.conditions: expected a mapping of condition names")
+    out: dict[str, Any] = {}
+    for cname, figures in conditions.items():
+        where = f"published.conditions.{cname}"
+        if cname not in names:
+            raise InputError(f"{where}: no condition of that name")
+        figures = _keys(figures, where, _PUBLISHED_VALUE_KEYS, ("mtc_work_J", "total_J"))
+        work = figures["mtc_work_J"]
+        if not isinstance(work, list) or len(work) != len(MUSCLE_NAMES):
+            raise InputError(f"{where}.mtc_work_J: expected 6 numbers (J, SOL..HAM)")
+        entry = {
+            "mtc_work_J": [_number(w, f"{where}.mtc_work_J") for w in work],
+            "total_J": _number(figures["total_J"], f"{where}.total_J"),
+        }
+        if "efficacy_ratio" in figures:
+            entry["efficacy_ratio"] = _number(figures["efficacy_ratio"], f"{where}.efficacy_ratio")
+        out[str(cname)] = entry
+    return {"source": value["source"], "conditions": out}
+
+
+def _number(value: Any, where: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise InputError(f"{where}: expected a number, got {value!r}")
+    return float(value)
 
 
 def _load_model(model: str, base_dir: Path | None) -> ModelParameters:

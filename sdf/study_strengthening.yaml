@@ -24,3 +24,9 @@ conditions:
     control: optimise
 comparisons:
   - [reference, stronger_not_reoptimised, stronger_reoptimised]
+published:
+  source: Bobbert (2009), Table 1 (MTC work, J, both legs) and the efficacy ratios of its text
+  conditions:
+    reference: {mtc_work_J: [85, 49, 166, 8, 246, 106], total_J: 659, efficacy_ratio: 0.87}
+    stronger_not_reoptimised: {mtc_work_J: [70, 28, 189, 26, 232, 106], total_J: 651, efficacy_ratio: 0.86}
+    stronger_reoptimised: {mtc_work_J: [86, 51, 184, 12, 243, 106], total_J: 682}
