@@ -308,6 +308,10 @@ def _optimise_all(study, options, outcomes, models, bar) -> None:
         return
     executor, owner = _executor(options, len(names))
     inner_workers = 1 if executor is not None else options.workers
+    if executor is not None:
+        # compile the fast path here first: numba's on-disk cache then serves the
+        # workers, instead of every worker compiling the same code at the same time
+        _warm_up(*models[names[0]])
     tasks = []
     for name in names:
         model, settings = models[name]
