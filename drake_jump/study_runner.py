@@ -351,6 +351,16 @@ def _optimise_all(study, options, outcomes, models, bar) -> None:
             owner.shutdown(cancel_futures=True)
 
 
+def _warm_up(model: Model, settings) -> None:
+    from drake_jump.evaluate import make_evaluator
+
+    try:
+        evaluator = make_evaluator(model, "compiled")
+        evaluator(np.zeros(len(MUSCLE_NAMES)), model.equilibrium(settings.posture_name))
+    except (DrakeJumpError, ImportError):
+        pass  # the optimisation itself will report what is wrong
+
+
 def sensitivity(
     model: Model, result: SimulationResult, shift_s: float = SENSITIVITY_SHIFT_S
 ) -> dict[str, dict[str, float]]:
