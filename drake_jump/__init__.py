@@ -6,6 +6,11 @@
 >>> result.summary["apex_height_m"]
 """
 
+from drake_jump.countermovement import (
+    CountermovementControl,
+    load_countermovement_model,
+    simulate_countermovement,
+)
 from drake_jump.equilibrium import InitialState
 from drake_jump.errors import (
     DrakeJumpError,
@@ -20,6 +25,7 @@ from drake_jump.version import __version__
 
 __all__ = [
     "MUSCLE_NAMES",
+    "CountermovementControl",
     "DrakeJumpError",
     "EquilibriumError",
     "InitialState",
@@ -30,7 +36,9 @@ __all__ = [
     "ParameterError",
     "SimulationResult",
     "__version__",
+    "load_countermovement_model",
     "load_model",
     "load_parameters",
     "simulate",
+    "simulate_countermovement",
 ]

@@ -34,7 +34,11 @@ from sympy.printing.pycode import PythonCodePrinter
 
 from drake_jump import compiled_core as core
 from drake_jump import physics
-from drake_jump.countermovement import CountermovementControl
+from drake_jump.countermovement import (
+    COUNTERMOVEMENT_MAX_TIME,
+    NO_TAKEOFF_PENALTY_M,
+    CountermovementControl,
+)
 from drake_jump.equilibrium import InitialState
 from drake_jump.evaluate import JumpOutcome
 from drake_jump.params import MUSCLE_NAMES
@@ -201,7 +205,14 @@ class CompiledTakeoff:
 
 class CompiledEvaluator:
     """Apex heights of a Model's jumps on the compiled path (same call as the Diagram's
-    :class:`~drake_jump.evaluate.DiagramEvaluator`)."""
+    :class:`~drake_jump.evaluate.DiagramEvaluator`).
+
+    With the heel contact on, a squat jump runs on the countermovement path
+    (:class:`CompiledCountermovementEvaluator`, which has the heel) as the special
+    case whose switch-off and switch-on coincide and whose minimum level is STIM0:
+    STIM is then STIM0 up to the switch and ``min(1, STIM0 + r (t - t_switch))`` after,
+    the same numbers as :func:`~drake_jump.physics.stimulation`.
+    """
 
     def __init__(
         self,
@@ -216,6 +227,11 @@ class CompiledEvaluator:
         self.table, self.const = physics.pack(model.parameters)
         self.mass = total_mass(plant)
         self.rtol, self.atol, self.max_time = rtol, atol, max_time
+        self._with_heel = None
+        if model.parameters.heel_contact.enabled:
+            self._with_heel = CompiledCountermovementEvaluator(
+                model, rtol=rtol, atol=atol, max_time=max_time
+            )
 
     def initial_vector(self, init: InitialState) -> np.ndarray:
         """The 32-state vector at rest in ``init``."""
@@ -231,6 +247,11 @@ class CompiledEvaluator:
         """Integrate to take-off and return the state there."""
         ts = np.asarray(switch_times, dtype=float)
         stim0 = np.asarray(initial_state.stim0, dtype=float)
+        if self._with_heel is not None:
+            control = CountermovementControl.create(
+                ts, ts, drop_rate=math.inf, rise_rate=ramp_rate, minimum_stimulation=stim0
+            )
+            return self._with_heel.takeoff(control, initial_state)
         breaks = list(ts)
         if math.isfinite(ramp_rate):
             breaks += list(ts + (1.0 - stim0) / ramp_rate)
@@ -285,9 +306,6 @@ class CompiledEvaluator:
 _STATE_SCALE_HEEL = np.concatenate([_STATE_SCALE, [100.0]])
 """Absolute-tolerance scale of the countermovement state (33): the heel work (J) last."""
 
-DEFAULT_MAX_TIME_COUNTERMOVEMENT = 2.0
-"""s: a countermovement jump sinks before it pushes off; give up after this."""
-
 
 class CompiledCountermovementEvaluator:
     """Countermovement jumps on the compiled path (the counterpart of
@@ -309,7 +327,7 @@ class CompiledCountermovementEvaluator:
         minimum_stimulation: float | Sequence[float] = 0.0,
         rtol: float = DEFAULT_RTOL,
         atol: float = DEFAULT_ATOL,
-        max_time: float = DEFAULT_MAX_TIME_COUNTERMOVEMENT,
+        max_time: float = COUNTERMOVEMENT_MAX_TIME,
     ) -> None:
         self.model = model
         self.options = {
@@ -398,7 +416,11 @@ class CompiledCountermovementEvaluator:
         return float(cm[1]), float(jac[1] @ y[4:8])
 
     def __call__(self, times, initial_state: InitialState) -> JumpOutcome:
+        """The outcome of twelve times; a jump that never took off scores its CM height
+        at the time limit minus :data:`~drake_jump.countermovement.NO_TAKEOFF_PENALTY_M`."""
         r = self.takeoff(times, initial_state)
+        if not r.took_off:
+            return JumpOutcome(r.apex_height_m - NO_TAKEOFF_PENALTY_M, r.time_s, False)
         return JumpOutcome(r.apex_height_m, r.time_s, r.took_off)
 
 

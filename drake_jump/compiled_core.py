@@ -10,6 +10,13 @@ same kernel the Drake system calls.
 
 State layout (32), the same scaling as the Diagram's: q (4), v (4), gamma / c (6),
 l_CE / l_CE,opt (6), cumulative MTC work (6, J), cumulative CE work (6, J).
+
+Countermovement jumps (:func:`rhs_countermovement`) add the heel contact: their
+``terms`` is the generated ``skeleton_heel_terms``, which also writes the heel's height
+and the vertical row of its Jacobian (from the plant's symbolic form), and their state
+has a 33rd entry, the cumulative work of the heel contact (J). Both right-hand sides
+share the muscles-and-dynamics step and one Dormand-Prince integrator with exact
+take-off location (:func:`make_integrator`).
 """
 
 from __future__ import annotations
@@ -23,7 +30,10 @@ from drake_jump import physics
 from drake_jump.physics import jit
 
 _compile_per_process = numba.njit(cache=False, nogil=True)
-"""numba's decorator for functions it cannot cache on disk (closures over other functions)."""
+"""numba's decorator for the functions that take or close over other compiled functions
+(the generated skeleton terms, a right-hand side): numba's disk cache cannot key them
+reliably (an index entry of another process's function cannot be pickled), so they
+compile once per process, on first use."""
 
 NQ = 4
 Q, V, GAMMA, LCE, WMTC, WCE = 0, 4, 8, 14, 20, 26
@@ -119,7 +129,7 @@ def _muscles_and_dynamics(
     return mass * (a_z + gravity)
 
 
-@jit
+@_compile_per_process
 def rhs(terms, t, y, active, stim0, switch_times, ramp_rate, table, const, mass, gravity, dydt):
     """Time derivative of the 32-state jumper into ``dydt``; returns the vertical ground
     reaction force (N) at this state (take-off where it reaches zero)."""
@@ -138,7 +148,7 @@ def rhs(terms, t, y, active, stim0, switch_times, ramp_rate, table, const, mass,
     )
 
 
-@jit
+@_compile_per_process
 def _squat_rhs(terms, t, y, args, dydt):
     """:func:`rhs` with the squat jump's ``args`` = (active, stim0, switch_times,
     ramp_rate, table, const, mass, gravity)."""
@@ -162,7 +172,7 @@ WHEEL = 32
 N_STATES_HEEL = 33
 
 
-@jit
+@_compile_per_process
 def rhs_countermovement(terms, t, y, args, dydt):
     """Time derivative of the 33-state countermovement jumper into ``dydt``.
 
@@ -233,7 +243,7 @@ def _countermovement_segment(t, args):
             phase[i] = physics.PHASE_HOLD
 
 
-@jit
+@_compile_per_process
 def _dopri_step(f, terms, t, y, k1, h, args, y_new, err, k):
     """One Dormand-Prince step of size h from (t, y) with k1 = f(t, y); stages into k
     (7, n); returns the vertical force at y_new, whose derivative is k[6] (FSAL).

@@ -34,7 +34,6 @@ from drake_jump.evaluate import JumpOutcome
 from drake_jump.params import MUSCLE_NAMES, ModelParameters, load_parameters
 from drake_jump.simulation import (
     DEFAULT_ACCURACY,
-    DEFAULT_MAX_TIME,
     Model,
     SimulationResult,
     _collect,
@@ -50,6 +49,14 @@ STANDING_POSTURE = "standing"
 """Name of the upright standing posture of the shipped parameter sets."""
 DEFAULT_MINIMUM_STIMULATION = 0.0
 """STIM after a switch-off (Bobbert & Casius 2005 switch STIM "off")."""
+COUNTERMOVEMENT_MAX_TIME = 2.0
+"""s: a countermovement jump sinks before it pushes off (take-off ~0.4-0.9 s after the
+first switch-off); one that has not left the floor by then never will."""
+NO_TAKEOFF_PENALTY_M = 1.0
+"""m: what an evaluator subtracts from the CM height at the time limit of a jump that
+never left the floor, so that standing still (CM ~1.03 m) never beats a jump that does
+(a squat jump's evaluators need no such thing: their start is low)."""
+ENGINES = ("compiled", "diagram")
 
 
 def _times(values: Any, what: str) -> np.ndarray:
@@ -79,12 +86,15 @@ def _times(values: Any, what: str) -> np.ndarray:
     return out
 
 
-def _levels(values: Any, what: str) -> np.ndarray:
+def check_levels(values: Any, what: str) -> np.ndarray:
     """Six STIM levels in [0, 1] from a number, a sequence or a mapping by MTC."""
     if isinstance(values, (int, float, np.floating)) and not isinstance(values, bool):
         values = [values] * N
     if isinstance(values, Mapping):
-        values = [values.get(m, math.nan) for m in MUSCLE_NAMES]
+        missing = [m for m in MUSCLE_NAMES if m not in values]
+        if missing or len(values) != N:
+            raise InputError(f"{what}: expected the keys {', '.join(MUSCLE_NAMES)}")
+        values = [values[m] for m in MUSCLE_NAMES]
     if isinstance(values, (str, bytes)) or not hasattr(values, "__len__") or len(values) != N:
         raise InputError(f"{what}: expected a number or 6 numbers (SOL..HAM), got {values!r}")
     out = np.empty(N)
@@ -144,7 +154,7 @@ class CountermovementControl:
             drop_rate=drop,
             rise_rate=rise,
             minimum_stimulation=tuple(
-                float(v) for v in _levels(minimum_stimulation, "minimum stimulation")
+                float(v) for v in check_levels(minimum_stimulation, "minimum stimulation")
             ),
         )
 
@@ -203,6 +213,23 @@ class CountermovementControl:
             out,
         )
         return out
+
+    @classmethod
+    def from_dict(cls, data: Any, where: str = "control") -> CountermovementControl:
+        """The control of a mapping in the format of :meth:`to_dict` (a result file's
+        ``control``); InputError naming ``where`` if it is not one."""
+        keys = ("off_times_s", "on_times_s", "drop_rate_per_s", "rise_rate_per_s",
+                "minimum_stimulation")
+        if not isinstance(data, Mapping) or set(data) != set(keys):
+            raise InputError(f"{where}: expected a mapping with the keys {', '.join(keys)}")
+        try:
+            return cls.create(
+                data["off_times_s"], data["on_times_s"],
+                drop_rate=data["drop_rate_per_s"], rise_rate=data["rise_rate_per_s"],
+                minimum_stimulation=data["minimum_stimulation"],
+            )
+        except InputError as err:
+            raise InputError(f"{where}: {err}") from None
 
     def to_dict(self) -> dict[str, Any]:
         def rate(r: float) -> float | str:
@@ -334,7 +361,7 @@ def simulate_countermovement(
     control: CountermovementControl,
     initial_state: InitialState | dict | None = None,
     posture: str | Sequence[float] | None = None,
-    max_time: float = DEFAULT_MAX_TIME,
+    max_time: float = COUNTERMOVEMENT_MAX_TIME,
     accuracy: float = DEFAULT_ACCURACY,
 ) -> CountermovementResult:
     """Simulate a countermovement jump from rest to take-off on the model's Diagram.
@@ -426,7 +453,7 @@ class CountermovementDiagramEvaluator:
         rise_rate: float | None = None,
         minimum_stimulation: float | Sequence[float] = DEFAULT_MINIMUM_STIMULATION,
         accuracy: float = DEFAULT_ACCURACY,
-        max_time: float = DEFAULT_MAX_TIME,
+        max_time: float = COUNTERMOVEMENT_MAX_TIME,
     ) -> None:
         self.model = model
         self.options = {
@@ -452,8 +479,22 @@ class CountermovementDiagramEvaluator:
         z = plant.CalcCenterOfMassPositionInWorld(pc)[2]
         vz = plant.CalcCenterOfMassTranslationalVelocityInWorld(pc)[2]
         if not took_off:
-            return JumpOutcome(float(z), math.inf, False)
+            return JumpOutcome(float(z) - NO_TAKEOFF_PENALTY_M, math.inf, False)
         return JumpOutcome(apex_height(z, vz), self.context.get_time(), True)
+
+
+def make_countermovement_evaluator(model: Model, engine: str = "compiled", **options: Any):
+    """A countermovement evaluator of ``model`` on the named engine (one of
+    :data:`ENGINES`): called with twelve times and the initial state, it returns a
+    :class:`~drake_jump.evaluate.JumpOutcome`. ``options``: ``drop_rate``,
+    ``rise_rate``, ``minimum_stimulation`` and the engine's tolerances."""
+    if engine == "diagram":
+        return CountermovementDiagramEvaluator(model, **options)
+    if engine == "compiled":
+        from drake_jump.compiled import CompiledCountermovementEvaluator
+
+        return CompiledCountermovementEvaluator(model, **options)
+    raise InputError(f"unknown engine {engine!r}: use one of {', '.join(ENGINES)}")
 
 
 __all__ = [
@@ -464,6 +505,7 @@ __all__ = [
     "countermovement_parameters",
     "countermovement_summary",
     "load_countermovement_model",
+    "make_countermovement_evaluator",
     "lowest_cm",
     "simulate_countermovement",
     "simulate_standing",

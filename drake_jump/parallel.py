@@ -30,7 +30,7 @@ import signal
 import threading
 from collections.abc import Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -69,6 +69,18 @@ class EvaluationSpec:
     """STIM rise rate after a switch, 1/s (``inf``: instant)."""
     engine: str
     """Evaluator engine of :func:`drake_jump.evaluate.make_evaluator`."""
+    kind: str = "switch_time"
+    """What a candidate is: ``switch_time`` (six switch times, SOL..HAM) or
+    ``countermovement`` (twelve times: six switch-offs, then six switch-ons, evaluated
+    by :func:`drake_jump.countermovement.make_countermovement_evaluator` with
+    ``options``)."""
+    options: dict[str, Any] = field(default_factory=dict)
+    """Keyword options of the countermovement evaluator (rates, minimum STIM)."""
+
+    @property
+    def control_size(self) -> int:
+        """Numbers per candidate: 6 (switch times) or 12 (countermovement times)."""
+        return 2 * len(MUSCLE_NAMES) if self.kind == "countermovement" else len(MUSCLE_NAMES)
 
     @classmethod
     def create(
@@ -86,11 +98,11 @@ class EvaluationSpec:
     @property
     def key(self) -> str:
         """A digest of the spec: the worker cache's key."""
-        text = json.dumps(
-            [self.parameters, self.parameter_source, list(self.manipulations),
-             self.initial_state, repr(self.ramp_rate), self.engine],
-            sort_keys=True, default=repr,
-        )
+        fields = [self.parameters, self.parameter_source, list(self.manipulations),
+                  self.initial_state, repr(self.ramp_rate), self.engine]
+        if self.kind != "switch_time":
+            fields += [self.kind, self.options]
+        text = json.dumps(fields, sort_keys=True, default=repr)
         return hashlib.sha256(text.encode()).hexdigest()
 
 
@@ -111,7 +123,13 @@ def _evaluator_for(spec: EvaluationSpec) -> tuple[Any, InitialState]:
         params = parameters_from_dict(spec.parameters, source=spec.parameter_source)
         model = Model(params, spec.manipulations)
         init = InitialState.from_mapping({k: spec.initial_state[k] for k in STATE_KEYS})
-        evaluators[key] = (make_evaluator(model, spec.engine), init)
+        if spec.kind == "countermovement":
+            from drake_jump.countermovement import make_countermovement_evaluator
+
+            evaluator = make_countermovement_evaluator(model, spec.engine, **spec.options)
+        else:
+            evaluator = make_evaluator(model, spec.engine)
+        evaluators[key] = (evaluator, init)
     return evaluators[key]
 
 
@@ -120,7 +138,8 @@ def evaluate_chunk(
 ) -> list[tuple[float, float, bool]]:
     """Jump outcomes (apex height m, take-off time s, took off) of a chunk of candidates.
 
-    ``switch_times`` is a list of six-element lists (SOL..HAM, s). A candidate whose
+    ``switch_times`` is a list of six-element lists (SOL..HAM, s), or of twelve for a
+    countermovement spec (off times, then on times). A candidate whose
     simulation fails (a DrakeJumpError, or a RuntimeError from Drake) comes back as
     ``(nan, inf, False)``; the caller decides what it is worth.
     """
@@ -128,7 +147,10 @@ def evaluate_chunk(
     out = []
     for ts in switch_times:
         try:
-            o = evaluator(np.asarray(ts, float), init, spec.ramp_rate)
+            if spec.kind == "countermovement":
+                o = evaluator(np.asarray(ts, float), init)
+            else:
+                o = evaluator(np.asarray(ts, float), init, spec.ramp_rate)
             out.append((float(o.apex_height_m), float(o.takeoff_time_s), bool(o.took_off)))
         except (DrakeJumpError, RuntimeError):
             out.append((math.nan, math.inf, False))
@@ -232,10 +254,14 @@ class PopulationEvaluator:
         self.workers = self.n_chunks
 
     def __call__(self, switch_times: np.ndarray) -> list[JumpOutcome]:
-        """Outcomes of a population, (n, 6) switch times (s), in the population's order."""
+        """Outcomes of a population, (n, 6) switch times (s), in the population's order
+        ((n, 12) times for a countermovement spec)."""
         population = np.atleast_2d(np.asarray(switch_times, float))
-        if population.shape[1] != len(MUSCLE_NAMES):
-            raise InputError(f"population: expected (n, 6) switch times, got {population.shape}")
+        size = self.spec.control_size
+        if population.shape[1] != size:
+            raise InputError(
+                f"population: expected (n, {size}) switch times, got {population.shape}"
+            )
         rows = population.tolist()
         if self.executor is None or len(rows) == 0:
             raw = evaluate_chunk(self.spec, rows)

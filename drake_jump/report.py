@@ -212,6 +212,15 @@ def result_from_record(record: Any, where: str = "result") -> LoadedResult:
         if TIME_SERIES_KEY in record:
             result = _result_from_time_series(record, model, switch_times, ramp_rate, init)
             return LoadedResult(result, where, False, stored)
+        if record.get("jump") == "countermovement":  # switch-off and -on times (issue 6)
+            from drake_jump.countermovement import (
+                CountermovementControl,
+                simulate_countermovement,
+            )
+
+            control = CountermovementControl.from_dict(record.get("control"))
+            result = simulate_countermovement(model, control, initial_state=init)
+            return LoadedResult(result, where, True, stored)
         result = simulate(model, switch_times, initial_state=init, ramp_rate=ramp_rate)
     except DrakeJumpError as err:
         message = str(err)
