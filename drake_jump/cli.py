@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from drake_jump.errors import DrakeJumpError
 from drake_jump.version import __version__
 
-COMMANDS: tuple[str, ...] = ("simulate", "optimize", "study", "report")
+COMMANDS: tuple[str, ...] = ("simulate", "optimize", "study", "report", "countermovement")
 """Modules of drake_jump.commands, in the order shown by --help."""
 
 

@@ -201,3 +201,217 @@ def test_diagram_evaluator_matches_the_logged_simulation(cmj_model, cmj):
     outcome = evaluator(np.concatenate(PLAIN_CMJ), cmj.initial_state)
     assert outcome.took_off
     assert outcome.apex_height_m == pytest.approx(cmj.summary["apex_height_m"], abs=1e-9)
+
+
+# ----------------------------------------------------------------------------- optimisation
+
+
+def test_variables_keep_every_switch_on_after_its_switch_off():
+    from drake_jump.countermovement_optimize import CountermovementVariables
+
+    v = CountermovementVariables.create()
+    assert len(v.names) == 12 and v.names[0] == "SOL.off" and v.names[-1] == "HAM.on_delay"
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        x = rng.uniform(v.lower, v.upper)
+        times = v.simulated_switch_times(x)
+        assert np.all(times[N:] >= times[:N]) and times[:N].min() == 0.0
+        np.testing.assert_allclose(v.decision_vector(v.switch_times(x)), x, atol=1e-15)
+    with pytest.raises(InputError, match="unknown variable 'SOL.on'"):
+        CountermovementVariables.create(bounds={"SOL.on": (0.0, 0.1)})
+    with pytest.raises(InputError, match="bounds of GAS.on_delay are empty or inverted"):
+        CountermovementVariables.create(bounds={"GAS.on_delay": (0.3, 0.1)})
+    with pytest.raises(InputError, match=r"initial value of VAS.off \(0.5 s\) lies outside"):
+        CountermovementVariables.create(initial_off_s=[0, 0, 0.5, 0, 0, 0])
+
+
+def test_population_evaluator_takes_twelve_times(cmj_model):
+    from drake_jump.countermovement_optimize import CountermovementProblem
+    from drake_jump.parallel import PopulationEvaluator
+
+    problem = CountermovementProblem.create(cmj_model, drop_rate=5.0)
+    spec = problem.spec()
+    assert spec.kind == "countermovement" and spec.control_size == 12
+    times = np.concatenate(PLAIN_CMJ)
+    with PopulationEvaluator(spec) as evaluate:
+        (outcome,) = evaluate(times[np.newaxis])
+        with pytest.raises(InputError, match=r"expected \(n, 12\)"):
+            evaluate(np.zeros((1, 6)))
+    direct = CompiledCountermovementEvaluator(cmj_model, drop_rate=5.0)(
+        times, problem.initial_state
+    )
+    assert outcome == direct
+
+
+def test_a_jump_that_never_leaves_the_floor_scores_below_standing(cmj_model):
+    """Standing still must not beat jumping: the evaluators put a jump without take-off
+    below the CM height where it ended."""
+    from drake_jump.countermovement import NO_TAKEOFF_PENALTY_M
+    from drake_jump.skeleton import posture_to_positions
+
+    init = cmj_model.equilibrium("standing")
+    plant = cmj_model.jumper.plant
+    pc = plant.CreateDefaultContext()
+    plant.SetPositions(pc, posture_to_positions(init.posture_phi))
+    standing_cm = plant.CalcCenterOfMassPositionInWorld(pc)[2]
+    never = [5.0] * 12  # nothing happens within the time limit: the model stands
+    outcome = CompiledCountermovementEvaluator(cmj_model, max_time=0.3)(never, init)
+    assert not outcome.took_off and outcome.takeoff_time_s == math.inf
+    assert outcome.apex_height_m == pytest.approx(standing_cm - NO_TAKEOFF_PENALTY_M, abs=1e-6)
+
+
+def test_optimiser_improves_on_its_initial_countermovement(cmj_model):
+    """Two CMA-ES generations on the compiled path: the best candidate beats the initial
+    guess, respects its bounds, and the Diagram re-simulation gives the same apex."""
+    from drake_jump.countermovement_optimize import (
+        CountermovementProblem,
+        countermovement_record,
+        optimize_countermovement,
+    )
+    from drake_jump.optimize import CmaesSettings, OptimizerSettings
+
+    problem = CountermovementProblem.create(cmj_model)
+    v = problem.variables
+    initial = CompiledCountermovementEvaluator(cmj_model)(
+        v.simulated_switch_times(v.initial), problem.initial_state
+    )
+    settings = OptimizerSettings(seed=3, max_evaluations=16, cmaes=CmaesSettings(popsize=8))
+    result = optimize_countermovement(problem, settings)
+    assert result.evaluations == 16
+    assert result.apex_height_m > initial.apex_height_m
+    x = result.decision_vector_s
+    assert np.all(x >= v.lower) and np.all(x <= v.upper)
+    record, jump = countermovement_record(result, command="test")
+    assert jump.summary["apex_height_m"] == pytest.approx(result.apex_height_m, abs=1e-4)
+    assert record["optimization"]["control"]["on_times_s"]["SOL"] == pytest.approx(
+        result.switch_times_s[N]
+    )
+    assert record["provenance"]["command"] == "test"
+
+
+# ----------------------------------------------------------------------------- CLI and study
+
+
+def test_cli_simulates_a_countermovement_jump(tmp_path, capsys):
+    import json
+
+    from drake_jump.cli import main
+
+    out = tmp_path / "cmj.json"
+    rc = main(
+        [
+            "countermovement",
+            "simulate",
+            "--off-times",
+            "0,0,0,0,0,0",
+            "--on-times",
+            "0.25,0.25,0.25,0.25,0.25,0.25",
+            "--json",
+            str(out),
+        ]
+    )
+    assert rc == 0
+    record = json.loads(out.read_text())
+    assert record["jump"] == "countermovement" and record["heel_contact"] is True
+    assert record["lowest_cm_height_m"] < record["initial_cm_height_m"]
+    assert "lowest CM" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    ("arguments", "message"),
+    [
+        (
+            ["--off-times", "0,0,0.3,0,0,0", "--on-times", "0.25,0.25,0.25,0.25,0.25,0.25"],
+            "inconsistent times of VAS: switch-on at 0.25 s is before its switch-off at 0.3 s",
+        ),
+        (
+            [
+                "--off-times",
+                "0,0,0,0,0,0",
+                "--on-times",
+                "0.25,0.25,0.25,0.25,0.25,0.25",
+                "--posture",
+                "2.7035,1.2,1.35,1.2",
+            ],
+            "no static equilibrium in explicit posture .*: the CM is in front of the toe",
+        ),
+        (
+            [
+                "--off-times",
+                "0,0,0,0,0,0",
+                "--on-times",
+                "0.25,0.25,0.25,0.25,0.25,0.25",
+                "--posture",
+                "2.76,1.4312,1.6057,1.5010",
+            ],
+            "no static equilibrium .*: its heel is .* mm below the floor",
+        ),
+    ],
+)
+def test_cli_bad_countermovement_input_exits_2(arguments, message, capsys):
+    import re
+
+    from drake_jump.cli import main
+
+    assert main(["countermovement", "simulate", *arguments]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and re.search(message, err), err
+
+
+def test_countermovement_study_runs_from_the_cli_in_fast_mode(tmp_path, monkeypatch, capsys):
+    """The built-in study end to end, in fast mode (DRAKE_JUMP_FAST=1): its folder, its
+    numbers and their consistency (not their values: the budgets are tiny)."""
+    import json
+
+    from drake_jump.cli import main
+
+    monkeypatch.setenv("DRAKE_JUMP_FAST", "1")
+    out = tmp_path / "study"
+    assert main(["countermovement", "study", "--out", str(out)]) == 0
+    for name in (
+        "index.md",
+        "summary.json",
+        "summary.csv",
+        "height_difference.png",
+        "propulsion_work.png",
+        "active_state_at_shortening.png",
+        "rate_inf/index.md",
+        "rate_5/muscles.png",
+        "results/cmj_rate_inf.json",
+    ):
+        assert (out / name).is_file(), name
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["settings"]["fast"] is True
+    assert [c["rate_per_s"] for c in summary["comparisons"]] == ["inf", 5.0]
+    for c in summary["comparisons"]:
+        cmj, sj = c["countermovement"], c["squat"]
+        assert c["height_difference_m"] == pytest.approx(cmj["apex_height_m"] - sj["apex_height_m"])
+        d = c["decomposition_J"]
+        assert d["from_work_J"] + d["from_efficacy_J"] == pytest.approx(
+            d["effective_energy_difference_J"], abs=1e-9
+        )
+        # the SJ starts where the CMJ was lowest, at rest
+        assert sj["initial_cm_height_m"] == pytest.approx(cmj["lowest_cm_height_m"], abs=2e-3)
+        assert cmj["lowest_cm_height_m"] < cmj["initial_cm_height_m"] - 0.05
+        assert abs(cmj["energy_balance_residual_J"]) < 0.005 * cmj["propulsion_work_J"]
+    text = capsys.readouterr().out
+    assert "come from the extra work" in text and "active state at the start of shortening" in text
+
+
+def test_a_countermovement_result_file_is_rerun_as_a_countermovement(cmj):
+    """drake-jump report re-runs a result file without time series: a countermovement
+    record must come back as the same countermovement jump, not as a squat jump."""
+    import json
+
+    from drake_jump.commands.common import to_jsonable
+    from drake_jump.report import result_from_record
+
+    record = json.loads(json.dumps(to_jsonable(cmj.record(command="test"))))
+    assert CountermovementControl.from_dict(record["control"]) == cmj.control
+    loaded = result_from_record(record, where="cmj.json")
+    assert loaded.rerun
+    assert loaded.result.summary["apex_height_m"] == pytest.approx(
+        cmj.summary["apex_height_m"], abs=1e-9
+    )
+    with pytest.raises(InputError, match="cmj.json: control: expected a mapping"):
+        result_from_record({**record, "control": {"off_times_s": []}}, where="cmj.json")
