@@ -75,8 +75,8 @@ DEFAULT_UPPER_S = 0.5
 DEFAULT_SCALE_S = 0.02
 """s: default scale of each switch time: CMA-ES's initial standard deviation (with
 ``sigma0 = 1``), and the unit of NLopt's scaled variables."""
-DEFAULT_MAX_EVALUATIONS = 3000
-"""Default budget of jumps per optimisation."""
+DEFAULT_MAX_EVALUATIONS = 5000
+"""Default budget of jumps per optimisation (the default CMA-ES run converges in 2100-3000)."""
 DERIVATIVE_FREE_PREFIXES = ("LN_", "GN_")
 """NLopt algorithm families that use no gradient (local and global)."""
 FAILED_APEX_M = 0.0
@@ -90,6 +90,8 @@ NLOPT_STATUS = {
     -3: "out of memory", -4: "roundoff limited", -5: "forced stop",
 }
 """NLopt's result codes (nlopt.h)."""
+NLOPT_CONVERGED = ("success", "stopval reached", "ftol reached", "xtol reached")
+NLOPT_BUDGET = ("max_eval reached", "max_time reached")
 
 
 class CheckpointError(InputError):
@@ -374,8 +376,10 @@ class SwitchTimeProblem:
 class CmaesSettings:
     """CMA-ES (pycma) settings."""
 
-    popsize: int = 12
-    """Candidates per generation (several times the number of workers)."""
+    popsize: int = 24
+    """Candidates per generation (several times the number of workers). The default
+    problem has two optima 0.11 mm apart; with 24 every one of 24 seeds found the higher
+    one, with 12 or 16 about three seeds in four (benchmarks/bench_optimize.py)."""
     sigma0: float = 1.0
     """Initial step size in units of each variable's ``scale_s``."""
     tolfun_m: float = 1e-6
@@ -387,6 +391,10 @@ class CmaesSettings:
     1e-6 m, so ``tolfun`` alone may wait for a population tighter than that noise."""
     stall_generations: int | None = None
     """Generations of the stall test; None: pycma's history length, 10 + ceil(30 n / popsize)."""
+    stall_median_gap_m: float = 1e-5
+    """m: the stall test also needs the current generation's median apex within this of
+    the best, i.e. a population gathered at the optimum (not one still exploring after a
+    lucky early candidate)."""
 
     def stall_window(self, n_variables: int) -> int:
         """Generations over which :attr:`stall_tol_m` is tested."""
@@ -436,7 +444,7 @@ class OptimizerSettings:
         _whole(c.popsize, "popsize", 2)
         if not (_number(c.sigma0, "sigma0") > 0):
             raise InputError(f"sigma0: must be > 0, got {c.sigma0}")
-        for name in ("tolfun_m", "stall_tol_m"):
+        for name in ("tolfun_m", "stall_tol_m", "stall_median_gap_m"):
             if not (_number(getattr(c, name), name) >= 0):
                 raise InputError(f"{name}: must be >= 0 m, got {getattr(c, name)}")
         if c.stall_generations is not None:
@@ -595,7 +603,7 @@ class OptimizationResult:
     wall_time_s: float
     """s, over all sessions of the run."""
     status: str
-    """``converged``, ``budget`` or ``interrupted``."""
+    """``converged``, ``budget``, ``interrupted`` or ``failed`` (NLopt gave up)."""
     stop_reason: dict[str, Any]
     history: list[dict[str, Any]]
     """One entry per generation / NLopt block: evaluations, wall_time_s, best_apex_m, ..."""
@@ -776,9 +784,11 @@ class _Run:
                 s["stop_reason"] = {"cmaes": to_jsonable(stop)}
                 break
             if self.stalled():
+                c = self.settings.cmaes
                 s["stop_reason"] = {"stalled": {
-                    "improvement_below_m": self.settings.cmaes.stall_tol_m,
-                    "generations": self.settings.cmaes.stall_window(len(self.variables.names)),
+                    "improvement_below_m": c.stall_tol_m,
+                    "generations": c.stall_window(len(self.variables.names)),
+                    "median_within_m": c.stall_median_gap_m,
                 }}
                 break
             if s["evaluations"] + popsize > self.settings.max_evaluations:
@@ -806,13 +816,16 @@ class _Run:
         save()
 
     def stalled(self) -> bool:
-        """True when the best apex has gained less than ``stall_tol_m`` over the window."""
+        """True when the best apex has gained less than ``stall_tol_m`` over the window
+        and the latest generation's median is within ``stall_median_gap_m`` of it."""
         c = self.settings.cmaes
         window = c.stall_window(len(self.variables.names))
-        bests = [h["best_apex_m"] for h in self.state["history"] if h["phase"] == "cmaes"]
-        if len(bests) <= window:
+        entries = [h for h in self.state["history"] if h["phase"] == "cmaes"]
+        if len(entries) <= window:
             return False
-        return bests[-1] - bests[-1 - window] < c.stall_tol_m
+        best = entries[-1]["best_apex_m"]
+        gathered = best - entries[-1]["generation_median_apex_m"] <= c.stall_median_gap_m
+        return gathered and best - entries[-1 - window]["best_apex_m"] < c.stall_tol_m
 
     def start_polish(self, es) -> None:
         """Set up the NLopt phase around the CMA-ES result."""
@@ -1011,10 +1024,14 @@ def optimize(
             save()  # the NLopt record holds only finished evaluations: keep them all
     finally:
         run.close(cancel=interrupted)
-    if not interrupted and "budget" in s["stop_reason"]:
+    nlopt_reason = s["stop_reason"].get("nlopt")
+    if interrupted:
+        pass
+    elif "budget" in s["stop_reason"] or nlopt_reason in NLOPT_BUDGET:
         status = "budget"
-    if not interrupted and str(s["stop_reason"].get("nlopt", "")).startswith("max_eval"):
-        status = "budget"
+    elif nlopt_reason is not None and nlopt_reason not in NLOPT_CONVERGED \
+            and not str(nlopt_reason).startswith("skipped"):
+        status = "failed"  # NLopt gave up; the best point found so far is still reported
     if s["best_x"] is None:
         if interrupted:
             raise KeyboardInterrupt
