@@ -184,7 +184,7 @@ def test_nlopt_through_mathematical_program(problem):
 
 
 def test_cmaes_then_nlopt_polish(problem, small_run):
-    stall = CmaesSettings(popsize=8, stall_tol_m=1e-3, stall_generations=2)
+    stall = CmaesSettings(popsize=8, stall_tol_m=1e-3, stall_generations=2, stall_median_gap_m=1.0)
     r = optimize(problem, OptimizerSettings(method="cmaes+nlopt", seed=3, max_evaluations=80,
                                             cmaes=stall))
     phases = [h["phase"] for h in r.history]
@@ -543,3 +543,24 @@ def test_spec_carries_only_plain_data(problem):
     clone = pickle.loads(pickle.dumps(spec))
     assert clone.key == spec.key
     assert clone.parameters == problem.model.parameters.to_dict()
+
+
+def test_stall_needs_a_gathered_population(problem):
+    """The stall test stops CMA-ES only when the best has stopped improving *and* the
+    population's median has come within stall_median_gap_m of it."""
+    c = CmaesSettings(popsize=8, stall_tol_m=1e-6, stall_generations=3, stall_median_gap_m=1e-5)
+    run = opt._Run(problem, OptimizerSettings(cmaes=c), None, None, False, None)
+
+    def history(bests, median_gap):
+        return [{"phase": "cmaes", "best_apex_m": b, "generation_median_apex_m": b - median_gap}
+                for b in bests]
+
+    flat = [1.4, 1.4 + 2e-6, 1.4 + 2e-6, 1.4 + 2e-6, 1.4 + 2.5e-6]
+    run.state["history"] = history(flat, 5e-6)
+    assert run.stalled()
+    run.state["history"] = history(flat, 5e-4)  # still exploring
+    assert not run.stalled()
+    run.state["history"] = history([1.4, 1.4, 1.4, 1.4 + 1e-5, 1.4 + 2e-5], 5e-6)  # improving
+    assert not run.stalled()
+    run.state["history"] = history(flat[:3], 0.0)  # too few generations
+    assert not run.stalled()
