@@ -162,7 +162,7 @@ def test_invalid_condition_is_reported_and_the_study_goes_on(tmp_path):
 
 
 def test_cli_study_json(capsys, tmp_path):
-    out = tmp_path / "s"
+    out = tmp_path / "results" / "s"  # the parent folder is made as needed
     assert (
         main(
             [

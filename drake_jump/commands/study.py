@@ -80,8 +80,9 @@ def run(args: argparse.Namespace) -> int:
         progress=not args.no_progress,
     )
     out = Path(args.out) if args.out is not None else Path("results") / study.name
-    if args.out is None:
-        out.parent.mkdir(parents=True, exist_ok=True)
+    if out.parent.exists() and not out.parent.is_dir():
+        raise InputError(f"{out.parent}: is not a folder")
+    out.parent.mkdir(parents=True, exist_ok=True)
     outcome = run_study(study, out, options)
     if args.json is not None:
         emit_json(outcome.summaries(), args.json)
