@@ -38,6 +38,7 @@ from drake_jump.countermovement import (
     COUNTERMOVEMENT_MAX_TIME,
     NO_TAKEOFF_PENALTY_M,
     CountermovementControl,
+    constrained_apex,
 )
 from drake_jump.equilibrium import InitialState
 from drake_jump.evaluate import JumpOutcome
@@ -201,6 +202,8 @@ class CompiledTakeoff:
     ce_work_J: np.ndarray
     state: np.ndarray
     evaluations: int
+    lowest_cm_height_m: float | None = None
+    """m, over the accepted steps (countermovement path only)."""
 
 
 class CompiledEvaluator:
@@ -328,8 +331,10 @@ class CompiledCountermovementEvaluator:
         rtol: float = DEFAULT_RTOL,
         atol: float = DEFAULT_ATOL,
         max_time: float = COUNTERMOVEMENT_MAX_TIME,
+        minimum_cm_height: float | None = None,
     ) -> None:
         self.model = model
+        self.minimum_cm_height = minimum_cm_height
         self.options = {
             "drop_rate": drop_rate,
             "rise_rate": rise_rate,
@@ -363,6 +368,7 @@ class CompiledCountermovementEvaluator:
         control = self.control(times)
         stim0 = np.asarray(initial_state.stim0, dtype=float)
         k, c, on = self.heel
+        lowest = np.array([np.inf])
         args = (
             np.zeros(6),
             stim0,
@@ -379,6 +385,7 @@ class CompiledCountermovementEvaluator:
             k,
             c,
             on,
+            lowest,
         )
         code, t, y, _, evals = core.integrate_countermovement_to_takeoff(
             self.terms,
@@ -402,6 +409,7 @@ class CompiledCountermovementEvaluator:
             ce_work_J=y[core.WCE : core.WCE + 6].copy(),
             state=y,
             evaluations=int(evals),
+            lowest_cm_height_m=float(lowest[0]),
         )
 
     def cm_height_velocity(self, y: np.ndarray) -> tuple[float, float]:
@@ -417,11 +425,14 @@ class CompiledCountermovementEvaluator:
 
     def __call__(self, times, initial_state: InitialState) -> JumpOutcome:
         """The outcome of twelve times; a jump that never took off scores its CM height
-        at the time limit minus :data:`~drake_jump.countermovement.NO_TAKEOFF_PENALTY_M`."""
+        at the time limit minus :data:`~drake_jump.countermovement.NO_TAKEOFF_PENALTY_M`,
+        one deeper than ``minimum_cm_height`` its
+        :func:`~drake_jump.countermovement.constrained_apex`."""
         r = self.takeoff(times, initial_state)
         if not r.took_off:
             return JumpOutcome(r.apex_height_m - NO_TAKEOFF_PENALTY_M, r.time_s, False)
-        return JumpOutcome(r.apex_height_m, r.time_s, r.took_off)
+        apex = constrained_apex(r.apex_height_m, r.lowest_cm_height_m, self.minimum_cm_height)
+        return JumpOutcome(apex, r.time_s, r.took_off)
 
 
 __all__ = [

@@ -179,7 +179,8 @@ def rhs_countermovement(terms, t, y, args, dydt):
     ``terms`` is the generated ``skeleton_heel_terms`` (skeleton plus heel kinematics);
     ``args`` = (phase, stim0, stim_min, off_times, on_times, drop_rate, rise_rate,
     table, const, mass, gravity, heel_point (2,), heel_stiffness, heel_dissipation,
-    heel_on). STIM is :func:`drake_jump.physics.countermovement_stimulation`, the heel
+    heel_on, lowest_cm (1,): the lowest CM height so far, written by the integrator's
+    observer). STIM is :func:`drake_jump.physics.countermovement_stimulation`, the heel
     force :func:`drake_jump.physics.heel_normal_force` (zero without ``heel_on``), its
     generalized force ``J_heel,z^T F`` and its power (state 32) ``F v_z``. Returns the
     total vertical ground force (toe + heel, N), zero at take-off.
@@ -200,6 +201,7 @@ def rhs_countermovement(terms, t, y, args, dydt):
         heel_k,
         heel_c,
         heel_on,
+        _,
     ) = args
     q = y[Q : Q + NQ]
     v = y[V : V + NQ]
@@ -226,6 +228,26 @@ def rhs_countermovement(terms, t, y, args, dydt):
     return _muscles_and_dynamics(
         q, v, y, stim, mass_matrix, h, jac, bias, table, const, mass, gravity, dydt
     )
+
+
+@_compile_per_process
+def _observe_nothing(terms, y, args):
+    """The squat jump records nothing along the way."""
+
+
+@_compile_per_process
+def _observe_lowest_cm(terms, y, args):
+    """Record the lowest CM height (m) of the trajectory so far into ``args[-1][0]``."""
+    lowest = args[-1]
+    mass_matrix = np.empty((NQ, NQ))
+    h = np.empty(NQ)
+    cm = np.empty(2)
+    jac = np.empty((2, NQ))
+    bias = np.empty(2)
+    heel = np.empty(NQ + 1)
+    terms(y[Q : Q + NQ], y[V : V + NQ], args[11], mass_matrix, h, cm, jac, bias, heel)
+    if cm[1] < lowest[0]:
+        lowest[0] = cm[1]
 
 
 @jit
@@ -269,10 +291,12 @@ def _dopri_step(f, terms, t, y, k1, h, args, y_new, err, k):
     return fz
 
 
-def make_integrator(f, segment):
+def make_integrator(f, segment, observe):
     """A compiled ``integrate(terms, y0, args, breakpoints, max_time, rtol, atol, scale)``
     for the right-hand side ``f(terms, t, y, args, dydt)`` (returning the vertical
-    ground force) and the segment hook ``segment(t, args)``.
+    ground force), the segment hook ``segment(t, args)`` and the hook ``observe(terms,
+    y, args)``, called at the start and after every accepted step (to record extrema
+    of the trajectory into ``args``).
 
     The integrator closes over ``f`` and ``segment``, so numba cannot cache it on disk
     (it compiles once per process, on first use).
@@ -297,6 +321,7 @@ def make_integrator(f, segment):
         y_new = np.empty(n)
         err = np.empty(n)
         fz = f(terms, t, y, args, k1)
+        observe(terms, y, args)
         evals = 1
         h = 1e-4
         ib = 0
@@ -351,6 +376,7 @@ def make_integrator(f, segment):
                         return TOOK_OFF, t + hi, y_new.copy(), fz_hi, evals
                     t = t_end if last else t + h
                     y[:] = y_new
+                    observe(terms, y, args)
                     k1[:] = k[6]
                     fz = fz_new
                     factor = 0.9 * max(enorm, 1e-10) ** -0.2
@@ -365,10 +391,10 @@ def make_integrator(f, segment):
     return integrate
 
 
-_integrate_squat = make_integrator(_squat_rhs, _squat_segment)
+_integrate_squat = make_integrator(_squat_rhs, _squat_segment, _observe_nothing)
 
 integrate_countermovement_to_takeoff = make_integrator(
-    rhs_countermovement, _countermovement_segment
+    rhs_countermovement, _countermovement_segment, _observe_lowest_cm
 )
 """``integrate_countermovement_to_takeoff(terms, y0, args, breakpoints, max_time, rtol,
 atol, scale)``: a countermovement jump (:func:`rhs_countermovement` and its ``args``)

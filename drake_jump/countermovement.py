@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import EventStatus
 
 from drake_jump import physics
 from drake_jump.diagram import JumperDiagram, build_jumper_diagram
@@ -57,6 +58,23 @@ NO_TAKEOFF_PENALTY_M = 1.0
 never left the floor, so that standing still (CM ~1.03 m) never beats a jump that does
 (a squat jump's evaluators need no such thing: their start is low)."""
 ENGINES = ("compiled", "diagram")
+DEPTH_PENALTY = 10.0
+"""m of apex per m: what an evaluator with a ``minimum_cm_height`` subtracts from the
+apex for every metre the CM went below it (a soft constraint on the countermovement's
+depth, steep enough that the optimum lies at or above the limit)."""
+
+
+def constrained_apex(apex: float, lowest_cm: float, minimum_cm_height: float | None) -> float:
+    """The apex (m) an optimiser sees: ``apex`` less :data:`DEPTH_PENALTY` times the
+    depth (m) by which the CM went below ``minimum_cm_height`` (no limit: None).
+
+    Why a limit: without one the optimal countermovement folds the model far beyond
+    the squat postures its muscles were described for (hip 5 deg, knee 32 deg, CM
+    0.38 m at dSTIM/dt 10/s) and stores the fall in the parallel elastic elements
+    (20 kN in VAS and HAM), which MODEL.md 2.2 has only to prevent overextension."""
+    if minimum_cm_height is None or lowest_cm >= minimum_cm_height:
+        return apex
+    return apex - DEPTH_PENALTY * (minimum_cm_height - lowest_cm)
 
 
 def _times(values: Any, what: str) -> np.ndarray:
@@ -218,14 +236,21 @@ class CountermovementControl:
     def from_dict(cls, data: Any, where: str = "control") -> CountermovementControl:
         """The control of a mapping in the format of :meth:`to_dict` (a result file's
         ``control``); InputError naming ``where`` if it is not one."""
-        keys = ("off_times_s", "on_times_s", "drop_rate_per_s", "rise_rate_per_s",
-                "minimum_stimulation")
+        keys = (
+            "off_times_s",
+            "on_times_s",
+            "drop_rate_per_s",
+            "rise_rate_per_s",
+            "minimum_stimulation",
+        )
         if not isinstance(data, Mapping) or set(data) != set(keys):
             raise InputError(f"{where}: expected a mapping with the keys {', '.join(keys)}")
         try:
             return cls.create(
-                data["off_times_s"], data["on_times_s"],
-                drop_rate=data["drop_rate_per_s"], rise_rate=data["rise_rate_per_s"],
+                data["off_times_s"],
+                data["on_times_s"],
+                drop_rate=data["drop_rate_per_s"],
+                rise_rate=data["rise_rate_per_s"],
                 minimum_stimulation=data["minimum_stimulation"],
             )
         except InputError as err:
@@ -454,6 +479,7 @@ class CountermovementDiagramEvaluator:
         minimum_stimulation: float | Sequence[float] = DEFAULT_MINIMUM_STIMULATION,
         accuracy: float = DEFAULT_ACCURACY,
         max_time: float = COUNTERMOVEMENT_MAX_TIME,
+        minimum_cm_height: float | None = None,
     ) -> None:
         self.model = model
         self.options = {
@@ -461,6 +487,7 @@ class CountermovementDiagramEvaluator:
             "rise_rate": rise_rate,
             "minimum_stimulation": minimum_stimulation,
         }
+        self.minimum_cm_height = minimum_cm_height
         self.jumper = build_jumper_diagram(
             model.parameters, log=False, stimulation="countermovement"
         )
@@ -468,9 +495,20 @@ class CountermovementDiagramEvaluator:
         self.simulator = Simulator(self.jumper.diagram, self.context)
         configure_simulator(self.simulator, self.context, accuracy)
         self.max_time = max_time
+        self.lowest_cm_height_m = math.inf
+        """Lowest CM height (m) of the last jump, over its integrator steps."""
+        plant = self.jumper.plant
+
+        def monitor(root_context):
+            z = plant.CalcCenterOfMassPositionInWorld(plant.GetMyContextFromRoot(root_context))[2]
+            self.lowest_cm_height_m = min(self.lowest_cm_height_m, float(z))
+            return EventStatus.DidNothing()
+
+        self.simulator.set_monitor(monitor)
 
     def __call__(self, times: Sequence[float], initial_state: InitialState) -> JumpOutcome:
         control = CountermovementControl.from_vector(times, **self.options)
+        self.lowest_cm_height_m = math.inf
         took_off = advance_countermovement(
             self.jumper, self.context, self.simulator, initial_state, control, self.max_time
         )
@@ -480,7 +518,8 @@ class CountermovementDiagramEvaluator:
         vz = plant.CalcCenterOfMassTranslationalVelocityInWorld(pc)[2]
         if not took_off:
             return JumpOutcome(float(z) - NO_TAKEOFF_PENALTY_M, math.inf, False)
-        return JumpOutcome(apex_height(z, vz), self.context.get_time(), True)
+        apex = constrained_apex(apex_height(z, vz), self.lowest_cm_height_m, self.minimum_cm_height)
+        return JumpOutcome(apex, self.context.get_time(), True)
 
 
 def make_countermovement_evaluator(model: Model, engine: str = "compiled", **options: Any):
@@ -502,6 +541,7 @@ __all__ = [
     "CountermovementDiagramEvaluator",
     "CountermovementResult",
     "advance_countermovement",
+    "constrained_apex",
     "countermovement_parameters",
     "countermovement_summary",
     "load_countermovement_model",

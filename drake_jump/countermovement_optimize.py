@@ -10,6 +10,12 @@ before its MTC's switch-off: the variables are each MTC's switch-off time and it
 back end keeps it. Each variable keeps its initial value, scale and bounds together
 (:class:`TimeVariable`), read by CMA-ES and NLopt alike.
 
+The countermovement's depth is limited (by default the CM may not go below its height
+in the set's squat posture, :data:`DEFAULT_DEPTH_LIMIT`), as a soft constraint on the
+apex the optimiser sees (:func:`~drake_jump.countermovement.constrained_apex`): without
+it the optimum folds the model to a hip angle of 5 deg and stores its fall in the
+parallel elastic elements, far outside what the muscle model describes.
+
 Because the start is static, shifting all twelve times by the same amount shifts the
 whole jump in time: each candidate is simulated with its first switch-off at t = 0
 (as the squat problem does with its first switch), so the twelve variables have one
@@ -71,6 +77,41 @@ DEFAULT_ON_DELAY_BOUNDS_S = (0.0, 0.6)
 """s: bounds of every on-delay: from no drop at all to a long relaxation."""
 DEFAULT_SCALE_S = 0.03
 """s: default scale of every variable (CMA-ES's initial standard deviation with sigma0 1)."""
+DEFAULT_DEPTH_LIMIT = "squat"
+"""The CM may not go below its height in the set's squat posture (0.736 m in the revised
+set; "grid point 22", the deepest start of the published squat jumps). Our choice:
+without a limit the optimum folds the model far beyond the postures it was built for
+(see :func:`~drake_jump.countermovement.constrained_apex`)."""
+
+
+def depth_limit(model: Model, limit: float | str | None) -> float | None:
+    """The minimum CM height (m) of ``limit``: a height, a posture name (its CM height at
+    rest; a name the set does not have gives no limit for the default), or None."""
+    if limit is None:
+        return None
+    if isinstance(limit, str):
+        if limit not in model.parameters.postures:
+            if limit == DEFAULT_DEPTH_LIMIT:
+                return None
+            raise InputError(
+                f"minimum CM height: unknown posture {limit!r} (the set has "
+                f"{', '.join(sorted(model.parameters.postures))})"
+            )
+        return posture_cm_height(model, model.parameters.posture(limit))
+    value = _number(limit, "minimum CM height")
+    if value <= 0:
+        raise InputError(f"minimum CM height: must be > 0 m, got {value:g}")
+    return value
+
+
+def posture_cm_height(model: Model, posture_phi: Sequence[float]) -> float:
+    """CM height (m) of the model in a posture (absolute segment angles, rad)."""
+    from drake_jump.skeleton import posture_to_positions
+
+    plant = model.jumper.plant
+    pc = plant.CreateDefaultContext()
+    plant.SetPositions(pc, posture_to_positions(posture_phi))
+    return float(plant.CalcCenterOfMassPositionInWorld(pc)[2])
 
 
 def _number(value: Any, where: str) -> float:
@@ -278,6 +319,9 @@ class CountermovementProblem:
     """dSTIM/dt after the switch-on, 1/s (inf: instant)."""
     minimum_stimulation: tuple[float, ...] = (DEFAULT_MINIMUM_STIMULATION,) * N
     """STIM a switch-off goes to, per MTC."""
+    minimum_cm_height_m: float | None = None
+    """m: how low the CM may go (a soft constraint, see
+    :func:`~drake_jump.countermovement.constrained_apex`); None: no limit."""
 
     @classmethod
     def create(
@@ -290,11 +334,14 @@ class CountermovementProblem:
         minimum_stimulation: float | Sequence[float] = DEFAULT_MINIMUM_STIMULATION,
         variables: CountermovementVariables | None = None,
         engine: str | None = None,
+        minimum_cm_height: float | str | None = DEFAULT_DEPTH_LIMIT,
     ) -> CountermovementProblem:
         """The problem from ``initial_state`` or, when None, the standing equilibrium of
         ``posture`` (default: the set's ``standing`` posture). ``rise_rate`` defaults to
-        ``drop_rate`` (one dSTIM/dt). Raises EquilibriumError for a posture that cannot
-        stand, InputError for bad values."""
+        ``drop_rate`` (one dSTIM/dt). ``minimum_cm_height``: a height (m), the name of a
+        posture whose CM height at rest is the limit (default: the set's ``squat``
+        posture), or None. Raises EquilibriumError for a posture that cannot stand,
+        InputError for bad values."""
         if initial_state is None:
             init = model.equilibrium(posture if posture is not None else standing_posture(model))
         elif isinstance(initial_state, InitialState):
@@ -310,6 +357,7 @@ class CountermovementProblem:
             drop_rate=drop,
             rise_rate=drop if rise_rate is None else check_ramp_rate(rise_rate),
             minimum_stimulation=tuple(check_levels(minimum_stimulation, "minimum stimulation")),
+            minimum_cm_height_m=depth_limit(model, minimum_cm_height),
         )
 
     @property
@@ -317,17 +365,21 @@ class CountermovementProblem:
         """The rise rate (1/s), under the squat problem's name."""
         return self.rise_rate
 
-    def options(self) -> dict[str, Any]:
-        """The evaluator options: rates and minimum STIM (plain data)."""
+    def control_options(self) -> dict[str, Any]:
+        """The control's options: rates and minimum STIM (plain data)."""
         return {
             "drop_rate": self.drop_rate,
             "rise_rate": self.rise_rate,
             "minimum_stimulation": list(self.minimum_stimulation),
         }
 
+    def options(self) -> dict[str, Any]:
+        """The evaluator options: the control's and the depth limit (plain data)."""
+        return {**self.control_options(), "minimum_cm_height": self.minimum_cm_height_m}
+
     def control(self, times: Sequence[float]) -> CountermovementControl:
         """The control of twelve times (e.g. ``result.switch_times_s``)."""
-        return CountermovementControl.from_vector(times, **self.options())
+        return CountermovementControl.from_vector(times, **self.control_options())
 
     def spec(self) -> EvaluationSpec:
         """What a worker needs to evaluate candidates (plain data)."""
@@ -354,7 +406,11 @@ class CountermovementProblem:
                 "parameters": self.model.parameters.to_dict(),
                 "manipulations": list(self.model.manipulations),
                 "initial_state": init,
-                **{f"{k}_per_s" if k.endswith("rate") else k: v for k, v in self.options().items()},
+                **{
+                    f"{k}_per_s" if k.endswith("rate") else k: v
+                    for k, v in self.control_options().items()
+                },
+                "minimum_cm_height_m": self.minimum_cm_height_m,
                 "variables": self.variables.to_dict(),
                 "engine": self.engine,
             }
@@ -384,6 +440,7 @@ def describe_optimization(result: OptimizationResult) -> dict[str, Any]:
             "stop_reason": result.stop_reason,
             "engine": p.engine,
             "engine_apex_height_m": result.apex_height_m,
+            "minimum_cm_height_m": p.minimum_cm_height_m,
             "control": control.to_dict(),
             "decision_vector_s": dict(
                 zip(p.variables.names, result.decision_vector_s, strict=True)

@@ -5,7 +5,8 @@ height because of active-state development. For each of a series of dSTIM/dt val
 (including instantaneous changes):
 
 1. the countermovement jump (CMJ) from upright standing (heel contact on) is
-   optimised over its twelve switch times (:mod:`drake_jump.countermovement_optimize`);
+   optimised over its twelve switch times (:mod:`drake_jump.countermovement_optimize`),
+   its CM not lower than in the squat posture (the default depth limit);
 2. the posture at the lowest CM position of that optimal CMJ becomes the static start
    of the squat jump (SJ), as in the paper (the heel carries its share of the weight
    if the foot is flat there; if no static equilibrium exists there, the parameter
@@ -56,6 +57,7 @@ from drake_jump.countermovement import (
     start_of_shortening,
 )
 from drake_jump.countermovement_optimize import (
+    DEFAULT_DEPTH_LIMIT,
     CountermovementProblem,
     CountermovementVariables,
     describe_optimization,
@@ -121,6 +123,9 @@ class CountermovementStudySettings:
     ``squat``: from the parameter set's squat posture."""
     warm_start: bool = True
     """Start each rate's optimisations from the previous rate's optima."""
+    minimum_cm_height: float | str | None = DEFAULT_DEPTH_LIMIT
+    """How low the CMJ's CM may go: m, a posture name (its CM height at rest; default the
+    squat posture) or None (:data:`drake_jump.countermovement_optimize.DEFAULT_DEPTH_LIMIT`)."""
     formats: tuple[str, ...] = ("png",)
     """Figure formats (png, svg, pdf)."""
     fast: bool = False
@@ -175,6 +180,7 @@ class CountermovementStudySettings:
                 "workers": self.workers,
                 "squat_start": self.squat_start,
                 "warm_start": self.warm_start,
+                "minimum_cm_height": self.minimum_cm_height,
                 "fast": self.fast,
             }
         )
@@ -198,11 +204,25 @@ class JumpNumbers:
     """MTC work before the lowest CM position (the countermovement), J."""
     effective_energy_gain_J: float
     """Effective energy at take-off minus at the lowest CM position, J."""
+    other_energy_at_start_J: float
+    """Kinetic energy not in the CM's vertical motion (segment rotation, horizontal and
+    relative motion) at the lowest CM position, J: zero for an SJ (it starts at rest), not
+    for a CMJ (still moving at its lowest point)."""
+    other_energy_at_takeoff_J: float
+    """The same at take-off, J (lost for the height)."""
+    heel_propulsion_work_J: float
+    """Work of the heel contact in the propulsion phase, J."""
     efficacy: float
     """effective_energy_gain_J / total propulsion MTC work."""
     active_state_at_start_of_shortening: dict[str, float]
     start_of_shortening_s: dict[str, float]
     heel_work_J: float
+    """Work of the heel contact on the body up to take-off, J (its spring and damper)."""
+    lowest_heel_work_J: float
+    """Minimum of the cumulative heel work, J: at most this much was stored in the heel's
+    spring (and lost in its damper) at some instant; what the spring gives back is
+    heel_work_J - lowest_heel_work_J."""
+    peak_heel_force_N: float
     energy_balance_residual_J: float
 
     @property
@@ -223,6 +243,7 @@ def jump_numbers(result: SimulationResult) -> JumpNumbers:
     prop = result.mtc_work[-1] - result.mtc_work[k]
     prop_ce = result.ce_work[-1] - result.ce_work[k]
     gain = float(e_eff[-1] - e_eff[k])
+    other = result.kinetic_energy - 0.5 * mass * result.cm_velocity[:, 1] ** 2
     start = start_of_shortening(result)
 
     def keyed(values) -> dict[str, float]:
@@ -239,10 +260,21 @@ def jump_numbers(result: SimulationResult) -> JumpNumbers:
         propulsion_ce_work_J=keyed(prop_ce),
         negative_mtc_work_J=keyed(result.mtc_work[k]),
         effective_energy_gain_J=gain,
+        other_energy_at_start_J=float(other[k]),
+        other_energy_at_takeoff_J=float(other[-1]),
+        heel_propulsion_work_J=(
+            float(result.heel_work[-1] - result.heel_work[k])
+            if result.heel_work is not None
+            else 0.0
+        ),
         efficacy=gain / total if total > 0 else 0.0,
         active_state_at_start_of_shortening=keyed(result.active_state[start, np.arange(N)]),
         start_of_shortening_s=keyed(result.time[start]),
         heel_work_J=float(result.heel_work[-1]) if result.heel_work is not None else 0.0,
+        lowest_heel_work_J=float(result.heel_work.min()) if result.heel_work is not None else 0.0,
+        peak_heel_force_N=(
+            float(result.heel_force[:, 1].max()) if result.heel_force is not None else 0.0
+        ),
         energy_balance_residual_J=float(result.summary["energy_balance_residual_J"]),
     )
 
@@ -293,9 +325,28 @@ class RateComparison:
             * GRAVITY,
         }
 
+    def energy_flows_J(self) -> dict[str, float]:
+        """The extra effective energy of the CMJ's propulsion, by where it comes from
+        (energy balance: dE_eff = W_MTC + W_heel + E_other,start - E_other,take-off, each
+        CMJ minus SJ; the residual is the simulations' energy-balance error)."""
+        c, s = self.cmj, self.sj
+        flows = {
+            "mtc_work_J": c.propulsion_work_J - s.propulsion_work_J,
+            "heel_work_J": c.heel_propulsion_work_J - s.heel_propulsion_work_J,
+            "other_energy_at_start_J": c.other_energy_at_start_J - s.other_energy_at_start_J,
+            "other_energy_lost_at_takeoff_J": -(
+                c.other_energy_at_takeoff_J - s.other_energy_at_takeoff_J
+            ),
+        }
+        total = c.effective_energy_gain_J - s.effective_energy_gain_J
+        flows["residual_J"] = total - sum(flows.values())
+        flows["effective_energy_difference_J"] = total
+        return flows
+
     def explanation(self) -> str:
         """Where the height difference comes from, in words and numbers."""
         d = self.decomposition_J()
+        f = self.energy_flows_J()
         dw = self.work_difference_J()
         ranked = sorted(dw, key=lambda m: -abs(dw[m]))
         q_c, q_s = (
@@ -318,6 +369,10 @@ class RateComparison:
             f"{d['from_work_J']:+.1f} J come from the extra work and {d['from_efficacy_J']:+.1f} J "
             f"from the efficacy; the different start height adds "
             f"{d['start_height_difference_J']:+.1f} J.",
+            f"By energy flow: MTC work {f['mtc_work_J']:+.1f} J, kinetic energy in other forms "
+            f"present at the lowest point (the CMJ is still moving there) "
+            f"{f['other_energy_at_start_J']:+.1f} J, less of it lost at take-off "
+            f"{f['other_energy_lost_at_takeoff_J']:+.1f} J, heel {f['heel_work_J']:+.2f} J.",
             "Largest work differences: "
             + ", ".join(
                 f"{m} {dw[m]:+.1f} J (active state at the start of shortening "
@@ -338,6 +393,7 @@ class RateComparison:
                 "squat": self.sj.to_dict(),
                 "work_difference_J": self.work_difference_J(),
                 "decomposition_J": self.decomposition_J(),
+                "energy_flows_J": self.energy_flows_J(),
                 "explanation": self.explanation(),
                 "countermovement_optimization": describe_optimization(
                     self.countermovement_optimization
@@ -420,6 +476,12 @@ def _squat_problem(
     ), reason
 
 
+def _stop_if_interrupted(result: OptimizationResult) -> None:
+    """Ctrl-C during an optimisation ends the study (the optimiser returns its best)."""
+    if result.status == "interrupted":
+        raise KeyboardInterrupt
+
+
 def _relative_switch_times(times: np.ndarray) -> list[float]:
     """Switch times relative to the first (s), within the squat problem's default bounds
     (an initial guess for the SJ)."""
@@ -460,10 +522,16 @@ def run_countermovement_study(
     for rate in settings.rates_per_s:
         label = "inf" if math.isinf(rate) else f"{rate:g}"
         say(f"dSTIM/dt {label}/s: optimising the countermovement jump")
-        problem = CountermovementProblem.create(model, drop_rate=rate, variables=variables)
+        problem = CountermovementProblem.create(
+            model,
+            drop_rate=rate,
+            variables=variables,
+            minimum_cm_height=settings.minimum_cm_height,
+        )
         cmj_opt = optimize_countermovement(
             problem, settings.countermovement_optimizer, workers=settings.workers
         )
+        _stop_if_interrupted(cmj_opt)
         control = problem.control(cmj_opt.switch_times_s)
         cmj = simulate_countermovement(model, control, initial_state=problem.initial_state)
         say(
@@ -477,6 +545,7 @@ def run_countermovement_study(
         )
         sj_problem, start = _squat_problem(model, cmj, rate, settings.squat_start, initial)
         sj_opt = optimize(sj_problem, settings.squat_optimizer, workers=settings.workers)
+        _stop_if_interrupted(sj_opt)
         sj = simulate(
             model, sj_opt.switch_times_s, initial_state=sj_problem.initial_state, ramp_rate=rate
         )
@@ -690,6 +759,14 @@ def _write_figures(study: CountermovementStudy, folder: Path) -> list[str]:
     return files
 
 
+def _limit_text(study: CountermovementStudy) -> str:
+    limits = {c.countermovement_optimization.problem.minimum_cm_height_m for c in study.comparisons}
+    values = [v for v in limits if v is not None]
+    if not values:
+        return "any height (no limit)"
+    return f"{min(values):.4f} m ({study.settings.minimum_cm_height})"
+
+
 def _index(study: CountermovementStudy) -> str:
     s = study.settings
     lines = [
@@ -698,6 +775,9 @@ def _index(study: CountermovementStudy) -> str:
         "Each jump optimised for maximal apex height at each dSTIM/dt (used for both the "
         "drop after a switch-off and the rise after a switch-on); the SJ starts from "
         "the CMJ's lowest posture in static equilibrium (Bobbert & Casius 2005). "
+        f"The CMJ's CM may not go below {_limit_text(study)} (a soft constraint: "
+        "deeper, the model folds beyond the postures it was built for and stores its fall "
+        "in the parallel elastic elements). "
         f"Model `{s.model}` with the heel contact on; budgets "
         f"{s.countermovement_optimizer.max_evaluations} (CMJ) and "
         f"{s.squat_optimizer.max_evaluations} (SJ) jumps"
@@ -725,7 +805,10 @@ def _index(study: CountermovementStudy) -> str:
         "Propulsion is the phase from the lowest CM position to take-off (for the SJ, its "
         "whole push-off, which starts there). Efficacy = effective energy gained in that "
         "phase / MTC work in that phase. The extra effective energy splits exactly into "
-        "(extra work x SJ efficacy) + (CMJ work x efficacy difference).",
+        "(extra work x SJ efficacy) + (CMJ work x efficacy difference), and, by the energy "
+        "balance, into the extra MTC work, the kinetic energy in other forms (rotation, "
+        "horizontal and relative segment motion) that the CMJ still has at its lowest point "
+        "and converts, the difference of that energy lost at take-off, and the heel's work.",
         "",
         "![propulsion work](propulsion_work.png)",
         "",

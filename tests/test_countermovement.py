@@ -282,7 +282,14 @@ def test_optimiser_improves_on_its_initial_countermovement(cmj_model):
     x = result.decision_vector_s
     assert np.all(x >= v.lower) and np.all(x <= v.upper)
     record, jump = countermovement_record(result, command="test")
-    assert jump.summary["apex_height_m"] == pytest.approx(result.apex_height_m, abs=1e-4)
+    from drake_jump.countermovement import constrained_apex
+
+    seen = constrained_apex(
+        jump.summary["apex_height_m"],
+        jump.summary["lowest_cm_height_m"],
+        problem.minimum_cm_height_m,
+    )
+    assert seen == pytest.approx(result.apex_height_m, abs=1e-4)
     assert record["optimization"]["control"]["on_times_s"]["SOL"] == pytest.approx(
         result.switch_times_s[N]
     )
@@ -390,8 +397,12 @@ def test_countermovement_study_runs_from_the_cli_in_fast_mode(tmp_path, monkeypa
         assert d["from_work_J"] + d["from_efficacy_J"] == pytest.approx(
             d["effective_energy_difference_J"], abs=1e-9
         )
+        # the energy flows add up to the extra effective energy (the energy balance)
+        flows = c["energy_flows_J"]
+        assert abs(flows["residual_J"]) < 0.005 * cmj["propulsion_work_J"]
         # the SJ starts where the CMJ was lowest, at rest
         assert sj["initial_cm_height_m"] == pytest.approx(cmj["lowest_cm_height_m"], abs=2e-3)
+        assert sj["other_energy_at_start_J"] < 1e-3  # J: its lowest CM is at (or just after) rest
         assert cmj["lowest_cm_height_m"] < cmj["initial_cm_height_m"] - 0.05
         assert abs(cmj["energy_balance_residual_J"]) < 0.005 * cmj["propulsion_work_J"]
     text = capsys.readouterr().out
@@ -415,3 +426,35 @@ def test_a_countermovement_result_file_is_rerun_as_a_countermovement(cmj):
     )
     with pytest.raises(InputError, match="cmj.json: control: expected a mapping"):
         result_from_record({**record, "control": {"off_times_s": []}}, where="cmj.json")
+
+
+def test_depth_limit_penalises_deeper_countermovements(cmj_model, cmj):
+    """The soft limit on the CM height: both engines see the same lowest CM, and an apex
+    is lowered by DEPTH_PENALTY per metre below the limit (untouched above it)."""
+    from drake_jump.countermovement import DEPTH_PENALTY, constrained_apex
+    from drake_jump.countermovement_optimize import CountermovementProblem, posture_cm_height
+
+    assert constrained_apex(1.4, 0.8, 0.7) == 1.4
+    assert constrained_apex(1.4, 0.6, 0.7) == pytest.approx(1.4 - DEPTH_PENALTY * 0.1)
+    assert constrained_apex(1.4, 0.1, None) == 1.4
+    problem = CountermovementProblem.create(cmj_model)  # default: the squat posture's CM
+    squat_cm = posture_cm_height(cmj_model, cmj_model.parameters.posture("squat"))
+    assert problem.minimum_cm_height_m == pytest.approx(squat_cm)
+    with pytest.raises(InputError, match="unknown posture 'deep'"):
+        CountermovementProblem.create(cmj_model, minimum_cm_height="deep")
+    lowest = cmj.summary["lowest_cm_height_m"]
+    limit = lowest + 0.02  # this jump goes 2 cm too deep
+    times = np.concatenate(PLAIN_CMJ)
+    fast = CompiledCountermovementEvaluator(cmj_model, minimum_cm_height=limit)
+    r = fast.takeoff(times, cmj.initial_state)
+    assert r.lowest_cm_height_m == pytest.approx(lowest, abs=2e-4)
+    assert fast(times, cmj.initial_state).apex_height_m == pytest.approx(
+        r.apex_height_m - DEPTH_PENALTY * (limit - r.lowest_cm_height_m)
+    )
+    slow = CountermovementDiagramEvaluator(cmj_model, minimum_cm_height=limit)
+    outcome = slow(times, cmj.initial_state)
+    assert slow.lowest_cm_height_m == pytest.approx(lowest, abs=2e-4)
+    assert outcome.apex_height_m == pytest.approx(
+        cmj.summary["apex_height_m"] - DEPTH_PENALTY * (limit - slow.lowest_cm_height_m),
+        abs=1e-6,
+    )

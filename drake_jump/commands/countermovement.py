@@ -155,6 +155,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="bounds of one variable (repeatable), e.g. GAS.on_delay=0.1:0.4",
     )
     o.add_argument("--engine", choices=("compiled", "diagram"), default=None)
+    _depth_argument(o)
     o.add_argument("--checkpoint", default=None, metavar="FILE")
     o.add_argument("--resume", action="store_true")
     o.add_argument("--no-progress", action="store_true")
@@ -191,7 +192,27 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--fast", action="store_true", help="small budgets and two rates (also: DRAKE_JUMP_FAST=1)"
     )
     t.add_argument("--formats", default="png", metavar="png,svg,pdf")
+    _depth_argument(t)
     t.set_defaults(handler=run_study)
+
+
+def _depth_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--minimum-cm-height",
+        default="squat",
+        metavar="M|POSTURE|none",
+        help="lowest CM height the countermovement may reach: metres, a posture name (its "
+        "CM height at rest) or none (default: squat)",
+    )
+
+
+def _depth(text: str):
+    if text.lower() == "none":
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        return text
 
 
 def _model(args):
@@ -310,6 +331,7 @@ def run_optimize(args: argparse.Namespace) -> int:
         minimum_stimulation=args.minimum_stimulation,
         variables=variables,
         engine=args.engine,
+        minimum_cm_height=_depth(args.minimum_cm_height),
     )
     result = optimize_countermovement(
         problem,
@@ -355,6 +377,7 @@ def run_study(args: argparse.Namespace) -> int:
         "workers": args.workers,
         "squat_start": args.squat_start,
         "formats": formats,
+        "minimum_cm_height": _depth(args.minimum_cm_height),
     }
     if args.rates is not None:
         options["rates_per_s"] = tuple(args.rates)
