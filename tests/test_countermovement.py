@@ -373,8 +373,8 @@ def test_countermovement_study_runs_from_the_cli_in_fast_mode(tmp_path, monkeypa
     from drake_jump.cli import main
 
     monkeypatch.setenv("DRAKE_JUMP_FAST", "1")
-    out = tmp_path / "study"
-    assert main(["countermovement", "study", "--out", str(out)]) == 0
+    out = tmp_path / "study"  # the built-in study of drake-jump study
+    assert main(["study", "countermovement", "--out", str(out), "--workers", "1"]) == 0
     for name in (
         "index.md",
         "summary.json",
@@ -407,6 +407,19 @@ def test_countermovement_study_runs_from_the_cli_in_fast_mode(tmp_path, monkeypa
         assert abs(cmj["energy_balance_residual_J"]) < 0.005 * cmj["propulsion_work_J"]
     text = capsys.readouterr().out
     assert "come from the extra work" in text and "active state at the start of shortening" in text
+
+
+def test_countermovement_study_options_are_checked_before_running(tmp_path, capsys):
+    from drake_jump.cli import main
+
+    assert main(["countermovement", "study", "--out", str(tmp_path / "s"), "--formats", "gif"]) == 2
+    assert "--formats: choose from png, svg, pdf" in capsys.readouterr().err
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "notes.txt").write_text("mine")
+    assert main(["countermovement", "study", "--out", str(tmp_path / "other")]) == 2
+    assert "is not a countermovement study" in capsys.readouterr().err
+    assert main(["study", "countermovement", "--scheduler", "tcp://x:1", "--fast"]) == 2
+    assert "--scheduler is not supported" in capsys.readouterr().err
 
 
 def test_a_countermovement_result_file_is_rerun_as_a_countermovement(cmj):

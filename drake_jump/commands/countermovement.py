@@ -395,3 +395,39 @@ def run_study(args: argparse.Namespace) -> int:
         print(c.explanation())
     print(f"report: {study.folder / 'index.md'}")
     return 0
+
+
+def run_builtin_study(args: argparse.Namespace) -> int:
+    """``drake-jump study countermovement``: the study with the options of
+    ``drake-jump study`` (--out, --workers, --seed, --max-evaluations, --fast, --json)."""
+    import os
+    from pathlib import Path
+
+    from drake_jump.countermovement_study import (
+        CountermovementStudySettings,
+        run_countermovement_study,
+    )
+
+    if args.scheduler is not None:
+        raise InputError(
+            "study countermovement: --scheduler is not supported; use --workers "
+            "(or drake-jump countermovement optimize --scheduler for one optimisation)"
+        )
+    workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
+    settings = CountermovementStudySettings.create(
+        fast=True if args.fast else None,
+        budget=args.max_evaluations,
+        seed=args.seed,
+        workers=workers,
+    )
+    out = Path(args.out) if args.out is not None else Path("results") / "countermovement"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    progress = None if args.no_progress else (lambda line: print(line, file=sys.stderr))
+    study = run_countermovement_study(out, settings, progress=progress)
+    if args.json is not None:
+        emit_json({"study": "countermovement", "table": study.table()}, args.json)
+    if args.json != "-":
+        for c in study.comparisons:
+            print("- " + c.explanation())
+        print(f"\nstudy folder: {study.folder}  (open {study.folder / 'index.md'})")
+    return 0

@@ -13,8 +13,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="run a study (conditions x control) and write its report folder",
         description="Run a study: each condition's manipulations, its control optimised, "
         "reused or given, the optimal jumps simulated, compared and reported. NAME is a "
-        "built-in study (strengthening, gastrocnemius, compliance, squat-depth) or a YAML "
-        "study file.",
+        "built-in study (strengthening, gastrocnemius, compliance, squat-depth; and "
+        "countermovement, which has its own runner: drake-jump countermovement study) or a "
+        "YAML study file.",
     )
     p.add_argument("study", metavar="NAME|FILE")
     p.add_argument(
@@ -64,6 +65,10 @@ def run(args: argparse.Namespace) -> int:
 
     if args.workers is not None and args.scheduler is not None:
         raise InputError("give either --workers or --scheduler, not both")
+    if args.study == "countermovement":  # SJ vs CMJ (issue 6): not a study file
+        from drake_jump.commands.countermovement import run_builtin_study
+
+        return run_builtin_study(args)
     study = load_study(args.study)
     options = StudyOptions.fast() if (args.fast or fast_mode()) else StudyOptions()
     optimizer = options.optimizer
