@@ -54,6 +54,7 @@ from drake_jump.errors import InputError
 from drake_jump.optimize import (
     OptimizationResult,
     OptimizerSettings,
+    VariableVectors,
     optimize,
     resolve_engine,
 )
@@ -177,7 +178,7 @@ def _bounds(value: Any, what: str) -> tuple[float, float]:
 
 
 @dataclass(frozen=True)
-class CountermovementVariables:
+class CountermovementVariables(VariableVectors):
     """The twelve decision variables: a switch-off time and an on-delay per MTC.
 
     A decision vector ``x`` is the six off times then the six on-delays (s), in the
@@ -250,24 +251,8 @@ class CountermovementVariables:
         return tuple(v.name for v in self.variables)
 
     @property
-    def initial(self) -> np.ndarray:
-        """s, (12,)."""
-        return np.array([v.initial_s for v in self.variables])
-
-    @property
-    def scale(self) -> np.ndarray:
-        """s, (12,)."""
-        return np.array([v.scale_s for v in self.variables])
-
-    @property
-    def lower(self) -> np.ndarray:
-        """s, (12,)."""
-        return np.array([v.lower_s for v in self.variables])
-
-    @property
-    def upper(self) -> np.ndarray:
-        """s, (12,)."""
-        return np.array([v.upper_s for v in self.variables])
+    def decision_variables(self) -> tuple[TimeVariable, ...]:
+        return self.variables
 
     def switch_times(self, x: Sequence[float]) -> np.ndarray:
         """The twelve times (off SOL..HAM, then on SOL..HAM; s) of a decision vector."""

@@ -150,8 +150,33 @@ class SwitchTimeVariable:
             raise InputError(f"scale of {m}: must be > 0 s, got {scale:g}")
 
 
+class VariableVectors:
+    """The arrays every back end reads from a set of decision variables: initial value,
+    scale and bounds (s), one entry per variable of ``decision_variables``."""
+
+    @property
+    def decision_variables(self) -> tuple:
+        raise NotImplementedError
+
+    @property
+    def initial(self) -> np.ndarray:
+        return np.array([v.initial_s for v in self.decision_variables])
+
+    @property
+    def scale(self) -> np.ndarray:
+        return np.array([v.scale_s for v in self.decision_variables])
+
+    @property
+    def lower(self) -> np.ndarray:
+        return np.array([v.lower_s for v in self.decision_variables])
+
+    @property
+    def upper(self) -> np.ndarray:
+        return np.array([v.upper_s for v in self.decision_variables])
+
+
 @dataclass(frozen=True)
-class SwitchTimeVariables:
+class SwitchTimeVariables(VariableVectors):
     """The decision variables of the switch-time problem.
 
     ``reference_muscle`` is fixed at ``reference_time_s``; ``free`` holds the other five
@@ -224,24 +249,8 @@ class SwitchTimeVariables:
         return tuple(v.muscle for v in self.free)
 
     @property
-    def initial(self) -> np.ndarray:
-        """s, (5,)."""
-        return np.array([v.initial_s for v in self.free])
-
-    @property
-    def scale(self) -> np.ndarray:
-        """s, (5,)."""
-        return np.array([v.scale_s for v in self.free])
-
-    @property
-    def lower(self) -> np.ndarray:
-        """s, (5,)."""
-        return np.array([v.lower_s for v in self.free])
-
-    @property
-    def upper(self) -> np.ndarray:
-        """s, (5,)."""
-        return np.array([v.upper_s for v in self.free])
+    def decision_variables(self) -> tuple[SwitchTimeVariable, ...]:
+        return self.free
 
     def switch_times(self, x: Sequence[float]) -> np.ndarray:
         """All six switch times (SOL..HAM, s) from a decision vector ``x`` (5, s)."""
