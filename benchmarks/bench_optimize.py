@@ -28,13 +28,13 @@ import time
 import numpy as np
 
 import drake_jump
-from drake_jump.optimize import (
+from drake_jump.model.params import MUSCLE_NAMES
+from drake_jump.ocp.optimize import (
     OptimizerSettings,
     SwitchTimeProblem,
     optimize,
 )
-from drake_jump.parallel import PopulationEvaluator
-from drake_jump.params import MUSCLE_NAMES
+from drake_jump.ocp.parallel import PopulationEvaluator
 
 PUBLISHED_RUN_A_APEX_M = 1.4330
 """m: apex of stored_run_A (its own start, the original authors' optimisation)."""
@@ -57,7 +57,9 @@ def cold_cli_run() -> tuple[float, dict]:
     t0 = time.perf_counter()
     out = subprocess.run(
         [sys.executable, "-m", "drake_jump.cli", "optimize", "--no-progress", "--json", "-"],
-        check=True, capture_output=True, text=True,
+        check=True,
+        capture_output=True,
+        text=True,
     )
     return time.perf_counter() - t0, json.loads(out.stdout)
 
@@ -68,13 +70,19 @@ def main() -> None:
     parser.add_argument("--parallel", action="store_true")
     parser.add_argument("--diagram", action="store_true")
     args = parser.parse_args()
-    print(f"drake_jump {drake_jump.__version__}; {os.cpu_count()} cores; load average "
-          f"{', '.join(f'{v:.2f}' for v in os.getloadavg())}", flush=True)
+    print(
+        f"drake_jump {drake_jump.__version__}; {os.cpu_count()} cores; load average "
+        f"{', '.join(f'{v:.2f}' for v in os.getloadavg())}",
+        flush=True,
+    )
 
     cold_s, cold = cold_cli_run()
-    print(f"default `drake-jump optimize` in a new process: {cold_s:.1f} s wall, "
-          f"{cold['evaluations']} jumps, apex {cold['apex_height_m']:.5f} m (Diagram re-run), "
-          f"{cold['optimization']['status']}", flush=True)
+    print(
+        f"default `drake-jump optimize` in a new process: {cold_s:.1f} s wall, "
+        f"{cold['evaluations']} jumps, apex {cold['apex_height_m']:.5f} m (Diagram re-run), "
+        f"{cold['optimization']['status']}",
+        flush=True,
+    )
 
     model = drake_jump.load_model("revised")
     problem = SwitchTimeProblem.create(model)
@@ -84,62 +92,101 @@ def main() -> None:
     warm_s = time.perf_counter() - t0
     t0 = time.perf_counter()
     n_timing = 200
-    evaluator(np.tile(problem.variables.simulated_switch_times(problem.variables.initial),
-                      (n_timing, 1)))
+    evaluator(
+        np.tile(problem.variables.simulated_switch_times(problem.variables.initial), (n_timing, 1))
+    )
     per_jump = (time.perf_counter() - t0) / n_timing
-    print(f"engine {problem.engine}: build + first jump {warm_s:.1f} s, then "
-          f"{per_jump * 1e3:.2f} ms per jump; start (run A times) apex "
-          f"{start.apex_height_m:.5f} m", flush=True)
+    print(
+        f"engine {problem.engine}: build + first jump {warm_s:.1f} s, then "
+        f"{per_jump * 1e3:.2f} ms per jump; start (run A times) apex "
+        f"{start.apex_height_m:.5f} m",
+        flush=True,
+    )
 
     runs: list[tuple[str, object]] = []
     for seed in args.seeds:
         runs.append((f"cmaes seed {seed}", optimize(problem, OptimizerSettings(seed=seed))))
         print(f"  done: {runs[-1][0]}", flush=True)
     runs.append(("nlopt (BOBYQA)", optimize(problem, OptimizerSettings(method="nlopt"))))
-    runs.append(("cmaes+nlopt seed 0",
-                 optimize(problem, OptimizerSettings(method="cmaes+nlopt", seed=0))))
+    runs.append(
+        ("cmaes+nlopt seed 0", optimize(problem, OptimizerSettings(method="cmaes+nlopt", seed=0)))
+    )
     if args.parallel:
-        runs.append(("cmaes seed 0, process pool x2 (cold)",
-                     optimize(problem, OptimizerSettings(seed=0), workers=2)))
+        runs.append(
+            (
+                "cmaes seed 0, process pool x2 (cold)",
+                optimize(problem, OptimizerSettings(seed=0), workers=2),
+            )
+        )
         from distributed import Client, LocalCluster
 
-        with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                          dashboard_address=None) as cluster, Client(cluster) as client:
-            runs.append(("cmaes seed 0, Dask LocalCluster x2 (cold)",
-                         optimize(problem, OptimizerSettings(seed=0), scheduler=client)))
-            runs.append(("cmaes seed 0, Dask LocalCluster x2 (warm)",
-                         optimize(problem, OptimizerSettings(seed=0), scheduler=client)))
+        with (
+            LocalCluster(
+                n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+            ) as cluster,
+            Client(cluster) as client,
+        ):
+            runs.append(
+                (
+                    "cmaes seed 0, Dask LocalCluster x2 (cold)",
+                    optimize(problem, OptimizerSettings(seed=0), scheduler=client),
+                )
+            )
+            runs.append(
+                (
+                    "cmaes seed 0, Dask LocalCluster x2 (warm)",
+                    optimize(problem, OptimizerSettings(seed=0), scheduler=client),
+                )
+            )
     if args.diagram:
         diagram = SwitchTimeProblem.create(model, engine="diagram")
-        runs.append(("cmaes seed 0, Diagram engine, process pool x2",
-                     optimize(diagram, OptimizerSettings(seed=0), workers=2)))
+        runs.append(
+            (
+                "cmaes seed 0, Diagram engine, process pool x2",
+                optimize(diagram, OptimizerSettings(seed=0), workers=2),
+            )
+        )
 
     best = max(r.apex_height_m for _, r in runs)
     print(f"\nbest apex of all runs: {best:.6f} m")
-    header = (f"{'run':44s} {'apex m':>9s} {'evals':>6s} {'wall s':>7s}"
-              + "".join(f" {f'to {t * 1e3:g} mm':>15s}" for t in THRESHOLDS_M) + "  stop")
+    header = (
+        f"{'run':44s} {'apex m':>9s} {'evals':>6s} {'wall s':>7s}"
+        + "".join(f" {f'to {t * 1e3:g} mm':>15s}" for t in THRESHOLDS_M)
+        + "  stop"
+    )
     print(header)
     for name, r in runs:
         cells = []
         for t in THRESHOLDS_M:
             hit = reached(r, best, t)
             cells.append(f"{hit[0]:>6d} / {hit[1]:5.1f}s" if hit else f"{'not reached':>15s}")
-        print(f"{name:44s} {r.apex_height_m:9.6f} {r.evaluations:6d} {r.wall_time_s:7.2f}"
-              + "".join(f" {c:>15s}" for c in cells) + f"  {r.status}: {r.stop_reason}")
+        print(
+            f"{name:44s} {r.apex_height_m:9.6f} {r.evaluations:6d} {r.wall_time_s:7.2f}"
+            + "".join(f" {c:>15s}" for c in cells)
+            + f"  {r.status}: {r.stop_reason}"
+        )
 
     cmaes = [r for name, r in runs if name.startswith("cmaes seed") and "," not in name]
     apexes = np.array([r.apex_height_m for r in cmaes])
     spread = apexes.max() - apexes.min()
     print("\nacceptance (default CMA-ES, seeds " + ", ".join(map(str, args.seeds)) + "):")
-    print(f"  optimum {apexes.max():.6f} m vs published run A {PUBLISHED_RUN_A_APEX_M:.4f} m: "
-          f"{'beats it' if apexes.min() > PUBLISHED_RUN_A_APEX_M else 'DOES NOT beat it'} by "
-          f"{(apexes.min() - PUBLISHED_RUN_A_APEX_M) * 1e3:.2f} mm (worst seed)")
-    print(f"  seeds agree within {spread * 1e3:.4f} mm "
-          f"({'within' if spread <= SEED_AGREEMENT_M else 'OUTSIDE'} 0.5 mm)")
+    print(
+        f"  optimum {apexes.max():.6f} m vs published run A {PUBLISHED_RUN_A_APEX_M:.4f} m: "
+        f"{'beats it' if apexes.min() > PUBLISHED_RUN_A_APEX_M else 'DOES NOT beat it'} by "
+        f"{(apexes.min() - PUBLISHED_RUN_A_APEX_M) * 1e3:.2f} mm (worst seed)"
+    )
+    print(
+        f"  seeds agree within {spread * 1e3:.4f} mm "
+        f"({'within' if spread <= SEED_AGREEMENT_M else 'OUTSIDE'} 0.5 mm)"
+    )
     print(f"  {'seed':>6s} " + "".join(f"{m:>8s}" for m in MUSCLE_NAMES) + "   order")
     for seed, r in zip(args.seeds, cmaes, strict=True):
-        print(f"  {seed:6d} " + "".join(f"{t * 1e3:8.2f}" for t in r.relative_switch_times_s)
-              + "   " + " -> ".join(r.switch_order))
+        print(
+            f"  {seed:6d} "
+            + "".join(f"{t * 1e3:8.2f}" for t in r.relative_switch_times_s)
+            + "   "
+            + " -> ".join(r.switch_order)
+        )
     print("  (switch times in ms after the first)")
 
 

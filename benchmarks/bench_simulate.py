@@ -18,8 +18,8 @@ import time
 import numpy as np
 
 import drake_jump
-from drake_jump.compiled import CompiledEvaluator
-from drake_jump.evaluate import DiagramEvaluator
+from drake_jump.fast.compiled import CompiledEvaluator
+from drake_jump.sim.evaluator import DiagramEvaluator
 
 RUN_A = np.array([0.111, 0.109, 0.098, 0.101, 0.096, 0.088])
 

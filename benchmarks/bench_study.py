@@ -16,8 +16,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from drake_jump.study import builtin_study
-from drake_jump.study_runner import StudyOptions, run_study, write_study_folder
+from drake_jump.studies.format import builtin_study
+from drake_jump.studies.runner import StudyOptions, run_study, write_study_folder
 
 
 def main() -> None:
@@ -33,8 +33,11 @@ def main() -> None:
     t2 = time.perf_counter()
     for name, c in outcome.conditions.items():
         opt = c.optimization
-        extra = (f"{opt['evaluations']} jumps in {opt['wall_time_s']:.1f} s"
-                 if opt else "reused switch times")
+        extra = (
+            f"{opt['evaluations']} jumps in {opt['wall_time_s']:.1f} s"
+            if opt
+            else "reused switch times"
+        )
         print(f"{name:26s} apex {c.result.summary['apex_height_m']:.4f} m   {extra}")
     print(f"computation {t1 - t0:6.1f} s   (workers {args.workers})")
     print(f"study folder {t2 - t1:5.1f} s   (figures, GIF, Meshcat replays, tables)")

@@ -6,22 +6,22 @@
 >>> result.summary["apex_height_m"]
 """
 
-from drake_jump.countermovement import (
+from drake_jump.control.countermovement import (
     CountermovementControl,
     load_countermovement_model,
     simulate_countermovement,
 )
-from drake_jump.equilibrium import InitialState
-from drake_jump.errors import (
+from drake_jump.model.equilibrium import InitialState
+from drake_jump.model.params import MUSCLE_NAMES, ModelParameters, load_parameters
+from drake_jump.sim.simulation import Model, SimulationResult, load_model, simulate
+from drake_jump.util.errors import (
     DrakeJumpError,
     EquilibriumError,
     InputError,
     NoTakeoffError,
     ParameterError,
 )
-from drake_jump.params import MUSCLE_NAMES, ModelParameters, load_parameters
-from drake_jump.simulation import Model, SimulationResult, load_model, simulate
-from drake_jump.version import __version__
+from drake_jump.util.version import __version__
 
 __all__ = [
     "MUSCLE_NAMES",

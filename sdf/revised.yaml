@@ -15,7 +15,7 @@ postures:
   standing: [2.7035, 1.4312, 1.6057, 1.5010]
 heel_contact:
   # Optional unilateral heel-floor contact; off in the reference model (MODEL.md 1).
-  # Heel location and contact law: see drake_jump.params.HeelContactParameters.
+  # Heel location and contact law: see drake_jump.model.params.HeelContactParameters.
   enabled: false
   foot_flat_angle: 2.7035       # rad, phi1 with the foot flat: pi - asin(0.070 / 0.165)
   toe_to_heel_distance: 0.20    # m, heel behind the toe along the floor (Winter 2009)

@@ -3,7 +3,7 @@
 name: squat-depth
 description: >
   Start postures from shallow to deep: the flexion of ankle, knee and hip of the squat
-  posture times 0.7, 0.8, 0.9, 1 and 1.1 (drake_jump.manipulations.squat_depth_posture),
+  posture times 0.7, 0.8, 0.9, 1 and 1.1 (drake_jump.model.manipulations.squat_depth_posture),
   each turned about the toe so that the CM is above it; each condition starts from its
   own static equilibrium and is optimised.
 model: revised

@@ -9,7 +9,7 @@ import pytest
 import yaml
 
 import drake_jump
-from drake_jump.equilibrium import InitialState
+from drake_jump.model.equilibrium import InitialState
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 

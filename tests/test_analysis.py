@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 import drake_jump
-from drake_jump import analysis
-from drake_jump.errors import InputError
-from drake_jump.params import JOINT_NAMES, MUSCLE_NAMES, SEGMENT_NAMES
-from drake_jump.simulation import DEFAULT_ACCURACY
+from drake_jump.analysis import bookkeeping as analysis
+from drake_jump.model.params import JOINT_NAMES, MUSCLE_NAMES, SEGMENT_NAMES
+from drake_jump.sim.simulation import DEFAULT_ACCURACY
+from drake_jump.util.errors import InputError
 
 ROUNDING_J = 1e-9
 """J. Identities between two float64 evaluations of the same state (e.g. König's

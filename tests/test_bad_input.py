@@ -12,14 +12,14 @@ import yaml
 
 import drake_jump
 from drake_jump.cli import main
-from drake_jump.errors import (
+from drake_jump.model.resources import model_directory
+from drake_jump.util.errors import (
     DrakeJumpError,
     EquilibriumError,
     InputError,
     NoTakeoffError,
     ParameterError,
 )
-from drake_jump.resources import model_directory
 
 NO_EQUILIBRIUM = [2.5277, 0.3, 2.9, 0.7504]  # knee deeply flexed, shank far forward
 

@@ -8,16 +8,16 @@ import math
 import numpy as np
 import pytest
 
-from drake_jump import physics
-from drake_jump.compiled import CompiledCountermovementEvaluator
-from drake_jump.countermovement import (
+from drake_jump.control.countermovement import (
     CountermovementControl,
     CountermovementDiagramEvaluator,
     load_countermovement_model,
     lowest_cm,
     simulate_countermovement,
 )
-from drake_jump.errors import InputError
+from drake_jump.fast.compiled import CompiledCountermovementEvaluator
+from drake_jump.model import physics
+from drake_jump.util.errors import InputError
 
 N = physics.N_MUSCLES
 HOLD, DROP, RISE = physics.PHASE_HOLD, physics.PHASE_DROP, physics.PHASE_RISE
@@ -207,7 +207,7 @@ def test_diagram_evaluator_matches_the_logged_simulation(cmj_model, cmj):
 
 
 def test_variables_keep_every_switch_on_after_its_switch_off():
-    from drake_jump.countermovement_optimize import CountermovementVariables
+    from drake_jump.ocp.countermovement import CountermovementVariables
 
     v = CountermovementVariables.create()
     assert len(v.names) == 12 and v.names[0] == "SOL.off" and v.names[-1] == "HAM.on_delay"
@@ -226,8 +226,8 @@ def test_variables_keep_every_switch_on_after_its_switch_off():
 
 
 def test_population_evaluator_takes_twelve_times(cmj_model):
-    from drake_jump.countermovement_optimize import CountermovementProblem
-    from drake_jump.parallel import PopulationEvaluator
+    from drake_jump.ocp.countermovement import CountermovementProblem
+    from drake_jump.ocp.parallel import PopulationEvaluator
 
     problem = CountermovementProblem.create(cmj_model, drop_rate=5.0)
     spec = problem.spec()
@@ -246,8 +246,8 @@ def test_population_evaluator_takes_twelve_times(cmj_model):
 def test_a_jump_that_never_leaves_the_floor_scores_below_standing(cmj_model):
     """Standing still must not beat jumping: the evaluators put a jump without take-off
     below the CM height where it ended."""
-    from drake_jump.countermovement import NO_TAKEOFF_PENALTY_M
-    from drake_jump.skeleton import posture_to_positions
+    from drake_jump.control.countermovement import NO_TAKEOFF_PENALTY_M
+    from drake_jump.model.skeleton import posture_to_positions
 
     init = cmj_model.equilibrium("standing")
     plant = cmj_model.jumper.plant
@@ -263,12 +263,12 @@ def test_a_jump_that_never_leaves_the_floor_scores_below_standing(cmj_model):
 def test_optimiser_improves_on_its_initial_countermovement(cmj_model):
     """Two CMA-ES generations on the compiled path: the best candidate beats the initial
     guess, respects its bounds, and the Diagram re-simulation gives the same apex."""
-    from drake_jump.countermovement_optimize import (
+    from drake_jump.ocp.countermovement import (
         CountermovementProblem,
         countermovement_record,
         optimize_countermovement,
     )
-    from drake_jump.optimize import CmaesSettings, OptimizerSettings
+    from drake_jump.ocp.optimize import CmaesSettings, OptimizerSettings
 
     problem = CountermovementProblem.create(cmj_model)
     v = problem.variables
@@ -282,7 +282,7 @@ def test_optimiser_improves_on_its_initial_countermovement(cmj_model):
     x = result.decision_vector_s
     assert np.all(x >= v.lower) and np.all(x <= v.upper)
     record, jump = countermovement_record(result, command="test")
-    from drake_jump.countermovement import constrained_apex
+    from drake_jump.control.countermovement import constrained_apex
 
     seen = constrained_apex(
         jump.summary["apex_height_m"],
@@ -427,8 +427,8 @@ def test_a_countermovement_result_file_is_rerun_as_a_countermovement(cmj):
     record must come back as the same countermovement jump, not as a squat jump."""
     import json
 
-    from drake_jump.commands.common import to_jsonable
-    from drake_jump.report import result_from_record
+    from drake_jump.analysis.report import result_from_record
+    from drake_jump.cli.common import to_jsonable
 
     record = json.loads(json.dumps(to_jsonable(cmj.record(command="test"))))
     assert CountermovementControl.from_dict(record["control"]) == cmj.control
@@ -444,8 +444,8 @@ def test_a_countermovement_result_file_is_rerun_as_a_countermovement(cmj):
 def test_depth_limit_penalises_deeper_countermovements(cmj_model, cmj):
     """The soft limit on the CM height: both engines see the same lowest CM, and an apex
     is lowered by DEPTH_PENALTY per metre below the limit (untouched above it)."""
-    from drake_jump.countermovement import DEPTH_PENALTY, constrained_apex
-    from drake_jump.countermovement_optimize import CountermovementProblem, posture_cm_height
+    from drake_jump.control.countermovement import DEPTH_PENALTY, constrained_apex
+    from drake_jump.ocp.countermovement import CountermovementProblem, posture_cm_height
 
     assert constrained_apex(1.4, 0.8, 0.7) == 1.4
     assert constrained_apex(1.4, 0.6, 0.7) == pytest.approx(1.4 - DEPTH_PENALTY * 0.1)

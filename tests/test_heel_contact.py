@@ -10,14 +10,14 @@ import numpy as np
 import pytest
 
 import drake_jump
-from drake_jump import physics
-from drake_jump.countermovement import load_countermovement_model, simulate_standing
-from drake_jump.diagram import build_jumper_diagram
-from drake_jump.equilibrium import HEEL_PLACEMENT_TOLERANCE_M, place_heel
-from drake_jump.errors import EquilibriumError, ParameterError
-from drake_jump.params import HeelContactParameters, load_parameters, parameters_from_dict
-from drake_jump.simulation import set_initial_context
-from drake_jump.skeleton import GRAVITY
+from drake_jump.control.countermovement import load_countermovement_model, simulate_standing
+from drake_jump.model import physics
+from drake_jump.model.equilibrium import HEEL_PLACEMENT_TOLERANCE_M, place_heel
+from drake_jump.model.params import HeelContactParameters, load_parameters, parameters_from_dict
+from drake_jump.model.skeleton import GRAVITY
+from drake_jump.sim.diagram import build_jumper_diagram
+from drake_jump.sim.simulation import set_initial_context
+from drake_jump.util.errors import EquilibriumError, ParameterError
 
 REST_ANGLE_TOLERANCE_RAD = 1e-6
 """Standing at rest for 1 s: every joint angle within 1e-6 rad of its start, every
@@ -214,7 +214,7 @@ def test_misplaced_heel_does_not_stay_at_rest(heel_model, standing):
         standing,
         posture_phi=(heel_model.parameters.heel_contact.foot_flat_angle, *standing.posture_phi[1:]),
     )
-    from drake_jump.countermovement import CountermovementControl, _run
+    from drake_jump.control.countermovement import CountermovementControl, _run
 
     later = [5.0] * 6
     result, _ = _run(heel_model, CountermovementControl.create(later, later), flat, 0.2, 1e-4)

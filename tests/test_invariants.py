@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drake_jump.simulation import set_initial_context
+from drake_jump.sim.simulation import set_initial_context
 
 
 def test_equilibrium_state_is_static(model):

@@ -8,9 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from drake_jump import physics
-from drake_jump.errors import EquilibriumError, InputError, ParameterError
-from drake_jump.manipulations import (
+from drake_jump.model import physics
+from drake_jump.model.manipulations import (
     LEG_SEGMENTS,
     TRUNK_SEGMENT,
     apply_manipulations,
@@ -22,14 +21,15 @@ from drake_jump.manipulations import (
     squat_depth_posture,
     squat_depth_series,
 )
-from drake_jump.params import JOINT_NAMES, MUSCLE_NAMES, SEGMENT_NAMES, load_parameters
-from drake_jump.simulation import Model
-from drake_jump.skeleton import (
+from drake_jump.model.params import JOINT_NAMES, MUSCLE_NAMES, SEGMENT_NAMES, load_parameters
+from drake_jump.model.skeleton import (
     geometry_angles,
     posture_to_positions,
     segment_com_offsets,
     total_mass,
 )
+from drake_jump.sim.simulation import Model
+from drake_jump.util.errors import EquilibriumError, InputError, ParameterError
 
 SQUAT = (2.5277, 0.8295, 2.5385, 0.7504)
 KNEE = JOINT_NAMES.index("knee")

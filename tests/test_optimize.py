@@ -1,4 +1,4 @@
-"""Optimal control (drake_jump.optimize, drake_jump.parallel): decision variables, back
+"""Optimal control (drake_jump.ocp.optimize, drake_jump.ocp.parallel): decision variables, back
 ends, parallel evaluation (process pool, Dask), checkpoints and resume, bad input.
 
 Budgets are small (a few generations of 8) so the module stays quick; the acceptance
@@ -21,10 +21,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-import drake_jump.optimize as opt
+import drake_jump.ocp.optimize as opt
 from drake_jump.cli import main
-from drake_jump.errors import InputError
-from drake_jump.optimize import (
+from drake_jump.model.params import MUSCLE_NAMES
+from drake_jump.ocp.optimize import (
     CheckpointError,
     CmaesSettings,
     NloptSettings,
@@ -35,13 +35,12 @@ from drake_jump.optimize import (
     read_checkpoint,
     result_record,
 )
-from drake_jump.parallel import EvaluationSpec, PopulationEvaluator, SchedulerError
-from drake_jump.params import MUSCLE_NAMES
+from drake_jump.ocp.parallel import EvaluationSpec, PopulationEvaluator, SchedulerError
+from drake_jump.util.errors import InputError
 
 SMALL = OptimizerSettings(seed=3, max_evaluations=40, cmaes=CmaesSettings(popsize=8))
 """Five generations of eight."""
-PARALLEL = OptimizerSettings(seed=3, max_evaluations=8,
-                             cmaes=CmaesSettings(popsize=4, sigma0=0.25))
+PARALLEL = OptimizerSettings(seed=3, max_evaluations=8, cmaes=CmaesSettings(popsize=4, sigma0=0.25))
 """Two generations of four, close to the start (cheap jumps on the Diagram engine)."""
 LONG_BUDGET = 400
 """Evaluations of the kill/resume runs: long enough to kill one mid-run."""
@@ -52,13 +51,23 @@ UNREACHABLE = "tcp://127.0.0.1:9"
 def long_settings() -> OptimizerSettings:
     """What the CLI builds from LONG_CLI."""
     return OptimizerSettings(
-        seed=5, max_evaluations=LONG_BUDGET,
+        seed=5,
+        max_evaluations=LONG_BUDGET,
         cmaes=CmaesSettings(popsize=8, tolfun_m=0.0, stall_tol_m=0.0),
     )
 
 
-LONG_CLI = ["--popsize", "8", "--tolfun", "0", "--seed", "5",
-            "--max-evaluations", str(LONG_BUDGET), "--no-progress"]
+LONG_CLI = [
+    "--popsize",
+    "8",
+    "--tolfun",
+    "0",
+    "--seed",
+    "5",
+    "--max-evaluations",
+    str(LONG_BUDGET),
+    "--no-progress",
+]
 
 
 @pytest.fixture(scope="module")
@@ -119,7 +128,8 @@ def same_run(a: opt.OptimizationResult, b: opt.OptimizationResult) -> None:
 def test_variables_fix_the_reference_and_round_trip():
     v = SwitchTimeVariables.create(
         initial_switch_times=[0.11, 0.109, 0.098, 0.101, 0.096, 0.088],
-        reference_muscle="VAS", bounds={"GAS": (0.05, 0.3)},
+        reference_muscle="VAS",
+        bounds={"GAS": (0.05, 0.3)},
     )
     assert v.names == ("SOL", "GAS", "RF", "GLU", "HAM")
     assert v.reference_time_s == 0.098
@@ -136,7 +146,8 @@ def test_result_does_not_depend_on_the_reference_time(model, small_run):
     shift = 0.1
     v = SwitchTimeVariables.create(
         initial_switch_times=[t + shift for t in opt.PUBLISHED_RUN_A_SWITCH_TIMES],
-        lower_s=opt.DEFAULT_LOWER_S + shift, upper_s=opt.DEFAULT_UPPER_S + shift,
+        lower_s=opt.DEFAULT_LOWER_S + shift,
+        upper_s=opt.DEFAULT_UPPER_S + shift,
     )
     assert v.reference_time_s == pytest.approx(0.088 + shift)
     shifted = optimize(SwitchTimeProblem.create(model, variables=v), SMALL)
@@ -165,8 +176,9 @@ def test_cmaes_improves_and_is_reproducible(problem, small_run):
     assert np.array_equal(v.simulated_switch_times(x), small_run.switch_times_s)
     assert small_run.switch_times_s.min() == 0.0
     same_run(small_run, optimize(problem, SMALL))
-    other = optimize(problem, OptimizerSettings(seed=4, max_evaluations=40,
-                                                cmaes=CmaesSettings(popsize=8)))
+    other = optimize(
+        problem, OptimizerSettings(seed=4, max_evaluations=40, cmaes=CmaesSettings(popsize=8))
+    )
     assert not np.array_equal(other.switch_times_s, small_run.switch_times_s)
 
 
@@ -185,8 +197,9 @@ def test_nlopt_through_mathematical_program(problem):
 
 def test_cmaes_then_nlopt_polish(problem, small_run):
     stall = CmaesSettings(popsize=8, stall_tol_m=1e-3, stall_generations=2, stall_median_gap_m=1.0)
-    r = optimize(problem, OptimizerSettings(method="cmaes+nlopt", seed=3, max_evaluations=80,
-                                            cmaes=stall))
+    r = optimize(
+        problem, OptimizerSettings(method="cmaes+nlopt", seed=3, max_evaluations=80, cmaes=stall)
+    )
     phases = [h["phase"] for h in r.history]
     assert "stalled" in r.stop_reason and "nlopt" in r.stop_reason
     assert "cmaes" in phases and phases[-1] == "nlopt"
@@ -206,9 +219,12 @@ def test_process_pool_gives_the_in_process_result(diagram_problem, parallel_refe
 
 def test_dask_local_cluster_gives_the_in_process_result(diagram_problem, parallel_reference):
     distributed = pytest.importorskip("distributed")
-    with restored_environment(), distributed.LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
-    ) as cluster:
+    with (
+        restored_environment(),
+        distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        ) as cluster,
+    ):
         with distributed.Client(cluster) as client:
             on_client = optimize(diagram_problem, PARALLEL, scheduler=client)
         on_address = optimize(diagram_problem, PARALLEL, scheduler=cluster.scheduler_address)
@@ -231,8 +247,9 @@ def test_chunks_are_about_popsize_over_workers(problem):
 
     rec = Recorder()
     ev = PopulationEvaluator(problem.spec(), executor=rec, n_chunks=3)
-    population = np.tile(problem.variables.simulated_switch_times(problem.variables.initial),
-                         (8, 1))
+    population = np.tile(
+        problem.variables.simulated_switch_times(problem.variables.initial), (8, 1)
+    )
     ev(population)
     assert rec.calls == [[3, 2, 3]]
 
@@ -297,8 +314,9 @@ def test_resume_starts_from_the_checkpointed_equilibrium(model, problem, small_r
 
 
 def test_nlopt_resume_replays_to_the_same_result(problem, tmp_path):
-    settings = OptimizerSettings(method="nlopt", max_evaluations=40,
-                                 nlopt=NloptSettings(evaluations_per_checkpoint=10))
+    settings = OptimizerSettings(
+        method="nlopt", max_evaluations=40, nlopt=NloptSettings(evaluations_per_checkpoint=10)
+    )
     full = optimize(problem, settings)
     path = tmp_path / "nlopt.ckpt"
 
@@ -321,8 +339,20 @@ def test_cli_ctrl_c_writes_the_best_result(tmp_path, capsys, monkeypatch):
 
     monkeypatch.setattr(opt._Run, "record_history", record_then_interrupt)
     out, ckpt = tmp_path / "best.json", tmp_path / "run.ckpt"
-    status = main(["optimize", "--popsize", "8", "--max-evaluations", "40", "--no-progress",
-                   "--checkpoint", str(ckpt), "--json", str(out)])
+    status = main(
+        [
+            "optimize",
+            "--popsize",
+            "8",
+            "--max-evaluations",
+            "40",
+            "--no-progress",
+            "--checkpoint",
+            str(ckpt),
+            "--json",
+            str(out),
+        ]
+    )
     assert status == 130
     record = json.loads(out.read_text())
     assert record["optimization"]["status"] == "interrupted"
@@ -334,8 +364,7 @@ def test_cli_ctrl_c_writes_the_best_result(tmp_path, capsys, monkeypatch):
 def test_killed_run_resumes_to_the_uninterrupted_result(problem, long_run, tmp_path):
     """SIGKILL a CLI run mid-way (no chance to clean up), resume it from its checkpoint."""
     ckpt = tmp_path / "run.ckpt"
-    cmd = [sys.executable, "-m", "drake_jump.cli", "optimize", *LONG_CLI,
-           "--checkpoint", str(ckpt)]
+    cmd = [sys.executable, "-m", "drake_jump.cli", "optimize", *LONG_CLI, "--checkpoint", str(ckpt)]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:
         deadline = time.monotonic() + 120
@@ -384,8 +413,9 @@ def test_result_record_has_the_simulate_keys(small_run, capsys, tmp_path):
 
 
 def test_cli_json_to_stdout(capsys):
-    status = main(["optimize", "--popsize", "8", "--max-evaluations", "16", "--no-progress",
-                   "--json", "-"])
+    status = main(
+        ["optimize", "--popsize", "8", "--max-evaluations", "16", "--no-progress", "--json", "-"]
+    )
     assert status == 0
     record = json.loads(capsys.readouterr().out)
     assert record["evaluations"] == 16
@@ -502,8 +532,7 @@ def run_cli(args: list[str], capsys) -> tuple[int, str]:
         (["--bounds", "GAS:0.1"], "expected MUSCLE=LO:HI"),
         (["--max-evaluations", "0"], "budget"),
         (["--resume"], "--resume needs --checkpoint"),
-        (["--scheduler", UNREACHABLE, "--connect-timeout", "1"],
-         "cannot reach the Dask scheduler"),
+        (["--scheduler", UNREACHABLE, "--connect-timeout", "1"], "cannot reach the Dask scheduler"),
         (["--workers", "0"], "workers: must be a whole number >= 1"),
         (["--nlopt-algorithm", "LD_MMA", "--optimizer", "nlopt"], "derivative-free"),
     ],
@@ -527,8 +556,9 @@ def test_cli_bad_checkpoints(problem, small_run, capsys, tmp_path):
     path.unlink()
     optimize(problem, SMALL, checkpoint=path)
     before = path.read_bytes()
-    status, err = run_cli(["--checkpoint", str(path), "--resume", "--ramp-rate", "20",
-                           "--json", str(out)], capsys)
+    status, err = run_cli(
+        ["--checkpoint", str(path), "--resume", "--ramp-rate", "20", "--json", str(out)], capsys
+    )
     assert status == 2 and "another problem" in err
     status, err = run_cli(["--checkpoint", str(path), "--json", str(out)], capsys)
     assert status == 2 and "checkpoint exists" in err
@@ -552,8 +582,10 @@ def test_stall_needs_a_gathered_population(problem):
     run = opt._Run(problem, OptimizerSettings(cmaes=c), None, None, False, None)
 
     def history(bests, median_gap):
-        return [{"phase": "cmaes", "best_apex_m": b, "generation_median_apex_m": b - median_gap}
-                for b in bests]
+        return [
+            {"phase": "cmaes", "best_apex_m": b, "generation_median_apex_m": b - median_gap}
+            for b in bests
+        ]
 
     flat = [1.4, 1.4 + 2e-6, 1.4 + 2e-6, 1.4 + 2e-6, 1.4 + 2.5e-6]
     run.state["history"] = history(flat, 5e-6)

@@ -1,4 +1,4 @@
-"""Unit physics: the pure functions of drake_jump.physics against MODEL.md section 2."""
+"""Unit physics: the pure functions of drake_jump.model.physics against MODEL.md section 2."""
 
 from __future__ import annotations
 
@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
-from drake_jump import physics
-from drake_jump.params import load_parameters
-from drake_jump.skeleton import geometry_angles, posture_to_positions
-from drake_jump.systems import MuscleTendonSystem
+from drake_jump.model import physics
+from drake_jump.model.params import load_parameters
+from drake_jump.model.skeleton import geometry_angles, posture_to_positions
+from drake_jump.sim.systems import MuscleTendonSystem
 
 WIDTH = 0.56
 CE = dict(a_rel=0.41, b_rel=5.2, slopfac=2.0, fasympt=1.5, sloplin=200.0, f_min=1e-5, q_full=0.3)

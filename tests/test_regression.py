@@ -7,8 +7,8 @@ import pytest
 import yaml
 
 import drake_jump
-from drake_jump.compiled import CompiledEvaluator
-from drake_jump.params import MUSCLE_NAMES
+from drake_jump.fast.compiled import CompiledEvaluator
+from drake_jump.model.params import MUSCLE_NAMES
 
 from .conftest import DATA, SHARED_REFERENCE
 

@@ -19,9 +19,11 @@ from matplotlib.colors import to_rgba
 from PIL import Image
 
 import drake_jump
-from drake_jump import analysis, cli, figures, report
-from drake_jump.errors import DrakeJumpError, InputError, ParameterError
-from drake_jump.params import JOINT_NAMES, MUSCLE_NAMES
+from drake_jump.analysis import bookkeeping as analysis
+from drake_jump.analysis import figures, report
+from drake_jump.cli import main as cli_main
+from drake_jump.model.params import JOINT_NAMES, MUSCLE_NAMES
+from drake_jump.util.errors import DrakeJumpError, InputError, ParameterError
 
 ROOT = Path(__file__).resolve().parents[1]
 RUN_A_STATE = ROOT / "sdf" / "run_a_initial_state.yaml"
@@ -52,7 +54,7 @@ def full_report(conditions, model, tmp_path_factory):
 def run_a_json(tmp_path_factory) -> Path:
     """Run A written by ``drake-jump simulate --json`` (no time series)."""
     path = tmp_path_factory.mktemp("files") / "run_a.json"
-    status = cli.main(["simulate", "--initial-state", str(RUN_A_STATE), "--json", str(path)])
+    status = cli_main(["simulate", "--initial-state", str(RUN_A_STATE), "--json", str(path)])
     assert status == 0
     return path
 
@@ -373,7 +375,7 @@ def test_bad_result_files_give_one_line_errors(run_a_json, tmp_path, case, error
 
 def test_cli_report_writes_the_folder(run_a_json, tmp_path, capsys):
     out = tmp_path / "cli"
-    status = cli.main(
+    status = cli_main(
         [
             "report",
             f"reference={run_a_json}",
@@ -420,7 +422,7 @@ def test_cli_report_bad_input_exits_2_with_one_line(run_a_json, tmp_path, capsys
         extra = ["--formats", "bmp"]
     elif case == "bad figure":
         extra = ["--figures", "stick,pie"]
-    status = cli.main(["report", *args, "--out", str(out), *extra])
+    status = cli_main(["report", *args, "--out", str(out), *extra])
     err = capsys.readouterr().err
     assert status == 2
     assert err.count("\n") == 1 and err.startswith("drake-jump report: error:")

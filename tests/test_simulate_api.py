@@ -9,7 +9,7 @@ import pytest
 
 import drake_jump
 from drake_jump.cli import main
-from drake_jump.params import JOINT_NAMES, MUSCLE_NAMES
+from drake_jump.model.params import JOINT_NAMES, MUSCLE_NAMES
 
 SUMMARY_KEYS = {
     "apex_height_m",

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from drake_jump.diagram import LOGGED_MUSCLE_PORTS
+from drake_jump.sim.diagram import LOGGED_MUSCLE_PORTS
 
 
 def _ports(system, kind):

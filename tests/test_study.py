@@ -10,13 +10,12 @@ from pathlib import Path
 import pytest
 import yaml
 
-import drake_jump.simulation
-from drake_jump.errors import EquilibriumError, InputError, ParameterError
-from drake_jump.manipulations import apply_manipulations
-from drake_jump.params import MUSCLE_NAMES, load_parameters
-from drake_jump.resources import model_directory
-from drake_jump.skeleton import posture_to_positions
-from drake_jump.study import (
+import drake_jump.sim.simulation
+from drake_jump.model.manipulations import apply_manipulations
+from drake_jump.model.params import MUSCLE_NAMES, load_parameters
+from drake_jump.model.resources import model_directory
+from drake_jump.model.skeleton import posture_to_positions
+from drake_jump.studies.format import (
     BUILTIN_STUDIES,
     EXPLICIT,
     OPTIMISE,
@@ -27,6 +26,7 @@ from drake_jump.study import (
     load_study_file,
     study_from_dict,
 )
+from drake_jump.util.errors import EquilibriumError, InputError, ParameterError
 
 ROOT = Path(__file__).resolve().parent.parent
 TIMES = [0.111, 0.109, 0.098, 0.101, 0.096, 0.088]
@@ -62,10 +62,10 @@ def no_simulation(monkeypatch):
     def forbidden(*args, **kwargs):
         raise AssertionError("the study loader must not build models or simulate")
 
-    monkeypatch.setattr(drake_jump.simulation.Model, "__init__", forbidden)
-    monkeypatch.setattr(drake_jump.simulation, "simulate", forbidden)
-    monkeypatch.setattr(drake_jump.simulation, "build_jumper_diagram", forbidden)
-    monkeypatch.setattr("drake_jump.skeleton.add_skeleton", forbidden)
+    monkeypatch.setattr(drake_jump.sim.simulation.Model, "__init__", forbidden)
+    monkeypatch.setattr(drake_jump.sim.simulation, "simulate", forbidden)
+    monkeypatch.setattr(drake_jump.sim.simulation, "build_jumper_diagram", forbidden)
+    monkeypatch.setattr("drake_jump.model.skeleton.add_skeleton", forbidden)
 
 
 # ------------------------------------------------------------------ a valid file
@@ -459,4 +459,3 @@ def test_condition_settings_feed_simulate_options():
     applied = apply_manipulations(study.parameters, condition.manipulations)
     assert settings == applied.settings
     assert settings.simulate_options() == {"posture": settings.posture_name, "ramp_rate": math.inf}
-

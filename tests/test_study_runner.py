@@ -8,11 +8,11 @@ import json
 import numpy as np
 import pytest
 
+from drake_jump.analysis.report import load_result
 from drake_jump.cli import main
-from drake_jump.params import MUSCLE_NAMES
-from drake_jump.report import load_result
-from drake_jump.study import builtin_study, study_from_dict
-from drake_jump.study_runner import StudyOptions, run_study, timing_change
+from drake_jump.model.params import MUSCLE_NAMES
+from drake_jump.studies.format import builtin_study, study_from_dict
+from drake_jump.studies.runner import StudyOptions, run_study, timing_change
 
 from .test_simulate_api import SUMMARY_KEYS
 

@@ -1,0 +1,1 @@
+"""Analysis of simulated jumps: energy and work bookkeeping, figures, result files and reports."""

@@ -1,0 +1,795 @@
+"""Reports: result files in, a folder of figures, tables and an index page out.
+
+>>> runs = {"reference": load_result("a.json"), "stronger": load_result("b.json")}
+>>> write_report(runs, "report/")          # or: drake-jump report a.json b.json --out report/
+
+A *result file* is the JSON that ``drake-jump simulate --json`` (and ``drake-jump
+optimize``) write: the summary keys of a jump at the top level, its ``parameters``
+(the full parameter set), ``initial_state``, ``switch_times_s``, ``ramp_rate_per_s``
+and ``provenance``. Such files hold no time series, so :func:`load_result` re-runs
+the simulation from those inputs; a file written by :func:`save_result` also holds
+the time series (``time_series``) and is used as it is.
+
+The report folder (:data:`REPORT_FILES` plus one replay page per condition) is written
+into a temporary sibling folder and renamed into place at the end, so it is never
+left half-written; an existing folder is replaced only if it is a drake_jump report.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import html
+import io
+import json
+import math
+import os
+import re
+import shutil
+import tempfile
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from drake_jump.analysis.bookkeeping import JumpAnalysis, analyse, cached_model, model_for
+from drake_jump.analysis.figures import (
+    FIGURE_FORMATS,
+    REPLAY_SLOW_MOTION,
+    energy_figure,
+    muscle_figure,
+    save_figure,
+    stick_figure,
+    time_series_figure,
+    work_figure,
+    write_animation,
+    write_replay,
+)
+from drake_jump.cli.common import atomic_write_text, to_jsonable
+from drake_jump.model.equilibrium import InitialState
+from drake_jump.model.params import JOINT_NAMES, MUSCLE_NAMES
+from drake_jump.sim.simulation import (
+    Model,
+    SimulationResult,
+    check_ramp_rate,
+    check_switch_times,
+    simulate,
+)
+from drake_jump.util.errors import DrakeJumpError, InputError
+from drake_jump.util.version import __version__
+
+REQUIRED_KEYS: tuple[str, ...] = (
+    "model",
+    "parameters",
+    "initial_state",
+    "switch_times_s",
+    "ramp_rate_per_s",
+    "provenance",
+)
+"""Keys every result file must have: what is needed to re-run the jump, and its origin."""
+
+TIME_SERIES_KEY = "time_series"
+
+TIME_SERIES_FIELDS: tuple[str, ...] = tuple(
+    f.name
+    for f in dataclasses.fields(SimulationResult)
+    if f.type == "np.ndarray" and f.name != "switch_times"
+)
+"""The array fields of a SimulationResult that :func:`save_result` stores."""
+
+OPTIONAL_TIME_SERIES_FIELDS: tuple[str, ...] = tuple(
+    f.name for f in dataclasses.fields(SimulationResult) if f.type == "np.ndarray | None"
+)
+"""Array fields that may be None (e.g. the heel contact's); stored when present."""
+
+FIGURES: tuple[str, ...] = ("stick", "muscles", "time_series", "work", "energy")
+"""Stems of the figure files (each written in every format of FIGURE_FORMATS)."""
+
+TABLES: tuple[str, ...] = (
+    "work.csv",
+    "work.md",
+    "joint_work.csv",
+    "energy.csv",
+    "energy.md",
+)
+ANIMATION = "push_off.gif"
+INDEX_FILES: tuple[str, ...] = ("index.html", "index.md")
+MANIFEST = "report.json"
+"""Machine-readable contents of the report; also marks the folder as a drake_jump report."""
+
+REPORT_FILES: tuple[str, ...] = (
+    *INDEX_FILES,
+    MANIFEST,
+    *TABLES,
+    *(f"{stem}.{fmt}" for stem in FIGURES for fmt in FIGURE_FORMATS),
+    ANIMATION,
+)
+"""Every file of a full report except the per-condition replays (``replay_NAME.html``)."""
+
+WORK_QUANTITIES: tuple[tuple[str, str, str], ...] = tuple(
+    (f"{element}_{part}" if part != "total" else f"{element}_work", element, part)
+    for element in ("mtc", "ce", "se")
+    for part in ("total", "positive", "negative")
+)
+"""Rows of work.csv per condition: (quantity, element, part)."""
+
+ENERGY_COLUMNS: tuple[tuple[str, str, str], ...] = (
+    ("apex_height_m", "apex height (m)", "{:.4f}"),
+    ("initial_cm_height_m", "initial CM height (m)", "{:.4f}"),
+    ("rise_m", "rise (m)", "{:.4f}"),
+    ("takeoff_time_s", "take-off time (s)", "{:.4f}"),
+    ("effective_energy_gain_J", "effective energy gain (J)", "{:.1f}"),
+    ("cm_horizontal_kinetic_energy_J", "horizontal CM KE (J)", "{:.2f}"),
+    ("rotational_energy_J", "rotational energy (J)", "{:.1f}"),
+    ("relative_motion_energy_J", "relative segment motion (J)", "{:.1f}"),
+    ("total_mtc_work_J", "total MTC work (J)", "{:.1f}"),
+    ("efficacy_ratio", "efficacy", "{:.4f}"),
+    ("energy_balance_residual_J", "energy-balance residual (J)", "{:.2g}"),
+    ("energy_balance_residual_fraction", "residual / work", "{:.2g}"),
+)
+"""Columns of energy.csv / energy.md: (key of JumpAnalysis.takeoff_numbers, label, format)."""
+
+
+# ----------------------------------------------------------------------------- result files
+
+
+@dataclass
+class LoadedResult:
+    """A result read from a file: the jump, and how it was obtained."""
+
+    result: SimulationResult
+    path: str
+    rerun: bool
+    """True if the simulation was re-run from the file's inputs (no stored time series)."""
+    stored: dict[str, Any] = field(default_factory=dict)
+    """The file's top-level keys other than parameters and time series (its summary)."""
+
+    @property
+    def apex_difference_m(self) -> float | None:
+        """Re-run apex minus the apex stored in the file, m (None if none stored)."""
+        stored = self.stored.get("apex_height_m")
+        if not isinstance(stored, (int, float)) or isinstance(stored, bool):
+            return None
+        return float(self.result.summary["apex_height_m"]) - float(stored)
+
+
+def _version_tuple(text: Any) -> tuple[int, ...] | None:
+    match = re.match(r"^(\d+)\.(\d+)", str(text))
+    return (int(match.group(1)), int(match.group(2))) if match else None
+
+
+def check_record(record: Any, where: str) -> None:
+    """Raise InputError (one line, starting with ``where``) unless ``record`` is a
+    drake_jump result of a compatible version with every key of :data:`REQUIRED_KEYS`."""
+    if not isinstance(record, dict):
+        raise InputError(f"{where}: not a drake_jump result (expected a JSON object)")
+    provenance = record.get("provenance")
+    if not isinstance(provenance, dict) or provenance.get("package") != "drake_jump":
+        raise InputError(f"{where}: not a drake_jump result (no drake_jump provenance)")
+    theirs, ours = _version_tuple(provenance.get("version")), _version_tuple(__version__)
+    if theirs is None or ours is None or theirs[0] != ours[0]:
+        raise InputError(
+            f"{where}: written by drake_jump {provenance.get('version')!r}, incompatible "
+            f"with this version {__version__}"
+        )
+    missing = [key for key in REQUIRED_KEYS if key not in record]
+    if missing:
+        raise InputError(
+            f"{where}: incompatible result file (missing {', '.join(map(repr, missing))})"
+        )
+
+
+def _switch_times(value: Any, where: str) -> list[float]:
+    if isinstance(value, dict):
+        if set(value) != set(MUSCLE_NAMES):
+            raise InputError(
+                f"{where}: switch_times_s must have the keys {', '.join(MUSCLE_NAMES)}"
+            )
+        return [value[m] for m in MUSCLE_NAMES]
+    if isinstance(value, list):
+        return value
+    raise InputError(f"{where}: switch_times_s must be a mapping SOL..HAM or a list of 6 times")
+
+
+def result_from_record(record: Any, where: str = "result") -> LoadedResult:
+    """The jump of a result record (the parsed JSON of a result file).
+
+    With stored time series they are used as they are; otherwise the simulation is
+    re-run on the record's parameter set from its initial state, switch times and
+    ramp rate. Every problem raises a one-line DrakeJumpError starting with ``where``.
+    """
+    check_record(record, where)
+    try:
+        model = cached_model(
+            record["parameters"], _manipulations(record), where=f"{where}: parameters"
+        )
+        switch_times = check_switch_times(_switch_times(record["switch_times_s"], where))
+        ramp_rate = check_ramp_rate(record["ramp_rate_per_s"])
+        init = InitialState.from_mapping(record["initial_state"], where="initial_state")
+        stored = {k: v for k, v in record.items() if k not in ("parameters", TIME_SERIES_KEY)}
+        if TIME_SERIES_KEY in record:
+            result = _result_from_time_series(record, model, switch_times, ramp_rate, init)
+            return LoadedResult(result, where, False, stored)
+        if record.get("jump") == "countermovement":  # switch-off and -on times (issue 6)
+            from drake_jump.control.countermovement import (
+                CountermovementControl,
+                simulate_countermovement,
+            )
+
+            control = CountermovementControl.from_dict(record.get("control"))
+            result = simulate_countermovement(model, control, initial_state=init)
+            return LoadedResult(result, where, True, stored)
+        result = simulate(model, switch_times, initial_state=init, ramp_rate=ramp_rate)
+    except DrakeJumpError as err:
+        message = str(err)
+        if not message.startswith(where):
+            message = f"{where}: {message}"
+        raise type(err)(message) from None
+    return LoadedResult(result, where, True, stored)
+
+
+def _manipulations(record: dict) -> tuple[str, ...]:
+    value = record.get("manipulations", record["provenance"].get("manipulations", []))
+    if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+        raise InputError("manipulations: expected a list of names")
+    return tuple(value)
+
+
+def _result_from_time_series(
+    record: dict, model: Model, switch_times, ramp_rate: float, init: InitialState
+) -> SimulationResult:
+    series = record[TIME_SERIES_KEY]
+    if not isinstance(series, dict):
+        raise InputError(f"{TIME_SERIES_KEY}: expected a mapping of arrays")
+    missing = [name for name in TIME_SERIES_FIELDS if name not in series]
+    if missing:
+        raise InputError(f"{TIME_SERIES_KEY}: missing {', '.join(missing)}")
+    arrays = {}
+    for name in (*TIME_SERIES_FIELDS, *(f for f in OPTIONAL_TIME_SERIES_FIELDS if f in series)):
+        try:
+            arrays[name] = np.asarray(series[name], dtype=float)
+        except (TypeError, ValueError):
+            raise InputError(f"{TIME_SERIES_KEY}.{name}: not an array of numbers") from None
+    n = len(arrays["time"])
+    if n < 2 or any(len(a) != n for a in arrays.values()):
+        raise InputError(f"{TIME_SERIES_KEY}: arrays must have one row per sample (>= 2)")
+    summary = {
+        k: v for k, v in record.items() if k not in ("parameters", "provenance", TIME_SERIES_KEY)
+    }
+    return SimulationResult(
+        model=model.name,
+        switch_times=np.asarray(switch_times, dtype=float),
+        ramp_rate=ramp_rate,
+        initial_state=init,
+        total_mass=model.total_mass,
+        parameters=model.parameters.to_dict(),
+        manipulations=model.manipulations,
+        summary=summary,
+        **arrays,
+    )
+
+
+def load_result(path: str | Path) -> LoadedResult:
+    """Read a result file (see the module docstring); one-line InputError if it is
+    missing, unreadable, not valid JSON (e.g. truncated) or not a compatible result."""
+    path = Path(path)
+    if not path.exists():
+        raise InputError(f"{path}: result file does not exist")
+    if path.is_dir():
+        raise InputError(f"{path}: is a folder, expected a result file (JSON)")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as err:
+        raise InputError(f"{path}: cannot read result file: {err}") from None
+    try:
+        record = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise InputError(
+            f"{path}: not valid JSON ({err.msg} at line {err.lineno}, column {err.colno}; "
+            "truncated?)"
+        ) from None
+    return result_from_record(record, where=str(path))
+
+
+def result_record(
+    result: SimulationResult, command: str | None = None, time_series: bool = True
+) -> dict[str, Any]:
+    """``result.record()``, with the time series of :data:`TIME_SERIES_FIELDS` when
+    ``time_series`` (so that a report need not re-run the simulation)."""
+    record = result.record(command)
+    if time_series:
+        series = {name: getattr(result, name) for name in TIME_SERIES_FIELDS}
+        for name in OPTIONAL_TIME_SERIES_FIELDS:
+            if getattr(result, name) is not None:
+                series[name] = getattr(result, name)
+        record[TIME_SERIES_KEY] = series
+    return record
+
+
+def save_result(
+    result: SimulationResult,
+    path: str | Path,
+    command: str | None = None,
+    time_series: bool = True,
+) -> Path:
+    """Write :func:`result_record` as JSON to ``path`` (atomically); the path."""
+    atomic_write_text(path, json.dumps(to_jsonable(result_record(result, command, time_series))))
+    return Path(path)
+
+
+# ----------------------------------------------------------------------------- tables
+
+
+def _fmt(value: Any, spec: str = "{:.1f}") -> str:
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return spec.format(value) if math.isfinite(value) else str(value)
+    return str(value)
+
+
+def _csv_value(value: Any) -> str:
+    return repr(float(value)) if isinstance(value, (int, float, np.floating)) else str(value)
+
+
+def _csv(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(header)
+    for row in rows:
+        writer.writerow([_csv_value(v) for v in row])
+    return buf.getvalue()
+
+
+def _markdown(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(row) + " |" for row in rows]
+    return "\n".join(lines) + "\n"
+
+
+def _per_name(values: Mapping[str, float], names: Sequence[str]) -> list[float]:
+    row = [float(values[n]) for n in names]
+    return row + [float(sum(row))]
+
+
+def work_tables(analyses: Mapping[str, JumpAnalysis]) -> dict[str, str]:
+    """work.csv, work.md and joint_work.csv: work at take-off per condition (J).
+
+    work.csv has one row per condition and quantity of :data:`WORK_QUANTITIES` (MTC,
+    CE and SE work, each total, positive and negative), MTCs as columns and a total;
+    work.md shows the same as tables like Table 1 of Bobbert (2009), one per quantity.
+    """
+    header = ["condition", "quantity", *MUSCLE_NAMES, "total"]
+    rows, md = [], ["# Work at take-off (J, both legs)\n"]
+    titles = {"total": "", "positive": ", positive part", "negative": ", negative part"}
+    per_quantity: dict[str, list] = {q: [] for q, _, _ in WORK_QUANTITIES}
+    for name, a in analyses.items():
+        for quantity, element, part in WORK_QUANTITIES:
+            values = _per_name(getattr(a.work, element).at_takeoff(part), MUSCLE_NAMES)
+            rows.append([name, quantity, *values])
+            per_quantity[quantity].append([name, *(_fmt(v) for v in values)])
+    for quantity, element, part in WORK_QUANTITIES:
+        md.append(f"\n## {element.upper()} work{titles[part]}\n\n")
+        md.append(_markdown(["condition", *MUSCLE_NAMES, "total"], per_quantity[quantity]))
+    joint_rows, joint_md = [], []
+    for name, a in analyses.items():
+        for part in ("total", "positive", "negative"):
+            values = _per_name(a.work.joint.at_takeoff(part), JOINT_NAMES)
+            quantity = "joint_work" if part == "total" else f"joint_{part}"
+            joint_rows.append([name, quantity, *values])
+            if part == "total":
+                joint_md.append([name, *(_fmt(v) for v in values)])
+    md.append("\n## Joint work (joint moment x angular velocity)\n\n")
+    md.append(_markdown(["condition", *JOINT_NAMES, "total"], joint_md))
+    return {
+        "work.csv": _csv(header, rows),
+        "work.md": "".join(md),
+        "joint_work.csv": _csv(["condition", "quantity", *JOINT_NAMES, "total"], joint_rows),
+    }
+
+
+def energy_tables(analyses: Mapping[str, JumpAnalysis]) -> dict[str, str]:
+    """energy.csv and energy.md: jump height, energies at take-off, efficacy and the
+    energy-balance residual per condition (columns of :data:`ENERGY_COLUMNS`)."""
+    numbers = {name: a.takeoff_numbers() for name, a in analyses.items()}
+    keys = [k for k, _, _ in ENERGY_COLUMNS]
+    rows = [[name, *(n[k] for k in keys)] for name, n in numbers.items()]
+    md_rows = [
+        [name, *(_fmt(n[k], spec) for k, _, spec in ENERGY_COLUMNS)] for name, n in numbers.items()
+    ]
+    md = "# Energies at take-off and efficacy\n\n" + _markdown(
+        ["condition", *(label for _, label, _ in ENERGY_COLUMNS)], md_rows
+    )
+    md += (
+        "\nEffective energy = potential energy + vertical kinetic energy of the CM; "
+        "efficacy = effective energy gain / total MTC work. The residual is the change of "
+        "total mechanical energy minus the total MTC work (zero for an exact simulation).\n"
+    )
+    return {"energy.csv": _csv(["condition", *keys], rows), "energy.md": md}
+
+
+# ----------------------------------------------------------------------------- the report
+
+
+@dataclass(frozen=True)
+class Report:
+    """A written report folder."""
+
+    folder: Path
+    files: tuple[str, ...]
+    """Paths of its files, relative to ``folder``."""
+    conditions: tuple[str, ...]
+
+    @property
+    def index(self) -> Path:
+        return self.folder / "index.html"
+
+
+def replay_file_name(name: str, taken: set[str] | None = None) -> str:
+    """``replay_<name>.html`` with the condition name reduced to safe characters."""
+    slug = re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("._") or "condition"
+    candidate, k = f"replay_{slug}.html", 2
+    while taken is not None and candidate in taken:
+        candidate, k = f"replay_{slug}_{k}.html", k + 1
+    return candidate
+
+
+def _conditions(
+    results: Mapping[str, SimulationResult | LoadedResult],
+) -> tuple[dict[str, SimulationResult], dict[str, LoadedResult]]:
+    if not isinstance(results, Mapping) or not results:
+        raise InputError("a report needs at least one condition: {name: result}")
+    runs, loaded = {}, {}
+    for name, value in results.items():
+        if not isinstance(name, str) or not name:
+            raise InputError(f"condition names must be non-empty strings, got {name!r}")
+        if isinstance(value, LoadedResult):
+            runs[name], loaded[name] = value.result, value
+        elif isinstance(value, SimulationResult):
+            runs[name] = value
+        else:
+            raise InputError(
+                f"condition {name!r}: expected a SimulationResult or LoadedResult, "
+                f"got {type(value).__name__}"
+            )
+    return runs, loaded
+
+
+def _prepare_destination(out: Path) -> None:
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{out}: exists and is not a folder")
+    if out.is_dir() and any(out.iterdir()) and not (out / MANIFEST).is_file():
+        raise InputError(
+            f"{out}: folder exists and is not a drake_jump report; choose another --out"
+        )
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise InputError(f"{out.parent}: cannot create folder: {err}") from None
+
+
+def _move_into_place(tmp: Path, out: Path) -> None:
+    """Rename the finished ``tmp`` folder to ``out``, replacing an old report there."""
+    if not out.exists():
+        tmp.rename(out)
+        return
+    old = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.old-"))
+    old.rmdir()
+    out.rename(old)
+    try:
+        tmp.rename(out)
+    except BaseException:
+        old.rename(out)
+        raise
+    shutil.rmtree(old, ignore_errors=True)
+
+
+def write_report(
+    results: Mapping[str, SimulationResult | LoadedResult],
+    out_dir: str | Path,
+    models: Mapping[str, Model] | None = None,
+    title: str = "drake_jump report",
+    formats: Sequence[str] = FIGURE_FORMATS,
+    animation: bool = True,
+    replay: bool = True,
+    stick_interval: float | None = None,
+    figure_names: Sequence[str] = FIGURES,
+) -> Report:
+    """Write the report of the conditions ``{name: result}`` into the folder ``out_dir``.
+
+    Files: the figures of :mod:`drake_jump.analysis.figures` (those of :data:`FIGURES` named in
+    ``figure_names``, each in every one of ``formats``),
+    the push-off animation (``animation``), a Meshcat replay per condition
+    (``replay``), the work and energy tables (:func:`work_tables`,
+    :func:`energy_tables`), ``report.json`` (all numbers and provenance) and
+    ``index.html`` / ``index.md`` showing them. ``models``: the Model of each condition
+    if already built (else rebuilt from each result's parameters). The folder is
+    written next to ``out_dir`` under a temporary name and renamed at the end; on any
+    error nothing is left behind and an existing report is kept.
+    """
+    runs, loaded = _conditions(results)
+    formats = tuple(formats)
+    unknown = [f for f in formats if f not in ("png", "svg", "pdf")]
+    if not formats or unknown:
+        raise InputError(f"figure formats: choose from png, svg, pdf; got {list(formats)}")
+    chosen = tuple(figure_names)
+    if any(name not in FIGURES for name in chosen):
+        raise InputError(f"figures: choose from {', '.join(FIGURES)}; got {list(chosen)}")
+    models = {
+        name: model_for(r, None if models is None else models.get(name)) for name, r in runs.items()
+    }
+    analyses = {name: analyse(r, models[name]) for name, r in runs.items()}
+    out = Path(out_dir).resolve()  # "." or "a/.." name a folder with a parent too
+    _prepare_destination(out)
+    tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.tmp-"))
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes it private; a report folder is not
+    try:
+        files = _write_contents(
+            tmp,
+            runs,
+            loaded,
+            models,
+            analyses,
+            title,
+            formats,
+            animation,
+            replay,
+            stick_interval,
+            chosen,
+        )
+        _move_into_place(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return Report(out, tuple(files), tuple(runs))
+
+
+def _write_contents(
+    folder: Path,
+    runs: dict[str, SimulationResult],
+    loaded: dict[str, LoadedResult],
+    models: dict[str, Model],
+    analyses: dict[str, JumpAnalysis],
+    title: str,
+    formats: tuple[str, ...],
+    animation: bool,
+    replay: bool,
+    stick_interval: float | None,
+    chosen: tuple[str, ...],
+) -> list[str]:
+    files: list[str] = []
+
+    def text(name: str, content: str) -> None:
+        (folder / name).write_text(content, encoding="utf-8")
+        files.append(name)
+
+    stick_options = {} if stick_interval is None else {"interval": stick_interval}
+    makers = {
+        "stick": lambda: stick_figure(runs, models, **stick_options),
+        "muscles": lambda: muscle_figure(runs, models),
+        "time_series": lambda: time_series_figure(runs, models),
+        "work": lambda: work_figure(runs, models),
+        "energy": lambda: energy_figure(runs, models),
+    }
+    for stem in FIGURES:
+        if stem in chosen:
+            files += [p.name for p in save_figure(makers[stem](), folder / stem, formats)]
+    if animation:
+        write_animation(runs, folder / ANIMATION, models)
+        files.append(ANIMATION)
+    replays: dict[str, str] = {}
+    if replay:
+        from pydrake.geometry import Meshcat
+
+        meshcat = Meshcat()
+        for name, r in runs.items():
+            replays[name] = replay_file_name(name, set(replays.values()))
+            write_replay(r, folder / replays[name], models[name], meshcat=meshcat)
+            files.append(replays[name])
+    tables = {**work_tables(analyses), **energy_tables(analyses)}
+    for name in TABLES:
+        text(name, tables[name])
+    manifest = _manifest(runs, loaded, analyses, replays, title)
+    manifest["figures"] = [stem for stem in FIGURES if stem in chosen]
+    manifest["files"] = sorted([*files, *INDEX_FILES, MANIFEST])
+    text(MANIFEST, json.dumps(to_jsonable(manifest), indent=2) + "\n")
+    text("index.md", _index_markdown(manifest, tables, formats, animation, replays))
+    text("index.html", _index_html(manifest, tables, formats, animation, replays))
+    return files
+
+
+def _source(name: str, r: SimulationResult, loaded: dict[str, LoadedResult]) -> dict[str, Any]:
+    out: dict[str, Any] = {"parameter_set": r.model, "manipulations": list(r.manipulations)}
+    if name in loaded:
+        item = loaded[name]
+        provenance = item.stored.get("provenance", {})
+        out.update(
+            file=item.path,
+            rerun=item.rerun,
+            written_by=f"drake_jump {provenance.get('version', '?')}",
+            command=provenance.get("command"),
+            stored_apex_height_m=item.stored.get("apex_height_m"),
+            rerun_apex_difference_m=item.apex_difference_m if item.rerun else None,
+        )
+        for key in ("evaluations", "wall_time_s"):
+            if key in item.stored:
+                out[key] = item.stored[key]
+    else:
+        out.update(file=None, rerun=False)
+    return out
+
+
+def _manifest(runs, loaded, analyses, replays, title) -> dict[str, Any]:
+    return {
+        "drake_jump_report": __version__,
+        "title": title,
+        "conditions": {
+            name: {
+                "source": _source(name, r, loaded),
+                "switch_times_s": dict(zip(MUSCLE_NAMES, map(float, r.switch_times), strict=True)),
+                "ramp_rate_per_s": r.ramp_rate,
+                "takeoff": analyses[name].takeoff_numbers(),
+                "replay": replays.get(name),
+            }
+            for name, r in runs.items()
+        },
+    }
+
+
+def _provenance_rows(manifest: dict) -> list[list[str]]:
+    rows = []
+    for name, c in manifest["conditions"].items():
+        s = c["source"]
+        origin = "in memory" if s["file"] is None else str(s["file"])
+        if s.get("rerun"):
+            diff = s.get("rerun_apex_difference_m")
+            origin += " (re-simulated" + (
+                f"; apex differs from the file's by {diff:+.2g} m)" if diff is not None else ")"
+            )
+        switch = ", ".join(f"{t:.4f}" for t in c["switch_times_s"].values())
+        rate = c["ramp_rate_per_s"]
+        rows.append(
+            [
+                name,
+                s["parameter_set"],
+                ", ".join(s["manipulations"]) or "none",
+                switch,
+                "instant" if not math.isfinite(rate) else f"{rate:g} /s",
+                origin,
+            ]
+        )
+    return rows
+
+
+_PROVENANCE_HEADER = [
+    "condition",
+    "parameter set",
+    "manipulations",
+    "switch times SOL..HAM (s)",
+    "STIM rise",
+    "source",
+]
+
+_FIGURE_TITLES = {
+    "stick": "Stick diagrams of the push-off (ground reaction force from the centre of "
+    "pressure, gravity from the CM)",
+    "muscles": "Per MTC against CE length: active state, CE velocity, CE force (with the "
+    "isometric force-length relation at maximal active state) and CE work",
+    "time_series": "STIM, active state, MTC force, joint angles and ground reaction force, "
+    "aligned at take-off",
+    "work": "Work per MTC (CE + SE) and total work against effective energy gain",
+    "energy": "Energy decomposition over the push-off",
+}
+
+
+def _index_markdown(manifest, tables, formats, animation, replays) -> str:
+    image = "png" if "png" in formats else formats[0]
+    out = [
+        f"# {manifest['title']}\n\n",
+        f"drake_jump {manifest['drake_jump_report']}; {len(manifest['conditions'])} "
+        "condition(s).\n\n## Conditions\n\n",
+        _markdown(_PROVENANCE_HEADER, _provenance_rows(manifest)),
+        "\n",
+    ]
+    out.append(tables["energy.md"].replace("# ", "## ", 1) + "\n")
+    out.append(tables["work.md"].replace("# ", "## ", 1).replace("\n## ", "\n### "))
+    out.append(
+        "\nTables as CSV: [work.csv](work.csv), [joint_work.csv](joint_work.csv), "
+        "[energy.csv](energy.csv).\n\n## Figures\n\n"
+    )
+    for stem in manifest["figures"]:
+        links = ", ".join(f"[{f}]({stem}.{f})" for f in formats)
+        out.append(f"### {_FIGURE_TITLES[stem]}\n\n![{stem}]({stem}.{image})\n\n({links})\n\n")
+    if animation:
+        out.append(f"### Animation of the push-off\n\n![push-off]({ANIMATION})\n\n")
+    if replays:
+        out.append(
+            f"### 3-D replays (Meshcat, {REPLAY_SLOW_MOTION:g} times slower than real time)\n\n"
+        )
+        out += [f"- [{name}]({page})\n" for name, page in replays.items()]
+    return "".join(out)
+
+
+def _html_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
+    head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
+    body = "".join(
+        "<tr>" + "".join(f"<td>{html.escape(str(v))}</td>" for v in row) + "</tr>" for row in rows
+    )
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>\n"
+
+
+def _index_html(manifest, tables, formats, animation, replays) -> str:
+    image = "png" if "png" in formats else formats[0]
+    conditions = manifest["conditions"]
+    energy_rows = [
+        [name, *(_fmt(c["takeoff"][k], spec) for k, _, spec in ENERGY_COLUMNS)]
+        for name, c in conditions.items()
+    ]
+    parts = [
+        '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">',
+        f"<title>{html.escape(manifest['title'])}</title><style>",
+        "body{font-family:sans-serif;max-width:1400px;margin:1em auto;padding:0 1em}",
+        "table{border-collapse:collapse;margin:0.5em 0 1em}td,th{border:1px solid #bbb;",
+        "padding:2px 8px;text-align:right}td:first-child,th:first-child{text-align:left}",
+        "img{max-width:100%;border:1px solid #ddd}</style></head><body>",
+        f"<h1>{html.escape(manifest['title'])}</h1>",
+        f"<p>drake_jump {html.escape(manifest['drake_jump_report'])}; "
+        f"{len(conditions)} condition(s).</p>",
+        "<h2>Conditions</h2>",
+        _html_table(_PROVENANCE_HEADER, _provenance_rows(manifest)),
+        "<h2>Energies at take-off and efficacy</h2>",
+        _html_table(["condition", *(label for _, label, _ in ENERGY_COLUMNS)], energy_rows),
+        "<p>Effective energy = potential energy + vertical kinetic energy of the CM; efficacy "
+        "= effective energy gain / total MTC work; residual = change of total mechanical "
+        "energy - total MTC work.</p>",
+        "<h2>Work at take-off (J, both legs)</h2>",
+    ]
+    for element, label in (("mtc", "MTC"), ("ce", "CE"), ("se", "SE")):
+        rows = [
+            [
+                name,
+                *(
+                    _fmt(v)
+                    for v in _per_name(c["takeoff"][f"{element}_work_total_J"], MUSCLE_NAMES)
+                ),
+            ]
+            for name, c in conditions.items()
+        ]
+        parts += [
+            f"<h3>{label} work</h3>",
+            _html_table(["condition", *MUSCLE_NAMES, "total"], rows),
+        ]
+    rows = [
+        [name, *(_fmt(v) for v in _per_name(c["takeoff"]["joint_work_total_J"], JOINT_NAMES))]
+        for name, c in conditions.items()
+    ]
+    parts += ["<h3>Joint work</h3>", _html_table(["condition", *JOINT_NAMES, "total"], rows)]
+    parts.append(
+        '<p>Positive and negative parts: <a href="work.md">work.md</a>; CSV: '
+        '<a href="work.csv">work.csv</a>, <a href="joint_work.csv">joint_work.csv</a>, '
+        '<a href="energy.csv">energy.csv</a>; all numbers: '
+        f'<a href="{MANIFEST}">{MANIFEST}</a>.</p><h2>Figures</h2>'
+    )
+    for stem in manifest["figures"]:
+        links = " ".join(f'<a href="{stem}.{f}">{f}</a>' for f in formats)
+        parts.append(
+            f"<h3>{html.escape(_FIGURE_TITLES[stem])}</h3>"
+            f'<a href="{stem}.{image}"><img src="{stem}.{image}" alt="{stem}"></a>'
+            f"<p>{links}</p>"
+        )
+    if animation:
+        parts.append(f'<h3>Animation of the push-off</h3><img src="{ANIMATION}" alt="push-off">')
+    if replays:
+        parts.append(
+            f"<h3>3-D replays (Meshcat, {REPLAY_SLOW_MOTION:g} times slower than real time)"
+            "</h3><ul>"
+        )
+        parts += [
+            f'<li><a href="{html.escape(page)}">{html.escape(name)}</a></li>'
+            for name, page in replays.items()
+        ]
+        parts.append("</ul>")
+    parts.append("</body></html>\n")
+    return "\n".join(parts)

@@ -1,0 +1,95 @@
+"""``drake-jump report``: figures, work and energy tables and an index page from results."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from drake_jump.util.errors import InputError
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "report",
+        help="write figures, work and energy tables and an index page for result files",
+        description=(
+            "Analyse one or more result files (from 'drake-jump simulate --json' or "
+            "'drake-jump optimize') side by side: stick diagrams, per-MTC curves against CE "
+            "length, time series aligned at take-off, work per MTC, energies and efficacy, an "
+            "animation and a 3-D replay. A simulation is re-run from the file's inputs when "
+            "its time series are not stored. The folder is written complete or not at all."
+        ),
+    )
+    p.add_argument(
+        "results",
+        nargs="+",
+        metavar="[NAME=]RESULT.json",
+        help="result files; the condition's name is NAME or else the file's stem",
+    )
+    p.add_argument("--out", required=True, metavar="DIR", help="report folder to write")
+    p.add_argument("--title", default="drake_jump report", help="title of the index page")
+    p.add_argument(
+        "--formats",
+        default="png,svg",
+        metavar="FMT[,FMT]",
+        help="figure formats, comma-separated: png, svg, pdf (default png,svg)",
+    )
+    p.add_argument(
+        "--figures",
+        default=None,
+        metavar="NAME[,NAME]",
+        help="figures to draw: stick, muscles, time_series, work, energy (default all)",
+    )
+    p.add_argument("--no-animation", action="store_true", help="skip the GIF of the push-off")
+    p.add_argument("--no-replay", action="store_true", help="skip the Meshcat 3-D replays")
+    p.add_argument(
+        "--interval",
+        type=float,
+        default=None,
+        metavar="S",
+        help="time between the stick figures, s (default 0.05)",
+    )
+    p.set_defaults(handler=run)
+
+
+def condition_names(items: list[str]) -> list[tuple[str, str]]:
+    """(name, path) per argument ``NAME=PATH`` or ``PATH``; repeated names get a suffix."""
+    out, seen = [], set()
+    for item in items:
+        name, sep, path = item.partition("=")
+        if not sep or not name or Path(item).exists():
+            name, path = Path(item).stem, item
+        base, k = name, 2
+        while name in seen:
+            name, k = f"{base}_{k}", k + 1
+        seen.add(name)
+        out.append((name, path))
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    from drake_jump.analysis.report import FIGURES, load_result, write_report
+
+    if args.interval is not None and not args.interval > 0:
+        raise InputError(f"--interval: must be > 0 s, got {args.interval}")
+    formats = [f.strip() for f in args.formats.split(",") if f.strip()]
+    names = FIGURES if args.figures is None else [f.strip() for f in args.figures.split(",")]
+    loaded = {name: load_result(path) for name, path in condition_names(args.results)}
+    report = write_report(
+        loaded,
+        args.out,
+        title=args.title,
+        formats=formats,
+        animation=not args.no_animation,
+        replay=not args.no_replay,
+        stick_interval=args.interval,
+        figure_names=names,
+    )
+    for name, item in loaded.items():
+        how = "re-simulated" if item.rerun else "stored time series"
+        apex = item.result.summary["apex_height_m"]
+        diff = item.apex_difference_m
+        extra = f", {diff:+.2g} m from the file's" if diff is not None and item.rerun else ""
+        print(f"{name}: {item.path} ({how}; apex {apex:.4f} m{extra})")
+    print(f"report: {report.index} ({len(report.files)} files)")
+    return 0

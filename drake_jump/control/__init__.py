@@ -1,0 +1,1 @@
+"""Stimulation families: how each MTC's STIM(t) is described, checked, optimised and computed."""

@@ -1,0 +1,1 @@
+"""The model: parameter sets, skeleton, muscle physics, equilibrium, manipulations and postures."""

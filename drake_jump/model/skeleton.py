@@ -1,0 +1,137 @@
+"""The planar skeleton: loading the SDF into a MultibodyPlant and the one angle mapping.
+
+The SDF (``sdf/jumper_*.sdf``) chains foot, shank, thigh and HAT from the ground up,
+with the hinges toe (foot to world), ankle, knee and hip, all turning about -y so that
+positive coordinates turn counter-clockwise in the x-z plane. Hence the *only* mapping
+between Drake's coordinates q and the angles of MODEL.md section 1 is
+
+    q = [phi1, phi2 - phi1, phi3 - phi2, phi4 - phi3]
+
+where phi1..phi4 are the absolute segment angles; q[1:] are the geometry angles of
+the MTC length polynomials (ankle, knee, hip). Everything converts through the
+functions of this module.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from xml.etree import ElementTree
+
+import numpy as np
+from pydrake.math import RigidTransform
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
+from pydrake.systems.framework import DiagramBuilder
+
+from drake_jump.model.params import ModelParameters, SegmentOverride
+from drake_jump.model.resources import make_parser, resolve_uri
+from drake_jump.util.errors import ParameterError
+
+GRAVITY = 9.81
+"""m/s^2, along -z (Drake's default, MODEL.md section 1)."""
+
+JOINTS: tuple[str, ...] = ("toe", "ankle", "knee", "hip")
+"""Plant joints, in the order of q and v."""
+
+SEGMENTS: tuple[str, ...] = ("foot", "shank", "thigh", "hat")
+
+
+def posture_to_positions(phi) -> np.ndarray:
+    """Drake joint coordinates q (4,) from absolute segment angles phi1..phi4 (rad)."""
+    phi = np.asarray(phi, dtype=float)
+    return np.array([phi[0], phi[1] - phi[0], phi[2] - phi[1], phi[3] - phi[2]])
+
+
+def positions_to_posture(q) -> np.ndarray:
+    """Absolute segment angles phi1..phi4 (rad) from joint coordinates q (..., 4)."""
+    return np.cumsum(np.asarray(q, dtype=float), axis=-1)
+
+
+def geometry_angles(q) -> np.ndarray:
+    """Geometry angles (ankle, knee, hip) of MODEL.md from q (..., 4): q[..., 1:]."""
+    return np.asarray(q, dtype=float)[..., 1:4]
+
+
+def anatomical_angles(q) -> np.ndarray:
+    """Anatomical joint angles (ankle, knee, hip), rad, 180 deg = extended, from q (..., 4)."""
+    g = geometry_angles(q)
+    return np.stack([math.pi + g[..., 0], math.pi - g[..., 1], math.pi + g[..., 2]], axis=-1)
+
+
+@dataclass
+class Skeleton:
+    """The plant and the handles the rest of the package needs."""
+
+    plant: MultibodyPlant
+    scene_graph: object
+    body_names: tuple[str, ...]
+    segment_lengths: np.ndarray
+    """Segment lengths (foot, shank, thigh, HAT), m, read from the plant's joint frames."""
+
+
+def add_skeleton(builder: DiagramBuilder, params: ModelParameters) -> Skeleton:
+    """Parse the skeleton SDF of ``params`` into a continuous plant in ``builder``."""
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
+    plant.set_name("plant")
+    scene_graph.set_name("scene_graph")
+    source = resolve_uri(params.skeleton, relative_to=_folder_of(params.source))
+    if params.segments:
+        # pydrake has no setter of a body's *default* inertia, so the overrides are
+        # written into the SDF text before parsing (the SDF holds only primitives)
+        text = sdf_with_segment_overrides(Path(source).read_text(encoding="utf-8"), params.segments)
+        make_parser(plant).AddModelsFromString(text, "sdf")
+    else:
+        make_parser(plant).AddModels(str(source))
+    plant.Finalize()
+    for i, name in enumerate(JOINTS):
+        joint = plant.GetJointByName(name)
+        assert joint.position_start() == i and joint.velocity_start() == i, "joint order"
+    lengths = []
+    for name in JOINTS[1:]:
+        joint = plant.GetJointByName(name)
+        x_pj: RigidTransform = joint.frame_on_parent().GetFixedPoseInBodyFrame()
+        lengths.append(float(np.linalg.norm(x_pj.translation())))
+    lengths.append(0.5)  # the HAT has no joint above it; its drawn length (MODEL.md 1)
+    return Skeleton(plant, scene_graph, SEGMENTS, np.array(lengths))
+
+
+def sdf_with_segment_overrides(sdf_text: str, segments: Mapping[str, SegmentOverride]) -> str:
+    """The SDF text with the mass (kg) and inertia about the CM (kg m^2) of some links replaced.
+
+    ``segments`` maps link names to :class:`~drake_jump.model.params.SegmentOverride`; a None
+    field keeps the file's value. As in the shipped SDFs, the planar inertia Iyy is
+    also written to Ixx and Izz (only Iyy acts in the plane) and products stay zero.
+    """
+    root = ElementTree.fromstring(sdf_text)
+    links = {link.get("name"): link for link in root.iter("link")}
+    for seg, override in segments.items():
+        if seg not in links:
+            raise ParameterError(f"segments: the skeleton has no link {seg!r}")
+        inertial = links[seg].find("inertial")
+        if inertial is None or inertial.find("mass") is None or inertial.find("inertia") is None:
+            raise ParameterError(f"segments.{seg}: the skeleton's link has no mass and inertia")
+        if override.mass is not None:
+            inertial.find("mass").text = repr(float(override.mass))
+        if override.inertia is not None:
+            inertia = inertial.find("inertia")
+            for axis in ("ixx", "iyy", "izz"):
+                inertia.find(axis).text = repr(float(override.inertia))
+    return ElementTree.tostring(root, encoding="unicode")
+
+
+def _folder_of(source: str) -> Path | None:
+    return Path(source).parent if source else None
+
+
+def segment_com_offsets(plant: MultibodyPlant) -> np.ndarray:
+    """Distance (m) of each segment's CM from its distal joint, from the plant."""
+    return np.array(
+        [plant.GetBodyByName(s).default_spatial_inertia().get_com()[0] for s in SEGMENTS]
+    )
+
+
+def total_mass(plant: MultibodyPlant) -> float:
+    """Total mass, kg, of the four segments."""
+    return float(sum(plant.GetBodyByName(s).default_mass() for s in SEGMENTS))

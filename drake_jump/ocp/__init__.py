@@ -1,0 +1,1 @@
+"""Optimal control: decision variables, the problem, optimiser back ends, checkpoints and parallel evaluation."""

@@ -1,0 +1,298 @@
+"""Evaluating a population of switch-time candidates in parallel: in-process, on a
+process pool on one machine, or on a Dask cluster.
+
+pydrake Diagrams, contexts and simulators do not pickle (PERFORMANCE.md), so only
+plain data crosses a process boundary: an :class:`EvaluationSpec` (the parameter set
+as the plain mapping of :meth:`ModelParameters.to_dict`, the initial state, the ramp
+rate, the engine name) and lists of switch times. Each worker process rebuilds the
+model and its evaluator from the spec once, in the module-level cache of this
+(importable) module, and keeps it for every later chunk.
+
+One task carries a *chunk* of the population (about popsize / workers candidates),
+not one candidate: a task costs milliseconds of overhead, comparable to a compiled
+jump. Every back end is driven through :meth:`concurrent.futures.Executor.map`: a
+:class:`~concurrent.futures.ProcessPoolExecutor` on one machine, and
+``distributed.Client.get_executor()`` (also a ``concurrent.futures.Executor``) on a
+Dask cluster, so the optimiser's loop is the same for both.
+
+>>> spec = EvaluationSpec.create(model, model.equilibrium(), math.inf, "compiled")
+>>> with PopulationEvaluator(spec, workers=2) as evaluate:
+...     outcomes = evaluate(population)          # (n, 6) switch times, s
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import multiprocessing
+import signal
+import threading
+from collections.abc import Sequence
+from concurrent.futures import Executor, ProcessPoolExecutor
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from drake_jump.model.equilibrium import InitialState
+from drake_jump.model.params import MUSCLE_NAMES, parameters_from_dict
+from drake_jump.sim.evaluator import JumpOutcome, make_evaluator
+from drake_jump.sim.simulation import Model
+from drake_jump.util.errors import DrakeJumpError, InputError
+
+DEFAULT_CONNECT_TIMEOUT_S = 5.0
+"""s: how long to wait for a Dask scheduler (and for its first worker) before giving up."""
+
+
+STATE_KEYS = ("posture_phi", "stim0", "lce_rel0", "gamma0")
+"""The fields of an :class:`InitialState` that define a start."""
+
+
+class SchedulerError(InputError):
+    """A Dask scheduler cannot be reached, or has no workers."""
+
+
+@dataclass(frozen=True)
+class EvaluationSpec:
+    """Everything a worker needs to rebuild the evaluator: plain, picklable data only."""
+
+    parameters: dict[str, Any]
+    """The parameter set in the YAML schema (:meth:`ModelParameters.to_dict`)."""
+    parameter_source: str
+    """File the set came from (relative skeleton paths resolve against it)."""
+    manipulations: tuple[str, ...]
+    """Names of the manipulations already applied to ``parameters`` (provenance only)."""
+    initial_state: dict[str, Any]
+    """:meth:`InitialState.to_dict` of the start."""
+    ramp_rate: float
+    """STIM rise rate after a switch, 1/s (``inf``: instant)."""
+    engine: str
+    """Evaluator engine of :func:`drake_jump.sim.evaluator.make_evaluator`."""
+    kind: str = "switch_time"
+    """What a candidate is: ``switch_time`` (six switch times, SOL..HAM) or
+    ``countermovement`` (twelve times: six switch-offs, then six switch-ons, evaluated
+    by :func:`drake_jump.control.countermovement.make_countermovement_evaluator` with
+    ``options``)."""
+    options: dict[str, Any] = field(default_factory=dict)
+    """Keyword options of the countermovement evaluator (rates, minimum STIM)."""
+
+    @property
+    def control_size(self) -> int:
+        """Numbers per candidate: 6 (switch times) or 12 (countermovement times)."""
+        return 2 * len(MUSCLE_NAMES) if self.kind == "countermovement" else len(MUSCLE_NAMES)
+
+    @classmethod
+    def create(
+        cls, model: Model, initial_state: InitialState, ramp_rate: float, engine: str
+    ) -> EvaluationSpec:
+        return cls(
+            parameters=model.parameters.to_dict(),
+            parameter_source=model.parameters.source,
+            manipulations=tuple(model.manipulations),
+            initial_state=initial_state.to_dict(),
+            ramp_rate=float(ramp_rate),
+            engine=engine,
+        )
+
+    @property
+    def key(self) -> str:
+        """A digest of the spec: the worker cache's key."""
+        fields = [
+            self.parameters,
+            self.parameter_source,
+            list(self.manipulations),
+            self.initial_state,
+            repr(self.ramp_rate),
+            self.engine,
+        ]
+        if self.kind != "switch_time":
+            fields += [self.kind, self.options]
+        text = json.dumps(fields, sort_keys=True, default=repr)
+        return hashlib.sha256(text.encode()).hexdigest()
+
+
+# ----------------------------------------------------------------------------- worker side
+
+_CACHE = threading.local()
+"""Per process and thread (a Diagram's context serves one simulation at a time, and a
+Dask worker may run several tasks at once): ``evaluators``, spec key -> (evaluator,
+initial state), built on first use and kept."""
+
+
+def _evaluator_for(spec: EvaluationSpec) -> tuple[Any, InitialState]:
+    if not hasattr(_CACHE, "evaluators"):
+        _CACHE.evaluators = {}
+    evaluators: dict[str, tuple[Any, InitialState]] = _CACHE.evaluators
+    key = spec.key
+    if key not in evaluators:
+        params = parameters_from_dict(spec.parameters, source=spec.parameter_source)
+        model = Model(params, spec.manipulations)
+        init = InitialState.from_mapping({k: spec.initial_state[k] for k in STATE_KEYS})
+        if spec.kind == "countermovement":
+            from drake_jump.control.countermovement import make_countermovement_evaluator
+
+            evaluator = make_countermovement_evaluator(model, spec.engine, **spec.options)
+        else:
+            evaluator = make_evaluator(model, spec.engine)
+        evaluators[key] = (evaluator, init)
+    return evaluators[key]
+
+
+def evaluate_chunk(
+    spec: EvaluationSpec, switch_times: Sequence[Sequence[float]]
+) -> list[tuple[float, float, bool]]:
+    """Jump outcomes (apex height m, take-off time s, took off) of a chunk of candidates.
+
+    ``switch_times`` is a list of six-element lists (SOL..HAM, s), or of twelve for a
+    countermovement spec (off times, then on times). A candidate whose
+    simulation fails (a DrakeJumpError, or a RuntimeError from Drake) comes back as
+    ``(nan, inf, False)``; the caller decides what it is worth.
+    """
+    evaluator, init = _evaluator_for(spec)
+    out = []
+    for ts in switch_times:
+        try:
+            if spec.kind == "countermovement":
+                o = evaluator(np.asarray(ts, float), init)
+            else:
+                o = evaluator(np.asarray(ts, float), init, spec.ramp_rate)
+            out.append((float(o.apex_height_m), float(o.takeoff_time_s), bool(o.took_off)))
+        except (DrakeJumpError, RuntimeError):
+            out.append((math.nan, math.inf, False))
+    return out
+
+
+def _init_worker(spec: EvaluationSpec) -> None:
+    """Process-pool initializer: leave Ctrl-C to the parent, build the evaluator now."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _evaluator_for(spec)
+
+
+# ----------------------------------------------------------------------------- driver side
+
+
+def connect_dask(address: str, timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S):
+    """A ``distributed.Client`` of the scheduler at ``address``, else SchedulerError."""
+    try:
+        from distributed import Client
+    except ImportError:  # pragma: no cover - dask[distributed] is a dependency
+        raise SchedulerError("a scheduler address needs dask[distributed] installed") from None
+    try:
+        client = Client(address, timeout=timeout_s, set_as_default=False)
+    except (OSError, TimeoutError, ValueError) as err:
+        first = str(err).splitlines()[0] if str(err) else type(err).__name__
+        raise SchedulerError(
+            f"cannot reach the Dask scheduler at {address!r} within {timeout_s:g} s ({first})"
+        ) from None
+    return client
+
+
+def _dask_threads(client, timeout_s: float) -> int:
+    """Total worker threads of a Dask client, waiting up to ``timeout_s`` for a first worker."""
+    if not client.nthreads():
+        try:
+            client.wait_for_workers(1, timeout=timeout_s)
+        except (OSError, TimeoutError) as err:
+            raise SchedulerError(
+                f"the Dask scheduler {client.scheduler.address} has no workers ({err})"
+            ) from None
+    return max(1, sum(client.nthreads().values()))
+
+
+class PopulationEvaluator:
+    """Evaluates populations of switch times, in chunks, on one of three back ends.
+
+    - ``workers=1`` and no scheduler/executor: in this process;
+    - ``workers=N``: a ProcessPoolExecutor of N spawned processes, each building its
+      evaluator once in its initializer;
+    - ``scheduler``: a ``distributed.Client`` or the address of a Dask scheduler
+      (``tcp://host:8786``); its ``get_executor()`` runs the chunks;
+    - ``executor``: any other ``concurrent.futures.Executor`` (with ``n_chunks``).
+
+    Results do not depend on the back end: every path runs :func:`evaluate_chunk`.
+    """
+
+    def __init__(
+        self,
+        spec: EvaluationSpec,
+        workers: int = 1,
+        scheduler: Any = None,
+        executor: Executor | None = None,
+        n_chunks: int | None = None,
+        connect_timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S,
+    ) -> None:
+        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+            raise InputError(f"workers: must be a whole number >= 1, got {workers!r}")
+        if scheduler is not None and workers != 1:
+            raise InputError("give either a number of workers or a Dask scheduler, not both")
+        self.spec = spec
+        self._own_client = None
+        self._own_executor: Executor | None = None
+        self.backend = "in-process"
+        if executor is not None:
+            self.executor: Executor | None = executor
+            self.n_chunks = n_chunks or 1
+            self.backend = type(executor).__name__
+        elif scheduler is not None:
+            client = scheduler
+            if isinstance(scheduler, str):
+                client = self._own_client = connect_dask(scheduler, connect_timeout_s)
+            try:
+                self.n_chunks = n_chunks or _dask_threads(client, connect_timeout_s)
+            except BaseException:
+                self.close()
+                raise
+            self.executor = client.get_executor()
+            self.backend = f"dask {client.scheduler.address}"
+        elif workers > 1:
+            self.executor = self._own_executor = ProcessPoolExecutor(
+                max_workers=workers,
+                mp_context=multiprocessing.get_context("spawn"),
+                initializer=_init_worker,
+                initargs=(spec,),
+            )
+            self.n_chunks = n_chunks or workers
+            self.backend = f"process pool ({workers} workers)"
+        else:
+            self.executor = None
+            self.n_chunks = 1
+        self.workers = self.n_chunks
+
+    def __call__(self, switch_times: np.ndarray) -> list[JumpOutcome]:
+        """Outcomes of a population, (n, 6) switch times (s), in the population's order
+        ((n, 12) times for a countermovement spec)."""
+        population = np.atleast_2d(np.asarray(switch_times, float))
+        size = self.spec.control_size
+        if population.shape[1] != size:
+            raise InputError(
+                f"population: expected (n, {size}) switch times, got {population.shape}"
+            )
+        rows = population.tolist()
+        if self.executor is None or len(rows) == 0:
+            raw = evaluate_chunk(self.spec, rows)
+        else:
+            n = min(self.n_chunks, len(rows))
+            bounds = np.linspace(0, len(rows), n + 1).round().astype(int)
+            chunks = [rows[a:b] for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
+            raw = [
+                o
+                for part in self.executor.map(evaluate_chunk, [self.spec] * n, chunks)
+                for o in part
+            ]
+        return [JumpOutcome(a, t, k) for a, t, k in raw]
+
+    def close(self, cancel: bool = False) -> None:
+        """Shut down what this object started (a process pool, a Dask client)."""
+        if self._own_executor is not None:
+            self._own_executor.shutdown(wait=not cancel, cancel_futures=cancel)
+            self._own_executor = None
+        if self._own_client is not None:
+            self._own_client.close()
+            self._own_client = None
+
+    def __enter__(self) -> PopulationEvaluator:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        self.close(cancel=exc_type is not None)

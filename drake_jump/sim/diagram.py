@@ -1,0 +1,197 @@
+"""The one function that builds the jumper's Diagram, and its named handles."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, Role
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import Adder, Integrator, VectorLogSink
+
+from drake_jump.model.params import ModelParameters
+from drake_jump.model.skeleton import Skeleton, add_skeleton
+from drake_jump.sim.systems import (
+    CountermovementStimulation,
+    GroundReaction,
+    HeelContact,
+    MuscleTendonSystem,
+    SwitchTimeStimulation,
+)
+from drake_jump.util.errors import InputError
+
+LOGGED_MUSCLE_PORTS: tuple[str, ...] = (
+    "tendon_force",
+    "ce_force",
+    "pe_force",
+    "active_state",
+    "calcium",
+    "ce_length",
+    "ce_velocity",
+    "mtc_length",
+)
+"""MuscleTendonSystem outputs recorded at every integrator step."""
+
+STIMULATIONS: tuple[str, ...] = ("switch_time", "countermovement")
+"""Controllers of :func:`build_jumper_diagram`: one switch per MTC from STIM0 to maximal
+(:class:`SwitchTimeStimulation`, squat jumps), or a switch-off then a switch-on
+(:class:`CountermovementStimulation`, countermovement jumps)."""
+
+
+@dataclass
+class JumperDiagram:
+    """A built jumper Diagram and handles to its named subsystems."""
+
+    diagram: Diagram
+    skeleton: Skeleton
+    muscles: MuscleTendonSystem
+    controller: SwitchTimeStimulation | CountermovementStimulation
+    ground_reaction: GroundReaction
+    mtc_work: Integrator
+    ce_work: Integrator
+    loggers: dict[str, VectorLogSink]
+    """Per-step recordings: ``multibody_state``, ``stimulation``, ``ground_reaction_force``,
+    ``mtc_work``, ``ce_work`` and the muscle outputs of :data:`LOGGED_MUSCLE_PORTS`; with
+    the heel contact also ``heel_force`` and ``heel_work``."""
+    heel_contact: HeelContact | None = None
+    """The heel contact (None when the parameter set has it off)."""
+    heel_work: Integrator | None = None
+    """Cumulative work of the heel contact on the body, J (None without heel contact)."""
+
+    @property
+    def plant(self):
+        return self.skeleton.plant
+
+
+def build_jumper_diagram(
+    params: ModelParameters, log: bool = True, stimulation: str = "switch_time"
+) -> JumperDiagram:
+    """Plant (from the SDF) + muscles + controller + ground reaction + work integrals.
+
+    ``controller.stimulation -> muscles.stimulation``; ``plant.state ->
+    muscles.multibody_state``; ``muscles.generalized_force -> plant.applied_generalized_force``;
+    ``plant.generalized_acceleration -> ground_reaction``; ``muscles.mtc_power`` and
+    ``ce_power`` feed two integrators whose states are the cumulative work (J). With
+    ``log`` the quantities an analysis needs are recorded at every step. ``stimulation``
+    (one of :data:`STIMULATIONS`) chooses the controller.
+
+    With ``params.heel_contact.enabled`` a :class:`HeelContact` joins: its
+    ``generalized_force`` and the muscles' are summed (an Adder,
+    ``applied_generalized_force``) into the plant's input, its ``heel_force`` goes to
+    the ground reaction (which then reports the toe's share) and its ``heel_power`` to
+    a third integrator, ``heel_work`` (1, J). Without it the Diagram is exactly the
+    reference model's.
+    """
+    if stimulation not in STIMULATIONS:
+        raise InputError(
+            f"unknown stimulation {stimulation!r}: use one of {', '.join(STIMULATIONS)}"
+        )
+    builder = DiagramBuilder()
+    skeleton = add_skeleton(builder, params)
+    plant = skeleton.plant
+    muscles = builder.AddSystem(MuscleTendonSystem(params, plant.num_positions()))
+    if stimulation == "countermovement":
+        controller = builder.AddSystem(CountermovementStimulation())
+    else:
+        controller = builder.AddSystem(SwitchTimeStimulation())
+    with_heel = params.heel_contact.enabled
+    ground = builder.AddSystem(GroundReaction(plant, heel=with_heel))
+    mtc_work = builder.AddSystem(Integrator(6))
+    mtc_work.set_name("mtc_work")
+    ce_work = builder.AddSystem(Integrator(6))
+    ce_work.set_name("ce_work")
+
+    builder.Connect(controller.get_output_port(), muscles.GetInputPort("stimulation"))
+    builder.Connect(plant.get_state_output_port(), muscles.GetInputPort("multibody_state"))
+    heel = heel_work = None
+    if with_heel:
+        heel = builder.AddSystem(HeelContact(plant, params.heel_contact))
+        total = builder.AddSystem(Adder(2, plant.num_velocities()))
+        total.set_name("applied_generalized_force")
+        heel_work = builder.AddSystem(Integrator(1))
+        heel_work.set_name("heel_work")
+        builder.Connect(plant.get_state_output_port(), heel.GetInputPort("multibody_state"))
+        builder.Connect(muscles.GetOutputPort("generalized_force"), total.get_input_port(0))
+        builder.Connect(heel.GetOutputPort("generalized_force"), total.get_input_port(1))
+        builder.Connect(total.get_output_port(), plant.get_applied_generalized_force_input_port())
+        builder.Connect(heel.GetOutputPort("heel_force"), ground.GetInputPort("heel_force"))
+        builder.Connect(heel.GetOutputPort("heel_power"), heel_work.get_input_port())
+    else:
+        builder.Connect(
+            muscles.GetOutputPort("generalized_force"),
+            plant.get_applied_generalized_force_input_port(),
+        )
+    builder.Connect(plant.get_state_output_port(), ground.GetInputPort("multibody_state"))
+    builder.Connect(
+        plant.get_generalized_acceleration_output_port(),
+        ground.GetInputPort("generalized_acceleration"),
+    )
+    builder.Connect(muscles.GetOutputPort("mtc_power"), mtc_work.get_input_port())
+    builder.Connect(muscles.GetOutputPort("ce_power"), ce_work.get_input_port())
+
+    loggers: dict[str, VectorLogSink] = {}
+    if log:
+        sources = {
+            "multibody_state": plant.get_state_output_port(),
+            "stimulation": controller.get_output_port(),
+            "ground_reaction_force": ground.GetOutputPort("ground_reaction_force"),
+            "mtc_work": mtc_work.get_output_port(),
+            "ce_work": ce_work.get_output_port(),
+        }
+        sources.update({name: muscles.GetOutputPort(name) for name in LOGGED_MUSCLE_PORTS})
+        if heel is not None:
+            sources["heel_force"] = heel.GetOutputPort("heel_force")
+            sources["heel_work"] = heel_work.get_output_port()
+        for name, port in sources.items():
+            logger = builder.AddSystem(VectorLogSink(port.size()))
+            logger.set_name(f"log_{name}")
+            builder.Connect(port, logger.get_input_port())
+            loggers[name] = logger
+    diagram = builder.Build()
+    diagram.set_name("jumper")
+    return JumperDiagram(
+        diagram,
+        skeleton,
+        muscles,
+        controller,
+        ground,
+        mtc_work,
+        ce_work,
+        loggers,
+        heel,
+        heel_work,
+    )
+
+
+@dataclass
+class ReplayDiagram:
+    """A Diagram that shows recorded states: the skeleton, its SceneGraph and a visualizer."""
+
+    diagram: Diagram
+    skeleton: Skeleton
+    visualizer: MeshcatVisualizer
+
+    @property
+    def plant(self):
+        return self.skeleton.plant
+
+
+def build_replay_diagram(
+    params: ModelParameters, meshcat: Meshcat, publish_period: float = 1.0 / 64.0
+) -> ReplayDiagram:
+    """The skeleton of ``params`` (from the SDF, with its visual geometry) and a
+    MeshcatVisualizer of its illustration geometry on ``meshcat``.
+
+    No muscles and no dynamics: a replay sets the plant's positions from a recorded
+    result and publishes (see :func:`drake_jump.analysis.figures.write_replay`). The plant's
+    applied-force input is left unconnected (the plant has no actuators).
+    """
+    builder = DiagramBuilder()
+    skeleton = add_skeleton(builder, params)
+    vis_params = MeshcatVisualizerParams()
+    vis_params.role = Role.kIllustration
+    vis_params.publish_period = publish_period
+    visualizer = MeshcatVisualizer.AddToBuilder(builder, skeleton.scene_graph, meshcat, vis_params)
+    visualizer.set_name("meshcat_visualizer")
+    diagram = builder.Build()
+    diagram.set_name("jumper_replay")
+    return ReplayDiagram(diagram, skeleton, visualizer)

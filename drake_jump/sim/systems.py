@@ -1,0 +1,564 @@
+"""Drake systems of the jumper: muscles, stimulation controller, ground reaction.
+
+Each is a thin shell around the pure functions of :mod:`drake_jump.model.physics`: it
+gathers its inputs, calls a kernel once per context (a cache entry) and writes
+derivatives and outputs from that one evaluation.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import JacobianWrtVariable
+from pydrake.systems.framework import (
+    BasicVector,
+    EventStatus,
+    LeafSystem,
+    PublishEvent,
+    ValueProducer,
+    WitnessFunctionDirection,
+)
+
+from drake_jump.model import physics
+from drake_jump.model.params import MUSCLE_NAMES, HeelContactParameters, ModelParameters
+from drake_jump.model.skeleton import GRAVITY
+
+N = physics.N_MUSCLES
+
+
+@dataclass
+class MuscleStateView:
+    """Named view of the MuscleTendonSystem's 12 continuous states.
+
+    The states are stored scaled so that all are of order one, which the integrator's
+    error control needs (gamma is ~1e-5 mol/l): free calcium in units of its maximum
+    c (``relative_calcium`` = gamma / c, which equals STIM at steady state) and CE
+    length in units of its optimum (``ce_length_rel``).
+    """
+
+    vector: np.ndarray
+    max_calcium: float
+    optimal_ce_length: np.ndarray
+
+    @property
+    def relative_calcium(self) -> np.ndarray:
+        return self.vector[:N]
+
+    @property
+    def ce_length_rel(self) -> np.ndarray:
+        return self.vector[N : 2 * N]
+
+    @property
+    def calcium(self) -> np.ndarray:
+        """Free calcium gamma per MTC, mol/l (6,)."""
+        return self.vector[:N] * self.max_calcium
+
+    @property
+    def ce_length(self) -> np.ndarray:
+        """CE length per MTC, m (6,)."""
+        return self.vector[N : 2 * N] * self.optimal_ce_length
+
+
+class MtcEvaluation:
+    """Cache value: the kernel's per-MTC outputs and joint moments for one context."""
+
+    __slots__ = ("out", "torque")
+
+    def __init__(self) -> None:
+        self.out = np.zeros((N, physics.N_OUTPUTS))
+        self.torque = np.zeros(physics.N_JOINTS)
+
+
+class MuscleTendonSystem(LeafSystem):
+    """Six Hill-type MTCs (SOL, GAS, VAS, RF, GLU, HAM) with Hatze excitation dynamics.
+
+    .. pydrake_system::
+
+        name: muscles
+        input_ports:
+        - stimulation
+        - multibody_state
+        output_ports:
+        - generalized_force
+        - tendon_force
+        - ce_force
+        - pe_force
+        - active_state
+        - calcium
+        - ce_length
+        - ce_velocity
+        - mtc_length
+        - mtc_velocity
+        - mtc_power
+        - ce_power
+
+    Continuous state (12): free calcium gamma of the six MTCs in units of its maximum
+    c, then their CE lengths in units of l_CE,opt; see :class:`MuscleStateView`.
+    ``multibody_state`` is the plant's [q; v] (8); ``generalized_force`` (4, N m)
+    goes to the plant's applied generalized force input: zero on the toe,
+    ``-sum F_SE dl_OI/dx`` on ankle, knee and hip.
+    All per-MTC outputs have six entries in SI units; ``mtc_power`` = F_SE (-dl_OI/dt)
+    and ``ce_power`` = F_CE (-dl_CE/dt), W, whose integrals are MTC and CE work.
+    """
+
+    def __init__(self, params: ModelParameters, num_positions: int = 4) -> None:
+        super().__init__()
+        self.set_name("muscles")
+        self._table, self._const = physics.pack(params)
+        self._nq = num_positions
+        self._c = float(self._const[physics.HATZE_C])
+        self._lopt = self._table[:, physics.LCE_OPT].copy()
+        self.DeclareVectorInputPort("stimulation", N)
+        self.DeclareVectorInputPort("multibody_state", 2 * num_positions)
+        self.DeclareContinuousState(2 * N)
+        self._cache = self.DeclareCacheEntry(
+            "mtc_evaluation",
+            ValueProducer(allocate=lambda: AbstractValue.Make(MtcEvaluation()), calc=self._calc),
+            {self.xc_ticket(), self.all_input_ports_ticket()},
+        )
+        self.DeclareVectorOutputPort(
+            "generalized_force",
+            num_positions,
+            self._calc_generalized_force,
+            {self._cache.ticket()},
+        )
+        for port, column in (
+            ("tendon_force", physics.OUT_F_SE),
+            ("ce_force", physics.OUT_F_CE),
+            ("pe_force", physics.OUT_F_PE),
+            ("active_state", physics.OUT_Q),
+            ("ce_velocity", physics.OUT_V_CE),
+            ("mtc_length", physics.OUT_L_OI),
+            ("mtc_velocity", physics.OUT_V_OI),
+        ):
+            self.DeclareVectorOutputPort(
+                port, N, self._column_output(column), {self._cache.ticket()}
+            )
+        self.DeclareVectorOutputPort(
+            "calcium",
+            N,
+            lambda c, o: o.SetFromVector(self.state(c).calcium),
+            {self.xc_ticket()},
+        )
+        self.DeclareVectorOutputPort(
+            "ce_length",
+            N,
+            lambda c, o: o.SetFromVector(self.state(c).ce_length),
+            {self.xc_ticket()},
+        )
+        self.DeclareVectorOutputPort("mtc_power", N, self._calc_mtc_power, {self._cache.ticket()})
+        self.DeclareVectorOutputPort("ce_power", N, self._calc_ce_power, {self._cache.ticket()})
+
+    # -- state helpers
+    def state(self, context) -> MuscleStateView:
+        """Named view of the continuous state in ``context`` (a copy)."""
+        return MuscleStateView(
+            context.get_continuous_state_vector().CopyToVector(), self._c, self._lopt
+        )
+
+    def set_state(self, context, calcium, ce_length) -> None:
+        """Write gamma (mol/l) and CE length (m) per MTC into ``context``."""
+        context.SetContinuousState(
+            np.concatenate([np.asarray(calcium) / self._c, np.asarray(ce_length) / self._lopt])
+        )
+
+    def evaluate(self, context) -> MtcEvaluation:
+        """The cached kernel evaluation for ``context``."""
+        return self._cache.Eval(context)
+
+    # -- calculations
+    def _calc(self, context, value) -> None:
+        ev = value.get_mutable_value()
+        x = context.get_continuous_state_vector().CopyToVector()
+        stim = self.get_input_port(0).Eval(context)
+        qv = self.get_input_port(1).Eval(context)
+        nq = self._nq
+        physics.evaluate_mtcs(
+            qv[1:nq],
+            qv[nq + 1 : 2 * nq],
+            x[:N] * self._c,
+            x[N:] * self._lopt,
+            stim,
+            self._table,
+            self._const,
+            ev.out,
+            ev.torque,
+        )
+
+    def DoCalcTimeDerivatives(self, context, derivatives) -> None:
+        ev = self._cache.Eval(context)
+        derivatives.get_mutable_vector().SetFromVector(
+            np.concatenate(
+                [ev.out[:, physics.OUT_DGAMMA] / self._c, ev.out[:, physics.OUT_V_CE] / self._lopt]
+            )
+        )
+
+    def _calc_generalized_force(self, context, output: BasicVector) -> None:
+        ev = self._cache.Eval(context)
+        tau = np.zeros(self._nq)
+        tau[1:] = ev.torque
+        output.SetFromVector(tau)
+
+    def _column_output(self, column: int):
+        def calc(context, output: BasicVector) -> None:
+            output.SetFromVector(self._cache.Eval(context).out[:, column])
+
+        return calc
+
+    def _calc_mtc_power(self, context, output: BasicVector) -> None:
+        out = self._cache.Eval(context).out
+        output.SetFromVector(-out[:, physics.OUT_F_SE] * out[:, physics.OUT_V_OI])
+
+    def _calc_ce_power(self, context, output: BasicVector) -> None:
+        out = self._cache.Eval(context).out
+        output.SetFromVector(-out[:, physics.OUT_F_CE] * out[:, physics.OUT_V_CE])
+
+
+class SwitchTimeStimulation(LeafSystem):
+    """One switch per MTC from its initial level STIM0 to maximal stimulation.
+
+    .. pydrake_system::
+
+        name: controller
+        output_ports:
+        - stimulation
+
+    Numeric parameters of the context (the decision variables of the optimisers):
+    ``switch_times`` (6, s), ``ramp_rate`` (1, 1/s; ``inf`` for an instant switch)
+    and ``initial_stimulation`` (6, STIM0 in [0, 1]). STIM(t) = STIM0 up to the
+    switch time, then ``min(1, STIM0 + ramp_rate (t - t_switch))`` (MODEL.md 3).
+
+    A fourth parameter, ``switched`` (6 flags), lets a simulation loop that stops
+    exactly at each switch time turn the MTC on for the steps that start there: a
+    step never straddles the discontinuity, and no stage of a step ending at the
+    switch sees the new level (the switch is exact, not left to error control).
+    """
+
+    SWITCH_TIMES, RAMP_RATE, INITIAL_STIMULATION, SWITCHED = 0, 1, 2, 3
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.set_name("controller")
+        self.DeclareNumericParameter(BasicVector(np.full(N, 0.1)))
+        self.DeclareNumericParameter(BasicVector([math.inf]))
+        self.DeclareNumericParameter(BasicVector(np.zeros(N)))
+        self.DeclareNumericParameter(BasicVector(np.zeros(N)))
+        self.DeclareVectorOutputPort(
+            "stimulation", N, self._calc, {self.time_ticket(), self.all_parameters_ticket()}
+        )
+
+    def set_control(self, context, switch_times, ramp_rate: float, initial_stimulation) -> None:
+        """Write the decision variables into ``context``."""
+        context.get_mutable_numeric_parameter(self.SWITCH_TIMES).SetFromVector(switch_times)
+        context.get_mutable_numeric_parameter(self.RAMP_RATE).SetFromVector([ramp_rate])
+        context.get_mutable_numeric_parameter(self.INITIAL_STIMULATION).SetFromVector(
+            initial_stimulation
+        )
+        self.set_switched(context, np.zeros(N, dtype=bool))
+
+    def set_switched(self, context, switched) -> None:
+        """Mark MTCs as switched on (from now on, whatever the time)."""
+        context.get_mutable_numeric_parameter(self.SWITCHED).SetFromVector(
+            np.asarray(switched, dtype=float)
+        )
+
+    def switch_times(self, context) -> np.ndarray:
+        return context.get_numeric_parameter(self.SWITCH_TIMES).CopyToVector()
+
+    def _calc(self, context, output: BasicVector) -> None:
+        out = np.empty(N)
+        physics.stimulation(
+            context.get_time(),
+            context.get_numeric_parameter(self.INITIAL_STIMULATION).CopyToVector(),
+            context.get_numeric_parameter(self.SWITCH_TIMES).CopyToVector(),
+            context.get_numeric_parameter(self.RAMP_RATE)[0],
+            context.get_numeric_parameter(self.SWITCHED).CopyToVector() > 0.5,
+            out,
+        )
+        output.SetFromVector(out)
+
+
+class CountermovementStimulation(LeafSystem):
+    """Two switches per MTC: off (down to a minimum level), then on (up to maximal).
+
+    .. pydrake_system::
+
+        name: controller
+        output_ports:
+        - stimulation
+
+    Numeric parameters of the context (the decision variables of the optimisers live
+    in the first two): ``off_times`` (6, s), ``on_times`` (6, s, each >= its off time),
+    ``rates`` (2, 1/s: the drop rate after the switch-off and the rise rate after the
+    switch-on; ``inf`` for an instant change), ``initial_stimulation`` (6, the standing
+    levels STIM0), ``minimum_stimulation`` (6, the level a switch-off goes to) and
+    ``phase`` (6: :data:`~drake_jump.model.physics.PHASE_HOLD`, ``PHASE_DROP`` or
+    ``PHASE_RISE``), which a simulation loop that stops exactly at every switch time
+    sets for the steps that start there, as ``switched`` of
+    :class:`SwitchTimeStimulation`. STIM(t) is
+    :func:`drake_jump.model.physics.countermovement_stimulation`.
+    """
+
+    OFF_TIMES, ON_TIMES, RATES, INITIAL_STIMULATION, MINIMUM_STIMULATION, PHASE = range(6)
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.set_name("controller")
+        self.DeclareNumericParameter(BasicVector(np.full(N, 0.1)))
+        self.DeclareNumericParameter(BasicVector(np.full(N, 0.2)))
+        self.DeclareNumericParameter(BasicVector([math.inf, math.inf]))
+        self.DeclareNumericParameter(BasicVector(np.zeros(N)))
+        self.DeclareNumericParameter(BasicVector(np.zeros(N)))
+        self.DeclareNumericParameter(BasicVector(np.zeros(N)))
+        self.DeclareVectorOutputPort(
+            "stimulation", N, self._calc, {self.time_ticket(), self.all_parameters_ticket()}
+        )
+
+    def set_control(
+        self,
+        context,
+        off_times,
+        on_times,
+        drop_rate: float,
+        rise_rate: float,
+        initial_stimulation,
+        minimum_stimulation,
+    ) -> None:
+        """Write the control into ``context`` (and reset every MTC to PHASE_HOLD)."""
+        params = (
+            (self.OFF_TIMES, off_times),
+            (self.ON_TIMES, on_times),
+            (self.RATES, [drop_rate, rise_rate]),
+            (self.INITIAL_STIMULATION, initial_stimulation),
+            (self.MINIMUM_STIMULATION, minimum_stimulation),
+        )
+        for index, value in params:
+            context.get_mutable_numeric_parameter(index).SetFromVector(
+                np.asarray(value, dtype=float)
+            )
+        self.set_phase(context, np.full(N, physics.PHASE_HOLD))
+
+    def set_phase(self, context, phase) -> None:
+        """Force MTCs into a phase (PHASE_HOLD/DROP/RISE) from now on, whatever the time."""
+        context.get_mutable_numeric_parameter(self.PHASE).SetFromVector(
+            np.asarray(phase, dtype=float)
+        )
+
+    def off_times(self, context) -> np.ndarray:
+        return context.get_numeric_parameter(self.OFF_TIMES).CopyToVector()
+
+    def on_times(self, context) -> np.ndarray:
+        return context.get_numeric_parameter(self.ON_TIMES).CopyToVector()
+
+    def _calc(self, context, output: BasicVector) -> None:
+        out = np.empty(N)
+        rates = context.get_numeric_parameter(self.RATES).CopyToVector()
+        physics.countermovement_stimulation(
+            context.get_time(),
+            context.get_numeric_parameter(self.INITIAL_STIMULATION).CopyToVector(),
+            context.get_numeric_parameter(self.MINIMUM_STIMULATION).CopyToVector(),
+            context.get_numeric_parameter(self.OFF_TIMES).CopyToVector(),
+            context.get_numeric_parameter(self.ON_TIMES).CopyToVector(),
+            float(rates[0]),
+            float(rates[1]),
+            context.get_numeric_parameter(self.PHASE).CopyToVector(),
+            out,
+        )
+        output.SetFromVector(out)
+
+
+class HeelEvaluation:
+    """Cache value: the heel's height (m), vertical velocity (m/s), the vertical row of
+    its translational Jacobian (nv,), and the floor's vertical force on it (N)."""
+
+    __slots__ = ("height", "vertical_velocity", "jacobian_z", "force")
+
+    def __init__(self, nv: int = 4) -> None:
+        self.height = 0.0
+        self.vertical_velocity = 0.0
+        self.jacobian_z = np.zeros(nv)
+        self.force = 0.0
+
+
+class HeelContact(LeafSystem):
+    """Unilateral compliant contact of the heel with the floor (optional; MODEL.md 1).
+
+    .. pydrake_system::
+
+        name: heel_contact
+        input_ports:
+        - multibody_state
+        output_ports:
+        - generalized_force
+        - heel_force
+        - heel_power
+        - heel_height
+
+    The heel is a point of the foot (``HeelContactParameters.heel_in_foot``). Its height
+    and vertical velocity come from the plant's kinematics (``CalcPointsPositions`` and
+    the translational Jacobian ``J_heel``); the floor's vertical force on it is
+    :func:`drake_jump.model.physics.heel_normal_force`, and ``generalized_force`` (nv, N m) is
+    ``J_heel,z^T F``, summed with the muscles' into the plant's applied generalized
+    force. ``heel_force`` (2: x, z; N) is the force on the heel, ``heel_power`` (1, W)
+    its power ``F v_z`` (whose integral is the work the contact does on the body: the
+    energy stored in its spring and lost in its damper, with the sign reversed) and
+    ``heel_height`` (1, m) the heel's height above the floor (negative: penetration).
+    """
+
+    def __init__(self, plant: MultibodyPlant, heel: HeelContactParameters) -> None:
+        super().__init__()
+        self.set_name("heel_contact")
+        self._plant = plant
+        self._plant_context = plant.CreateDefaultContext()
+        self._foot = plant.GetBodyByName("foot").body_frame()
+        x, z = heel.heel_in_foot
+        self.point_in_foot = np.array([x, 0.0, z])
+        """Heel point in the foot frame (x, y, z), m."""
+        self._k = float(heel.stiffness)
+        self._c = float(heel.dissipation)
+        nq, nv = plant.num_positions(), plant.num_velocities()
+        self._nq = nq
+        self.DeclareVectorInputPort("multibody_state", nq + nv)
+        self._cache = self.DeclareCacheEntry(
+            "heel_evaluation",
+            ValueProducer(allocate=lambda: AbstractValue.Make(HeelEvaluation(nv)), calc=self._calc),
+            {self.all_input_ports_ticket()},
+        )
+        ticket = {self._cache.ticket()}
+        self.DeclareVectorOutputPort("generalized_force", nv, self._calc_tau, ticket)
+        self.DeclareVectorOutputPort("heel_force", 2, self._calc_force, ticket)
+        self.DeclareVectorOutputPort("heel_power", 1, self._calc_power, ticket)
+        self.DeclareVectorOutputPort("heel_height", 1, self._calc_height, ticket)
+
+    def evaluate(self, context) -> HeelEvaluation:
+        """The cached heel evaluation for ``context``."""
+        return self._cache.Eval(context)
+
+    def _calc(self, context, value) -> None:
+        ev = value.get_mutable_value()
+        x = self.get_input_port(0).Eval(context)
+        plant, pc = self._plant, self._plant_context
+        plant.SetPositionsAndVelocities(pc, x)
+        world = plant.world_frame()
+        p = plant.CalcPointsPositions(pc, self._foot, self.point_in_foot, world)
+        jac = plant.CalcJacobianTranslationalVelocity(
+            pc, JacobianWrtVariable.kV, self._foot, self.point_in_foot, world, world
+        )
+        ev.height = float(p[2, 0])
+        ev.jacobian_z = jac[2].copy()
+        ev.vertical_velocity = float(ev.jacobian_z @ x[self._nq :])
+        ev.force = physics.heel_normal_force(ev.height, ev.vertical_velocity, self._k, self._c)
+
+    def _calc_tau(self, context, output: BasicVector) -> None:
+        ev = self._cache.Eval(context)
+        output.SetFromVector(ev.jacobian_z * ev.force)
+
+    def _calc_force(self, context, output: BasicVector) -> None:
+        output.SetFromVector([0.0, self._cache.Eval(context).force])
+
+    def _calc_power(self, context, output: BasicVector) -> None:
+        ev = self._cache.Eval(context)
+        output.SetFromVector([ev.force * ev.vertical_velocity])
+
+    def _calc_height(self, context, output: BasicVector) -> None:
+        output.SetFromVector([self._cache.Eval(context).height])
+
+
+class GroundReaction(LeafSystem):
+    """Force of the floor on the toe, and the take-off witness.
+
+    .. pydrake_system::
+
+        name: ground_reaction
+        input_ports:
+        - multibody_state
+        - generalized_acceleration
+        - heel_force (only with the heel contact)
+        output_ports:
+        - ground_reaction_force
+
+    The total force of the floor on the body is total mass times (CM acceleration +
+    g), with the CM acceleration ``J_cm vdot + Jdot_cm v`` from the plant's
+    kinematics. Without heel contact the toe hinge is the only contact, so that is the
+    force on the toe; with it (``heel=True``) the force on the heel (its ``heel_force``
+    input) is subtracted. ``ground_reaction_force`` (2: horizontal x, vertical z; N) is
+    the force on the toe, applied at the toe. A witness function ends the simulation
+    where the *total* vertical force (toe + heel) goes from positive to non-positive
+    (take-off, MODEL.md section 1): the heel can only push, so then the toe is unloaded
+    and the heel is off the floor as well. Without heel contact this is the vertical
+    toe force.
+    """
+
+    def __init__(self, plant: MultibodyPlant, heel: bool = False) -> None:
+        super().__init__()
+        self.set_name("ground_reaction")
+        self._plant = plant
+        self._plant_context = plant.CreateDefaultContext()
+        self._mass = plant.CalcTotalMass(self._plant_context)
+        self._heel = bool(heel)
+        nq = plant.num_positions()
+        self.DeclareVectorInputPort("multibody_state", 2 * nq)
+        self.DeclareVectorInputPort("generalized_acceleration", plant.num_velocities())
+        if self._heel:
+            self.DeclareVectorInputPort("heel_force", 2)
+        self.DeclareVectorOutputPort("ground_reaction_force", 2, self._calc_output)
+        self._witness = self.MakeWitnessFunction(
+            "takeoff: vertical ground force (toe + heel)"
+            if self._heel
+            else "takeoff: vertical toe force",
+            WitnessFunctionDirection.kPositiveThenNonPositive,
+            self.vertical_force,
+            PublishEvent(self._on_takeoff),
+        )
+
+    def DoGetWitnessFunctions(self, context):
+        return [self._witness]
+
+    def total_force(self, context) -> np.ndarray:
+        """Total force of the floor on the body (x, z), N: toe plus heel."""
+        x = self.get_input_port(0).Eval(context)
+        vdot = self.get_input_port(1).Eval(context)
+        plant, pc = self._plant, self._plant_context
+        plant.SetPositionsAndVelocities(pc, x)
+        world = plant.world_frame()
+        jac = plant.CalcJacobianCenterOfMassTranslationalVelocity(
+            pc, JacobianWrtVariable.kV, world, world
+        )
+        bias = plant.CalcBiasCenterOfMassTranslationalAcceleration(
+            pc, JacobianWrtVariable.kV, world, world
+        )
+        a_cm = jac @ vdot + bias
+        return self._mass * np.array([a_cm[0], a_cm[2] + GRAVITY])
+
+    def force(self, context) -> np.ndarray:
+        """Ground reaction force on the toe (x, z), N."""
+        total = self.total_force(context)
+        if self._heel:
+            return total - self.GetInputPort("heel_force").Eval(context)
+        return total
+
+    def vertical_force(self, context) -> float:
+        """Witness: total vertical ground reaction force, N (take-off where it reaches 0)."""
+        return float(self.total_force(context)[1])
+
+    def _calc_output(self, context, output: BasicVector) -> None:
+        output.SetFromVector(self.force(context))
+
+    def _on_takeoff(self, context, event):
+        return EventStatus.ReachedTermination(self, "take-off")
+
+
+__all__ = [
+    "MUSCLE_NAMES",
+    "CountermovementStimulation",
+    "GroundReaction",
+    "HeelContact",
+    "HeelEvaluation",
+    "MuscleStateView",
+    "MuscleTendonSystem",
+    "SwitchTimeStimulation",
+]
