@@ -2,18 +2,17 @@
 
 A countermovement jump (CMJ) starts at rest in an upright standing posture (the heel
 contact of :class:`~drake_jump.model.params.HeelContactParameters` carries part of the
-weight), in static equilibrium with STIM at its standing levels STIM0. Each MTC is
-then switched *off* (its STIM drops to a minimum level), the body sinks, and later
-switched *on* (its STIM rises to maximal); both changes are instant or ramps at a
-rate dSTIM/dt (Bobbert & Casius 2005, MSSE 37:440-446). The control is
-:class:`CountermovementControl`; STIM(t) is
-:func:`drake_jump.model.physics.countermovement_stimulation`, in the Diagram the
-:class:`~drake_jump.sim.systems.CountermovementStimulation` controller.
+weight), in static equilibrium with STIM at its standing levels STIM0. Each MTC is then
+switched *off* (its STIM drops to a minimum level), the body sinks, and later switched
+*on* (its STIM rises to maximal); both changes are instant or ramps at a rate dSTIM/dt
+(Bobbert & Casius 2005, MSSE 37:440-446).
 
->>> model = load_countermovement_model("revised")          # heel contact on
+The decision variables (:class:`CountermovementVariables`) are each MTC's switch-off
+time and its *on-delay* (switch-on minus switch-off, >= 0), so that "a switch-on never
+precedes its switch-off" is a bound every optimiser back end keeps.
+
 >>> control = CountermovementControl.create(off_times=[0.0] * 6, on_times=[0.25] * 6)
->>> result = simulate_countermovement(model, control)     # from the "standing" posture
->>> result.summary["apex_height_m"], result.summary["lowest_cm_height_m"]
+>>> result = drake_jump.simulate(load_model("revised").with_heel_contact(), control)
 """
 
 from __future__ import annotations
@@ -21,31 +20,22 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
-from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import EventStatus
 
-from drake_jump.model import physics
-from drake_jump.model.equilibrium import InitialState
-from drake_jump.model.params import MUSCLE_NAMES, ModelParameters, load_parameters
-from drake_jump.sim.diagram import JumperDiagram, build_jumper_diagram
-from drake_jump.sim.evaluator import JumpOutcome
-from drake_jump.sim.simulation import (
-    DEFAULT_ACCURACY,
-    Model,
-    SimulationResult,
-    _collect,
-    _initial_state,
-    apex_height,
-    check_ramp_rate,
-    configure_simulator,
-    set_initial_body_state,
+from drake_jump.control.base import (
+    N_MUSCLES,
+    Control,
+    DecisionVariables,
+    StimulationKernel,
+    Variable,
 )
-from drake_jump.util.errors import InputError, NoTakeoffError
+from drake_jump.model.physics import jit
+from drake_jump.util.checks import MUSCLES, by_muscle, number, rate, rate_to_json
+from drake_jump.util.errors import InputError
 
-N = physics.N_MUSCLES
+N = N_MUSCLES
 STANDING_POSTURE = "standing"
 """Name of the upright standing posture of the shipped parameter sets."""
 DEFAULT_MINIMUM_STIMULATION = 0.0
@@ -54,83 +44,96 @@ COUNTERMOVEMENT_MAX_TIME = 2.0
 """s: a countermovement jump sinks before it pushes off (take-off ~0.4-0.9 s after the
 first switch-off); one that has not left the floor by then never will."""
 NO_TAKEOFF_PENALTY_M = 1.0
-"""m: what an evaluator subtracts from the CM height at the time limit of a jump that
+"""m: what an optimiser subtracts from the CM height at the time limit of a jump that
 never left the floor, so that standing still (CM ~1.03 m) never beats a jump that does
-(a squat jump's evaluators need no such thing: their start is low)."""
-ENGINES = ("compiled", "diagram")
-DEPTH_PENALTY = 10.0
-"""m of apex per m: what an evaluator with a ``minimum_cm_height`` subtracts from the
-apex for every metre the CM went below it (a soft constraint on the countermovement's
-depth, steep enough that the optimum lies at or above the limit)."""
+(a squat jump needs no such thing: its start is low)."""
+
+PHASE_HOLD, PHASE_DROP, PHASE_RISE = 0.0, 1.0, 2.0
+"""Phases of an MTC: at STIM0, switched off, switched on."""
+
+# The kernel's parameter vector: STIM0, minimum STIM, off times, on times (6 each), rates.
+P_STIM0, P_MIN, P_OFF, P_ON = 0, N, 2 * N, 3 * N
+P_DROP, P_RISE = 4 * N, 4 * N + 1
+N_PARAMETERS = 4 * N + 2
 
 
-def constrained_apex(apex: float, lowest_cm: float, minimum_cm_height: float | None) -> float:
-    """The apex (m) an optimiser sees: ``apex`` less :data:`DEPTH_PENALTY` times the
-    depth (m) by which the CM went below ``minimum_cm_height`` (no limit: None).
-
-    Why a limit: without one the optimal countermovement folds the model far beyond
-    the squat postures its muscles were described for (hip 5 deg, knee 32 deg, CM
-    0.38 m at dSTIM/dt 10/s) and stores the fall in the parallel elastic elements
-    (20 kN in VAS and HAM), which MODEL.md 2.2 has only to prevent overextension."""
-    if minimum_cm_height is None or lowest_cm >= minimum_cm_height:
-        return apex
-    return apex - DEPTH_PENALTY * (minimum_cm_height - lowest_cm)
+@jit
+def move_toward(level: float, target: float, step: float) -> float:
+    """``level`` moved by ``step`` (>= 0) towards ``target``, not beyond it."""
+    if level > target:
+        return max(target, level - step)
+    return min(target, level + step)
 
 
-def _times(values: Any, what: str) -> np.ndarray:
-    """Six finite, non-negative times (s) from a sequence or a mapping by MTC."""
-    if isinstance(values, Mapping):
-        unknown = [k for k in values if k not in MUSCLE_NAMES]
-        if unknown:
-            raise InputError(f"{what}: unknown muscle {unknown[0]!r}")
-        missing = [m for m in MUSCLE_NAMES if m not in values]
-        if missing:
-            raise InputError(f"{what}: missing {', '.join(missing)}")
-        values = [values[m] for m in MUSCLE_NAMES]
-    if isinstance(values, (str, bytes)) or not hasattr(values, "__len__"):
-        raise InputError(f"{what}: expected 6 numbers (SOL..HAM), got {values!r}")
-    if len(values) != N:
-        raise InputError(f"{what}: expected 6 values (SOL..HAM), got {len(values)}")
-    out = np.empty(N)
-    for i, v in enumerate(values):
-        name = MUSCLE_NAMES[i]
-        if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
-            raise InputError(f"{what} of {name}: {v!r} is not a number")
-        if not math.isfinite(v):
-            raise InputError(f"{what} of {name}: must be finite, got {v}")
-        if v < 0:
-            raise InputError(f"{what} of {name}: must be >= 0 s, got {v}")
-        out[i] = float(v)
-    return out
+@jit
+def stimulation_kernel(t, p, phase, out):
+    """STIM(t) per MTC of a countermovement jump.
+
+    From the standing level STIM0 each MTC is switched off at its off time: its STIM
+    goes to the minimum level at once (drop rate inf) or at the drop rate (1/s), and
+    switched on at its on time (>= its off time): from the level it has reached then,
+    it rises to 1 at once or at the rise rate. ``phase[i]`` (PHASE_HOLD, PHASE_DROP,
+    PHASE_RISE) forces an MTC at least into that phase whatever ``t``. An instant drop
+    at on time == off time still drops first, so the level at the switch-on is
+    continuous in the switch times (it is the minimum level)."""
+    drop_rate = p[P_DROP]
+    rise_rate = p[P_RISE]
+    for i in range(N):
+        stim0 = p[P_STIM0 + i]
+        stim_min = p[P_MIN + i]
+        off = p[P_OFF + i]
+        on = p[P_ON + i]
+        ph = phase[i]
+        if t > on:
+            ph = max(ph, PHASE_RISE)
+        elif t > off:
+            ph = max(ph, PHASE_DROP)
+        if ph < PHASE_DROP - 0.5:
+            out[i] = stim0
+            continue
+        if ph < PHASE_RISE - 0.5:
+            elapsed = max(0.0, t - off)
+        else:
+            elapsed = max(0.0, on - off)
+        if math.isinf(drop_rate):
+            level = stim_min
+        else:
+            level = move_toward(stim0, stim_min, drop_rate * elapsed)
+        if ph < PHASE_RISE - 0.5:
+            out[i] = level
+        elif math.isinf(rise_rate):
+            out[i] = 1.0
+        else:
+            out[i] = min(1.0, level + rise_rate * max(0.0, t - on))
 
 
-def check_levels(values: Any, what: str) -> np.ndarray:
-    """Six STIM levels in [0, 1] from a number, a sequence or a mapping by MTC."""
-    if isinstance(values, (int, float, np.floating)) and not isinstance(values, bool):
-        values = [values] * N
-    if isinstance(values, Mapping):
-        missing = [m for m in MUSCLE_NAMES if m not in values]
-        if missing or len(values) != N:
-            raise InputError(f"{what}: expected the keys {', '.join(MUSCLE_NAMES)}")
-        values = [values[m] for m in MUSCLE_NAMES]
-    if isinstance(values, (str, bytes)) or not hasattr(values, "__len__") or len(values) != N:
-        raise InputError(f"{what}: expected a number or 6 numbers (SOL..HAM), got {values!r}")
-    out = np.empty(N)
-    for i, v in enumerate(values):
-        if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
-            raise InputError(f"{what} of {MUSCLE_NAMES[i]}: {v!r} is not a number")
-        if not 0.0 <= float(v) <= 1.0:
-            raise InputError(f"{what} of {MUSCLE_NAMES[i]}: must lie in [0, 1], got {v}")
-        out[i] = float(v)
-    return out
+@jit
+def segment_kernel(t, p, phase):
+    """Each MTC's phase (hold, drop, rise) for the smooth segment that starts at ``t``."""
+    for i in range(N):
+        if p[P_ON + i] <= t:
+            phase[i] = PHASE_RISE
+        elif p[P_OFF + i] <= t:
+            phase[i] = PHASE_DROP
+        else:
+            phase[i] = PHASE_HOLD
 
 
 @dataclass(frozen=True)
-class CountermovementControl:
+class CountermovementControl(Control):
     """The stimulation of a countermovement jump: two times per MTC and the rates.
 
     Build it with :meth:`create`, which checks every value (one-line InputError).
     """
+
+    family: ClassVar[str] = "countermovement"
+    kernel: ClassVar[StimulationKernel] = StimulationKernel(
+        stimulation_kernel, segment_kernel, N_PARAMETERS
+    )
+    default_posture: ClassVar[str | None] = STANDING_POSTURE
+    heel_contact: ClassVar[bool] = True
+    max_time_s: ClassVar[float] = COUNTERMOVEMENT_MAX_TIME
+    no_takeoff_penalty_m: ClassVar[float] = NO_TAKEOFF_PENALTY_M
 
     off_times: tuple[float, ...]
     """s, >= 0, per MTC (SOL..HAM): the switch-off, from STIM0 down to the minimum level."""
@@ -138,7 +141,7 @@ class CountermovementControl:
     """s, >= the MTC's off time: the switch-on, up to maximal stimulation."""
     drop_rate: float = math.inf
     """dSTIM/dt after the switch-off, 1/s (> 0; inf: instant)."""
-    rise_rate: float = math.inf
+    rise_rate_per_s: float = math.inf
     """dSTIM/dt after the switch-on, 1/s (> 0; inf: instant)."""
     minimum_stimulation: tuple[float, ...] = (DEFAULT_MINIMUM_STIMULATION,) * N
     """STIM level a switch-off goes to, per MTC, in [0, 1]."""
@@ -156,24 +159,23 @@ class CountermovementControl:
 
         Raises InputError for a malformed value and for a switch-on before the
         switch-off of the same MTC."""
-        off = _times(off_times, "switch-off time")
-        on = _times(on_times, "switch-on time")
-        for i, name in enumerate(MUSCLE_NAMES):
+        off = by_muscle(off_times, "switch-off time", low=0.0)
+        on = by_muscle(on_times, "switch-on time", low=0.0)
+        for i, name in enumerate(MUSCLES):
             if on[i] < off[i]:
                 raise InputError(
                     f"inconsistent times of {name}: switch-on at {on[i]:g} s is before its "
                     f"switch-off at {off[i]:g} s"
                 )
-        drop = check_ramp_rate(drop_rate)
-        rise = drop if rise_rate is None else check_ramp_rate(rise_rate)
+        drop = rate(drop_rate)
+        rise = drop if rise_rate is None else rate(rise_rate)
+        low = by_muscle(minimum_stimulation, "minimum stimulation", scalar=True, low=0, high=1)
         return cls(
             off_times=tuple(float(v) for v in off),
             on_times=tuple(float(v) for v in on),
             drop_rate=drop,
-            rise_rate=rise,
-            minimum_stimulation=tuple(
-                float(v) for v in check_levels(minimum_stimulation, "minimum stimulation")
-            ),
+            rise_rate_per_s=rise,
+            minimum_stimulation=tuple(float(v) for v in low),
         )
 
     @classmethod
@@ -188,49 +190,52 @@ class CountermovementControl:
         """The twelve times: off (SOL..HAM) then on (SOL..HAM), s."""
         return np.concatenate([self.off_times, self.on_times])
 
-    def break_times(self, stim0: Sequence[float]) -> np.ndarray:
+    @property
+    def switch_on_times(self) -> np.ndarray:
+        return np.asarray(self.on_times, dtype=float)
+
+    @property
+    def rise_rate(self) -> float:
+        return self.rise_rate_per_s
+
+    def parameters(self, stim0: Sequence[float]) -> np.ndarray:
+        p = np.empty(N_PARAMETERS)
+        p[P_STIM0 : P_STIM0 + N] = stim0
+        p[P_MIN : P_MIN + N] = self.minimum_stimulation
+        p[P_OFF : P_OFF + N] = self.off_times
+        p[P_ON : P_ON + N] = self.on_times
+        p[P_DROP] = self.drop_rate
+        p[P_RISE] = self.rise_rate_per_s
+        return p
+
+    def breakpoints(self, stim0: Sequence[float]) -> np.ndarray:
         """Sorted times at which STIM is not smooth, s: the switches and the ends of
         ramps (where a ramp reaches its level before the next switch)."""
         out = list(self.off_times) + list(self.on_times)
         s0, low = np.asarray(stim0, float), np.asarray(self.minimum_stimulation)
         for i in range(N):
             off, on = self.off_times[i], self.on_times[i]
-            reached = off
             if math.isfinite(self.drop_rate):
                 reached = off + abs(s0[i] - low[i]) / self.drop_rate
                 if reached < on:
                     out.append(reached)
-            if math.isfinite(self.rise_rate):
+            if math.isfinite(self.rise_rate_per_s):
                 if math.isinf(self.drop_rate):
                     level = low[i]
                 else:
-                    level = physics.move_toward(s0[i], low[i], self.drop_rate * (on - off))
-                out.append(on + (1.0 - level) / self.rise_rate)
+                    level = move_toward(s0[i], low[i], self.drop_rate * (on - off))
+                out.append(on + (1.0 - level) / self.rise_rate_per_s)
         return np.unique(np.array(out, dtype=float))
 
-    def phases(self, t: float) -> np.ndarray:
-        """The phase of each MTC for the steps that start at ``t`` (PHASE_HOLD/DROP/RISE)."""
-        on = np.asarray(self.on_times) <= t
-        off = np.asarray(self.off_times) <= t
-        return np.where(
-            on, physics.PHASE_RISE, np.where(off, physics.PHASE_DROP, physics.PHASE_HOLD)
-        ).astype(float)
-
-    def stimulation(self, t: float, stim0: Sequence[float]) -> np.ndarray:
-        """STIM (6,) at time ``t`` (s), from the standing levels ``stim0``."""
-        out = np.empty(N)
-        physics.countermovement_stimulation(
-            float(t),
-            np.asarray(stim0, float),
-            np.asarray(self.minimum_stimulation),
-            np.asarray(self.off_times),
-            np.asarray(self.on_times),
-            self.drop_rate,
-            self.rise_rate,
-            np.zeros(N),
-            out,
-        )
-        return out
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "family": self.family,
+            "off_times_s": dict(zip(MUSCLES, self.off_times, strict=True)),
+            "on_times_s": dict(zip(MUSCLES, self.on_times, strict=True)),
+            "drop_rate_per_s": rate_to_json(self.drop_rate),
+            "rise_rate_per_s": rate_to_json(self.rise_rate_per_s),
+            "minimum_stimulation": dict(zip(MUSCLES, self.minimum_stimulation, strict=True)),
+        }
 
     @classmethod
     def from_dict(cls, data: Any, where: str = "control") -> CountermovementControl:
@@ -243,7 +248,7 @@ class CountermovementControl:
             "rise_rate_per_s",
             "minimum_stimulation",
         )
-        if not isinstance(data, Mapping) or set(data) != set(keys):
+        if not isinstance(data, Mapping) or set(data) - {"family"} != set(keys):
             raise InputError(f"{where}: expected a mapping with the keys {', '.join(keys)}")
         try:
             return cls.create(
@@ -256,298 +261,163 @@ class CountermovementControl:
         except InputError as err:
             raise InputError(f"{where}: {err}") from None
 
-    def to_dict(self) -> dict[str, Any]:
-        def rate(r: float) -> float | str:
-            return r if math.isfinite(r) else "inf"
 
-        return {
-            "off_times_s": dict(zip(MUSCLE_NAMES, self.off_times, strict=True)),
-            "on_times_s": dict(zip(MUSCLE_NAMES, self.on_times, strict=True)),
-            "drop_rate_per_s": rate(self.drop_rate),
-            "rise_rate_per_s": rate(self.rise_rate),
-            "minimum_stimulation": dict(zip(MUSCLE_NAMES, self.minimum_stimulation, strict=True)),
-        }
+# ----------------------------------------------------------------------------- variables
 
-
-# ----------------------------------------------------------------------------- models
-
-
-def countermovement_parameters(parameters: ModelParameters | str = "revised") -> ModelParameters:
-    """A parameter set (or its name) with the heel contact switched on."""
-    if not isinstance(parameters, ModelParameters):
-        parameters = load_parameters(parameters)
-    return parameters.with_heel_contact(True)
-
-
-def load_countermovement_model(
-    name_or_path: str | ModelParameters = "revised", manipulations: Sequence[str] = ()
-) -> Model:
-    """A Model of a parameter set with the heel contact on (see
-    :func:`countermovement_parameters`)."""
-    return Model(countermovement_parameters(name_or_path), manipulations)
+OFF, ON_DELAY = "off", "on_delay"
+"""The two kinds of variable per MTC: ``SOL.off`` (switch-off time, s) and
+``SOL.on_delay`` (switch-on minus switch-off, s)."""
+DEFAULT_INITIAL_OFF_S = 0.0
+"""s: every MTC switched off at the start (Bobbert & Casius 2005: the model relaxes)."""
+DEFAULT_INITIAL_ON_DELAY_S = (0.26, 0.26, 0.25, 0.26, 0.23, 0.23)
+"""s, SOL..HAM: initial on-delays; a plain countermovement jump (hip extensors first) that
+sinks about 0.15 m and takes off; our choice, from trial runs."""
+DEFAULT_OFF_BOUNDS_S = (0.0, 0.3)
+"""s: bounds of every switch-off time (only their differences matter)."""
+DEFAULT_ON_DELAY_BOUNDS_S = (0.0, 0.6)
+"""s: bounds of every on-delay: from no drop at all to a long relaxation."""
+DEFAULT_SCALE_S = 0.03
+"""s: default scale of every variable (CMA-ES's initial standard deviation with sigma0 1)."""
+DEFAULT_DEPTH_LIMIT = "squat"
+"""The CM may not go below its height in the set's squat posture (0.736 m in the revised
+set; "grid point 22", the deepest start of the published squat jumps). Our choice:
+without a limit the optimum folds the model far beyond the postures it was built for,
+to a hip angle of 5 deg, and stores its fall in the parallel elastic elements (20 kN in
+VAS and HAM), which docs/model.md 2.2 has only to prevent overextension."""
 
 
-def standing_posture(model: Model) -> str | None:
-    """The name of the model's standing posture (``standing``), or None (default posture)."""
-    return STANDING_POSTURE if STANDING_POSTURE in model.parameters.postures else None
+def _bounds(value: Any, what: str) -> tuple[float, float]:
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != 2:
+        raise InputError(f"{what}: expected (lower, upper) in s, got {value!r}")
+    return number(value[0], f"{what} (lower)"), number(value[1], f"{what} (upper)")
 
 
-# ----------------------------------------------------------------------------- simulation
+@dataclass(frozen=True)
+class CountermovementVariables(DecisionVariables):
+    """The twelve decision variables: a switch-off time and an on-delay per MTC.
 
-
-def set_countermovement_context(
-    jumper: JumperDiagram, context, init: InitialState, control: CountermovementControl
-) -> None:
-    """Write time 0, the standing state at rest and the control into a root context."""
-    set_initial_body_state(jumper, context, init)
-    jumper.controller.set_control(
-        jumper.controller.GetMyMutableContextFromRoot(context),
-        control.off_times,
-        control.on_times,
-        control.drop_rate,
-        control.rise_rate,
-        init.stim0,
-        control.minimum_stimulation,
-    )
-
-
-def advance_countermovement(
-    jumper: JumperDiagram,
-    context,
-    simulator: Simulator,
-    init: InitialState,
-    control: CountermovementControl,
-    max_time: float,
-) -> bool:
-    """Reset ``context`` to the start and simulate; True if the witness found take-off.
-
-    As :func:`~drake_jump.sim.simulation.advance_to_takeoff`: the simulation stops exactly
-    at every switch-off, switch-on and end of a ramp, and sets each MTC's phase for
-    the steps that follow, so no step straddles a kink or jump of STIM.
-    """
-    set_countermovement_context(jumper, context, init, control)
-    accuracy = simulator.get_integrator().get_target_accuracy()
-    configure_simulator(simulator, context, accuracy)
-    controller = jumper.controller
-    controller_context = controller.GetMyMutableContextFromRoot(context)
-    simulator.Initialize()
-    breaks = [float(t) for t in control.break_times(init.stim0) if 0.0 < t < max_time]
-    for t_break in [*breaks, max_time]:
-        status = simulator.AdvanceTo(t_break)
-        if status.reason() == status.ReturnReason.kReachedTerminationCondition:
-            return True
-        if t_break < max_time:
-            controller.set_phase(controller_context, control.phases(t_break))
-            simulator.Initialize()
-    return False
-
-
-@dataclass
-class CountermovementResult(SimulationResult):
-    """A countermovement jump, from standing at rest to take-off (or to ``max_time``
-    for :func:`simulate_standing`). ``switch_times`` are the switch-on times and
-    ``ramp_rate`` the rise rate; ``control`` holds everything."""
-
-    control: CountermovementControl | None = None
-    took_off: bool = True
-
-
-def _prepare(model: Model, initial_state, posture) -> InitialState:
-    if initial_state is None and posture is None:
-        posture = standing_posture(model)
-    return _initial_state(model, initial_state, posture)
-
-
-def _run(model, control, init, max_time, accuracy) -> tuple[CountermovementResult, bool]:
-    if not (isinstance(max_time, (int, float)) and math.isfinite(max_time) and max_time > 0):
-        raise InputError(f"max_time: must be a positive number of seconds, got {max_time!r}")
-    jumper, context, simulator = model.jumper_for("countermovement")
-    configure_simulator(simulator, context, accuracy)
-    for logger in jumper.loggers.values():
-        logger.FindMutableLog(context).Clear()
-    took_off = advance_countermovement(jumper, context, simulator, init, control, max_time)
-    result = _collect(
-        model,
-        init,
-        np.asarray(control.on_times),
-        control.rise_rate,
-        jumper,
-        context,
-        result_type=CountermovementResult,
-        control=control,
-        took_off=took_off,
-    )
-    result.summary.update(countermovement_summary(result))
-    return result, took_off
-
-
-def simulate_countermovement(
-    model: Model,
-    control: CountermovementControl,
-    initial_state: InitialState | dict | None = None,
-    posture: str | Sequence[float] | None = None,
-    max_time: float = COUNTERMOVEMENT_MAX_TIME,
-    accuracy: float = DEFAULT_ACCURACY,
-) -> CountermovementResult:
-    """Simulate a countermovement jump from rest to take-off on the model's Diagram.
-
-    The start is ``initial_state`` or, when None, the static equilibrium of ``posture``
-    (default: the set's ``standing`` posture, else its default posture); with the heel
-    contact on, the heel carries its share of the weight there. Raises NoTakeoffError
-    when the jump has not left the floor by ``max_time``.
-    """
-    if not isinstance(control, CountermovementControl):
-        raise InputError(f"control: expected a CountermovementControl, got {control!r}")
-    init = _prepare(model, initial_state, posture)
-    result, took_off = _run(model, control, init, max_time, accuracy)
-    if not took_off:
-        raise NoTakeoffError(
-            f"no take-off within {max_time} s (switch-off {list(control.off_times)}, "
-            f"switch-on {list(control.on_times)}): the vertical ground force stayed positive"
-        )
-    return result
-
-
-def simulate_standing(
-    model: Model,
-    duration: float = 1.0,
-    posture: str | Sequence[float] | None = None,
-    accuracy: float = DEFAULT_ACCURACY,
-) -> CountermovementResult:
-    """Stand at rest for ``duration`` s with STIM at the equilibrium levels throughout
-    (every switch after the end): the test of a standing equilibrium."""
-    init = _prepare(model, None, posture)
-    later = [2.0 * duration + 1.0] * N
-    control = CountermovementControl.create(later, later)
-    result, _ = _run(model, control, init, duration, accuracy)
-    return result
-
-
-# ----------------------------------------------------------------------------- analysis
-
-
-def lowest_cm(result: SimulationResult) -> tuple[int, float, float]:
-    """(sample index, time s, height m) of the lowest CM position before take-off."""
-    k = int(np.argmin(result.cm_position[:, 1]))
-    return k, float(result.time[k]), float(result.cm_position[k, 1])
-
-
-def start_of_shortening(result: SimulationResult) -> np.ndarray:
-    """Per MTC, the sample index from which its CE shortens without interruption until
-    the end of the push-off (the start of its final shortening), (6,) int."""
-    v = result.ce_velocity
-    out = np.zeros(N, dtype=int)
-    for i in range(N):
-        lengthening = np.flatnonzero(v[:, i] >= 0.0)
-        out[i] = min(int(lengthening[-1]) + 1, v.shape[0] - 1) if lengthening.size else 0
-    return out
-
-
-def countermovement_summary(result: CountermovementResult) -> dict[str, Any]:
-    """The summary keys a countermovement jump adds to :func:`~drake_jump.sim.simulation.summarize`."""
-    k, t_low, z_low = lowest_cm(result)
-    start = start_of_shortening(result)
-    keyed = lambda values: {m: float(v) for m, v in zip(MUSCLE_NAMES, values, strict=True)}  # noqa: E731
-    return {
-        "jump": "countermovement",
-        "took_off": bool(result.took_off),
-        "control": result.control.to_dict(),
-        "lowest_cm_height_m": z_low,
-        "lowest_cm_time_s": t_low,
-        "countermovement_depth_m": float(result.cm_position[0, 1] - z_low),
-        "active_state_at_lowest_cm": keyed(result.active_state[k]),
-        "start_of_shortening_s": keyed(result.time[start]),
-        "active_state_at_start_of_shortening": keyed(result.active_state[start, np.arange(N)]),
-    }
-
-
-# ----------------------------------------------------------------------------- evaluators
-
-
-class CountermovementDiagramEvaluator:
-    """Apex heights of countermovement jumps on the model's Diagram (no loggers).
-
-    Called with twelve times (off SOL..HAM, on SOL..HAM; s) and the initial state;
-    the rates and minimum levels are fixed at construction.
+    A decision vector ``x`` is the six off times then the six on-delays (s), in the
+    order of :attr:`names`. The rates and minimum levels of every candidate are fixed.
     """
 
-    def __init__(
-        self,
-        model: Model,
+    time_variables: tuple[Variable, ...]
+    first_switch_at_zero: bool = True
+    """Simulate each candidate with its first switch-off at t = 0 (all twelve times
+    shifted alike; the standing start is static, so only the shift's cost in simulated
+    standing time changes)."""
+    drop_rate: float = math.inf
+    """dSTIM/dt after the switch-off, 1/s (inf: instant)."""
+    rise_rate: float = math.inf
+    """dSTIM/dt after the switch-on, 1/s (inf: instant)."""
+    minimum_stimulation: tuple[float, ...] = (DEFAULT_MINIMUM_STIMULATION,) * N
+    """STIM a switch-off goes to, per MTC."""
+
+    family: ClassVar[type[Control]] = CountermovementControl
+    default_minimum_cm_height: ClassVar[str | None] = DEFAULT_DEPTH_LIMIT
+
+    def __post_init__(self) -> None:
+        expected = tuple(f"{m}.{k}" for k in (OFF, ON_DELAY) for m in MUSCLES)
+        if tuple(v.name for v in self.time_variables) != expected:
+            raise InputError(f"countermovement variables: expected {expected} in this order")
+
+    @classmethod
+    def create(
+        cls,
+        initial_off_s: float | Sequence[float] | Mapping[str, float] = DEFAULT_INITIAL_OFF_S,
+        initial_on_delay_s: float | Sequence[float] | Mapping[str, float] = (
+            DEFAULT_INITIAL_ON_DELAY_S
+        ),
+        off_bounds_s: tuple[float, float] = DEFAULT_OFF_BOUNDS_S,
+        on_delay_bounds_s: tuple[float, float] = DEFAULT_ON_DELAY_BOUNDS_S,
+        bounds: Mapping[str, tuple[float, float]] | None = None,
+        scale_s: float | Mapping[str, float] = DEFAULT_SCALE_S,
+        first_switch_at_zero: bool = True,
         drop_rate: float = math.inf,
         rise_rate: float | None = None,
         minimum_stimulation: float | Sequence[float] = DEFAULT_MINIMUM_STIMULATION,
-        accuracy: float = DEFAULT_ACCURACY,
-        max_time: float = COUNTERMOVEMENT_MAX_TIME,
-        minimum_cm_height: float | None = None,
-    ) -> None:
-        self.model = model
-        self.options = {
-            "drop_rate": drop_rate,
-            "rise_rate": rise_rate,
-            "minimum_stimulation": minimum_stimulation,
+    ) -> CountermovementVariables:
+        """Variables from initial off times and on-delays (a number, six numbers SOL..HAM
+        or a mapping by MTC; s). ``off_bounds_s``/``on_delay_bounds_s`` bound every off
+        time / on-delay; ``bounds`` overrides single variables by name
+        (``{"GAS.on_delay": (0.1, 0.4)}``); ``scale_s`` is one number or a mapping by
+        variable name. ``rise_rate`` defaults to ``drop_rate``."""
+        off = list(by_muscle(initial_off_s, "initial switch-off time", scalar=True))
+        delay = list(by_muscle(initial_on_delay_s, "initial on-delay", scalar=True))
+        default = {
+            OFF: _bounds(off_bounds_s, "off bounds"),
+            ON_DELAY: _bounds(on_delay_bounds_s, "on-delay bounds"),
         }
-        self.minimum_cm_height = minimum_cm_height
-        self.jumper = build_jumper_diagram(
-            model.parameters, log=False, stimulation="countermovement"
+        names = [f"{m}.{k}" for k in (OFF, ON_DELAY) for m in MUSCLES]
+        bounds = dict(bounds or {})
+        for name in bounds:
+            if name not in names:
+                raise InputError(
+                    f"bounds: unknown variable {name!r} (use e.g. 'SOL.off', 'HAM.on_delay')"
+                )
+        scales = dict(scale_s) if isinstance(scale_s, Mapping) else {}
+        for name in scales:
+            if name not in names:
+                raise InputError(f"scales: unknown variable {name!r}")
+        out = []
+        for name, x0 in zip(names, off + delay, strict=True):
+            kind = name.split(".")[1]
+            lo, hi = _bounds(bounds[name], f"bounds of {name}") if name in bounds else default[kind]
+            scale = scales.get(name, DEFAULT_SCALE_S) if isinstance(scale_s, Mapping) else scale_s
+            out.append(Variable(name, float(x0), scale, lo, hi))
+        drop = rate(drop_rate)
+        rise = drop if rise_rate is None else rate(rise_rate)
+        low = by_muscle(minimum_stimulation, "minimum stimulation", scalar=True, low=0, high=1)
+        return cls(tuple(out), bool(first_switch_at_zero), drop, rise, tuple(map(float, low)))
+
+    @classmethod
+    def around(cls, control: CountermovementControl, **options: Any) -> CountermovementVariables:
+        """Variables whose initial values, rates and minimum levels are those of ``control``."""
+        off = np.asarray(control.off_times)
+        options.setdefault("drop_rate", control.drop_rate)
+        options.setdefault("rise_rate", control.rise_rate_per_s)
+        options.setdefault("minimum_stimulation", control.minimum_stimulation)
+        return cls.create(off, np.asarray(control.on_times) - off, **options)
+
+    @property
+    def variables(self) -> tuple[Variable, ...]:
+        return self.time_variables
+
+    def switch_times(self, x: Sequence[float]) -> np.ndarray:
+        """The twelve times (off SOL..HAM, then on SOL..HAM; s) of a decision vector."""
+        x = self.check_vector(x)
+        off = x[:N]
+        return np.concatenate([off, off + np.maximum(x[N:], 0.0)])
+
+    def simulated_switch_times(self, x: Sequence[float]) -> np.ndarray:
+        """The twelve times a candidate is simulated with: :meth:`switch_times`, shifted
+        so that the first switch-off is at t = 0 when :attr:`first_switch_at_zero`."""
+        times = self.switch_times(x)
+        return times - times[:N].min() if self.first_switch_at_zero else times
+
+    def control(self, x: Sequence[float]) -> CountermovementControl:
+        times = self.simulated_switch_times(x)
+        return CountermovementControl(
+            off_times=tuple(float(v) for v in times[:N]),
+            on_times=tuple(float(v) for v in times[N:]),
+            drop_rate=self.drop_rate,
+            rise_rate_per_s=self.rise_rate,
+            minimum_stimulation=self.minimum_stimulation,
         )
-        self.context = self.jumper.diagram.CreateDefaultContext()
-        self.simulator = Simulator(self.jumper.diagram, self.context)
-        configure_simulator(self.simulator, self.context, accuracy)
-        self.max_time = max_time
-        self.lowest_cm_height_m = math.inf
-        """Lowest CM height (m) of the last jump, over its integrator steps."""
-        plant = self.jumper.plant
 
-        def monitor(root_context):
-            z = plant.CalcCenterOfMassPositionInWorld(plant.GetMyContextFromRoot(root_context))[2]
-            self.lowest_cm_height_m = min(self.lowest_cm_height_m, float(z))
-            return EventStatus.DidNothing()
+    def decision_vector(self, control: Control | Sequence[float]) -> np.ndarray:
+        """The decision vector (off times, on-delays; s) of a control or twelve times."""
+        if isinstance(control, CountermovementControl):
+            t = control.vector()
+        else:
+            t = np.asarray(control, dtype=float)
+        return np.concatenate([t[:N], t[N:] - t[:N]])
 
-        self.simulator.set_monitor(monitor)
-
-    def __call__(self, times: Sequence[float], initial_state: InitialState) -> JumpOutcome:
-        control = CountermovementControl.from_vector(times, **self.options)
-        self.lowest_cm_height_m = math.inf
-        took_off = advance_countermovement(
-            self.jumper, self.context, self.simulator, initial_state, control, self.max_time
-        )
-        plant = self.jumper.plant
-        pc = plant.GetMyContextFromRoot(self.context)
-        z = plant.CalcCenterOfMassPositionInWorld(pc)[2]
-        vz = plant.CalcCenterOfMassTranslationalVelocityInWorld(pc)[2]
-        if not took_off:
-            return JumpOutcome(float(z) - NO_TAKEOFF_PENALTY_M, math.inf, False)
-        apex = constrained_apex(apex_height(z, vz), self.lowest_cm_height_m, self.minimum_cm_height)
-        return JumpOutcome(apex, self.context.get_time(), True)
-
-
-def make_countermovement_evaluator(model: Model, engine: str = "compiled", **options: Any):
-    """A countermovement evaluator of ``model`` on the named engine (one of
-    :data:`ENGINES`): called with twelve times and the initial state, it returns a
-    :class:`~drake_jump.sim.evaluator.JumpOutcome`. ``options``: ``drop_rate``,
-    ``rise_rate``, ``minimum_stimulation`` and the engine's tolerances."""
-    if engine == "diagram":
-        return CountermovementDiagramEvaluator(model, **options)
-    if engine == "compiled":
-        from drake_jump.fast.compiled import CompiledCountermovementEvaluator
-
-        return CompiledCountermovementEvaluator(model, **options)
-    raise InputError(f"unknown engine {engine!r}: use one of {', '.join(ENGINES)}")
-
-
-__all__ = [
-    "CountermovementControl",
-    "CountermovementDiagramEvaluator",
-    "CountermovementResult",
-    "advance_countermovement",
-    "constrained_apex",
-    "countermovement_parameters",
-    "countermovement_summary",
-    "load_countermovement_model",
-    "make_countermovement_evaluator",
-    "lowest_cm",
-    "simulate_countermovement",
-    "simulate_standing",
-    "start_of_shortening",
-]
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "family": CountermovementControl.family,
+            "first_switch_at_zero": self.first_switch_at_zero,
+            "drop_rate_per_s": rate_to_json(self.drop_rate),
+            "rise_rate_per_s": rate_to_json(self.rise_rate),
+            "minimum_stimulation": dict(zip(MUSCLES, self.minimum_stimulation, strict=True)),
+            "variables": {v.name: v.to_dict() for v in self.time_variables},
+        }

@@ -21,8 +21,9 @@ import yaml
 
 from drake_jump.model.resources import model_directory
 from drake_jump.util.errors import ParameterError
+from drake_jump.util.checks import MUSCLES
 
-MUSCLE_NAMES: tuple[str, ...] = ("SOL", "GAS", "VAS", "RF", "GLU", "HAM")
+MUSCLE_NAMES: tuple[str, ...] = MUSCLES
 """The six MTCs, in the order used by every array of the package."""
 
 JOINT_NAMES: tuple[str, ...] = ("ankle", "knee", "hip")

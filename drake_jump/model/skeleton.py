@@ -135,3 +135,8 @@ def segment_com_offsets(plant: MultibodyPlant) -> np.ndarray:
 def total_mass(plant: MultibodyPlant) -> float:
     """Total mass, kg, of the four segments."""
     return float(sum(plant.GetBodyByName(s).default_mass() for s in SEGMENTS))
+
+
+def apex_height(z: float, vz: float) -> float:
+    """Apex of the CM (m) after take-off at height ``z`` with vertical velocity ``vz``."""
+    return z + max(vz, 0.0) ** 2 / (2.0 * GRAVITY)

@@ -10,14 +10,14 @@ from pydrake.systems.primitives import Adder, Integrator, VectorLogSink
 
 from drake_jump.model.params import ModelParameters
 from drake_jump.model.skeleton import Skeleton, add_skeleton
+from drake_jump.control.base import StimulationKernel
+from drake_jump.control.switch_time import SwitchTimeControl
 from drake_jump.sim.systems import (
-    CountermovementStimulation,
     GroundReaction,
     HeelContact,
     MuscleTendonSystem,
-    SwitchTimeStimulation,
+    StimulationController,
 )
-from drake_jump.util.errors import InputError
 
 LOGGED_MUSCLE_PORTS: tuple[str, ...] = (
     "tendon_force",
@@ -31,12 +31,6 @@ LOGGED_MUSCLE_PORTS: tuple[str, ...] = (
 )
 """MuscleTendonSystem outputs recorded at every integrator step."""
 
-STIMULATIONS: tuple[str, ...] = ("switch_time", "countermovement")
-"""Controllers of :func:`build_jumper_diagram`: one switch per MTC from STIM0 to maximal
-(:class:`SwitchTimeStimulation`, squat jumps), or a switch-off then a switch-on
-(:class:`CountermovementStimulation`, countermovement jumps)."""
-
-
 @dataclass
 class JumperDiagram:
     """A built jumper Diagram and handles to its named subsystems."""
@@ -44,7 +38,7 @@ class JumperDiagram:
     diagram: Diagram
     skeleton: Skeleton
     muscles: MuscleTendonSystem
-    controller: SwitchTimeStimulation | CountermovementStimulation
+    controller: StimulationController
     ground_reaction: GroundReaction
     mtc_work: Integrator
     ce_work: Integrator
@@ -63,7 +57,9 @@ class JumperDiagram:
 
 
 def build_jumper_diagram(
-    params: ModelParameters, log: bool = True, stimulation: str = "switch_time"
+    params: ModelParameters,
+    log: bool = True,
+    kernel: StimulationKernel = SwitchTimeControl.kernel,
 ) -> JumperDiagram:
     """Plant (from the SDF) + muscles + controller + ground reaction + work integrals.
 
@@ -71,8 +67,9 @@ def build_jumper_diagram(
     muscles.multibody_state``; ``muscles.generalized_force -> plant.applied_generalized_force``;
     ``plant.generalized_acceleration -> ground_reaction``; ``muscles.mtc_power`` and
     ``ce_power`` feed two integrators whose states are the cumulative work (J). With
-    ``log`` the quantities an analysis needs are recorded at every step. ``stimulation``
-    (one of :data:`STIMULATIONS`) chooses the controller.
+    ``log`` the quantities an analysis needs are recorded at every step. ``kernel`` is
+    the stimulation family's (:attr:`~drake_jump.control.base.Control.kernel`) that the
+    controller computes STIM with.
 
     With ``params.heel_contact.enabled`` a :class:`HeelContact` joins: its
     ``generalized_force`` and the muscles' are summed (an Adder,
@@ -81,18 +78,11 @@ def build_jumper_diagram(
     a third integrator, ``heel_work`` (1, J). Without it the Diagram is exactly the
     reference model's.
     """
-    if stimulation not in STIMULATIONS:
-        raise InputError(
-            f"unknown stimulation {stimulation!r}: use one of {', '.join(STIMULATIONS)}"
-        )
     builder = DiagramBuilder()
     skeleton = add_skeleton(builder, params)
     plant = skeleton.plant
     muscles = builder.AddSystem(MuscleTendonSystem(params, plant.num_positions()))
-    if stimulation == "countermovement":
-        controller = builder.AddSystem(CountermovementStimulation())
-    else:
-        controller = builder.AddSystem(SwitchTimeStimulation())
+    controller = builder.AddSystem(StimulationController(kernel))
     with_heel = params.heel_contact.enabled
     ground = builder.AddSystem(GroundReaction(plant, heel=with_heel))
     mtc_work = builder.AddSystem(Integrator(6))

@@ -1,11 +1,9 @@
-"""Fast evaluation of a jump's apex height, for optimisers and sweeps.
+"""What an optimiser needs of one jump, from the Drake Diagram.
 
-An *evaluator* maps (switch times, initial state, ramp rate) to a :class:`JumpOutcome`
-without recording time series. Two engines:
-
-- ``diagram``: the Drake Diagram itself (no loggers), the reference;
-- ``compiled``: :mod:`drake_jump.fast.compiled`, a compiled right-hand side derived from the
-  same MultibodyPlant, checked against the Diagram in the tests.
+An *evaluator* maps (control, initial state) to a :class:`JumpOutcome` without
+recording time series. Every engine has one with the same call: this module's
+:class:`DiagramEvaluator` (the reference) and the compiled path's
+:class:`~drake_jump.fast.evaluator.CompiledEvaluator`, checked against it in the tests.
 """
 
 from __future__ import annotations
@@ -13,22 +11,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
 from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import EventStatus
 
+from drake_jump.control.base import Control, StimulationKernel
 from drake_jump.model.equilibrium import InitialState
+from drake_jump.model.skeleton import apex_height
 from drake_jump.sim.diagram import build_jumper_diagram
-from drake_jump.sim.simulation import (
-    DEFAULT_ACCURACY,
-    DEFAULT_MAX_TIME,
-    Model,
-    advance_to_takeoff,
-    apex_height,
-    configure_simulator,
-)
-from drake_jump.util.errors import InputError
-
-ENGINES = ("compiled", "diagram")
+from drake_jump.sim.model import DEFAULT_ACCURACY, Model, configure_simulator
+from drake_jump.sim.simulation import advance, check_max_time
 
 
 @dataclass(frozen=True)
@@ -40,48 +31,57 @@ class JumpOutcome:
     takeoff_time_s: float
     """s; ``inf`` when the jump did not take off."""
     took_off: bool
+    lowest_cm_height_m: float = math.inf
+    """m: the lowest CM height over the integrator's steps (inf when not tracked)."""
 
 
 class DiagramEvaluator:
-    """Apex heights from the model's Drake Diagram (built once, without loggers)."""
+    """Apex heights from the model's Drake Diagram (built once per stimulation family,
+    without loggers). ``max_time`` (s) defaults to each control family's; with
+    ``track_lowest_cm`` a monitor records the lowest CM height over the steps."""
 
     def __init__(
-        self, model: Model, accuracy: float = DEFAULT_ACCURACY, max_time: float = DEFAULT_MAX_TIME
+        self,
+        model: Model,
+        accuracy: float = DEFAULT_ACCURACY,
+        max_time: float | None = None,
+        track_lowest_cm: bool = False,
     ) -> None:
         self.model = model
-        self.jumper = build_jumper_diagram(model.parameters, log=False)
-        self.context = self.jumper.diagram.CreateDefaultContext()
-        self.simulator = Simulator(self.jumper.diagram, self.context)
-        configure_simulator(self.simulator, self.context, accuracy)
-        self.max_time = max_time
+        self.accuracy = accuracy
+        self.max_time = None if max_time is None else check_max_time(max_time)
+        self.track_lowest_cm = track_lowest_cm
+        self._built: dict[StimulationKernel, tuple] = {}
+        self._lowest = math.inf
 
-    def __call__(
-        self, switch_times, initial_state: InitialState, ramp_rate: float = math.inf
-    ) -> JumpOutcome:
-        took_off = advance_to_takeoff(
-            self.jumper,
-            self.context,
-            self.simulator,
-            initial_state,
-            np.asarray(switch_times, float),
-            ramp_rate,
-            self.max_time,
-        )
-        plant = self.jumper.plant
-        pc = plant.GetMyContextFromRoot(self.context)
-        z = plant.CalcCenterOfMassPositionInWorld(pc)[2]
-        vz = plant.CalcCenterOfMassTranslationalVelocityInWorld(pc)[2]
+    def _for(self, kernel: StimulationKernel):
+        if kernel not in self._built:
+            jumper = build_jumper_diagram(self.model.parameters, log=False, kernel=kernel)
+            context = jumper.diagram.CreateDefaultContext()
+            simulator = Simulator(jumper.diagram, context)
+            configure_simulator(simulator, context, self.accuracy)
+            if self.track_lowest_cm:
+                plant = jumper.plant
+
+                def monitor(root_context):
+                    pc = plant.GetMyContextFromRoot(root_context)
+                    z = float(plant.CalcCenterOfMassPositionInWorld(pc)[2])
+                    self._lowest = min(self._lowest, z)
+                    return EventStatus.DidNothing()
+
+                simulator.set_monitor(monitor)
+            self._built[kernel] = (jumper, context, simulator)
+        return self._built[kernel]
+
+    def __call__(self, control: Control, initial_state: InitialState) -> JumpOutcome:
+        jumper, context, simulator = self._for(control.kernel)
+        max_time = control.max_time_s if self.max_time is None else self.max_time
+        self._lowest = math.inf
+        took_off = advance(jumper, context, simulator, initial_state, control, max_time)
+        plant = jumper.plant
+        pc = plant.GetMyContextFromRoot(context)
+        z = float(plant.CalcCenterOfMassPositionInWorld(pc)[2])
+        vz = float(plant.CalcCenterOfMassTranslationalVelocityInWorld(pc)[2])
         if not took_off:
-            return JumpOutcome(float(z), math.inf, False)
-        return JumpOutcome(apex_height(z, vz), self.context.get_time(), True)
-
-
-def make_evaluator(model: Model, engine: str = "compiled", **options):
-    """An evaluator of ``model`` on the named engine (see module docstring)."""
-    if engine == "diagram":
-        return DiagramEvaluator(model, **options)
-    if engine == "compiled":
-        from drake_jump.fast.compiled import CompiledEvaluator
-
-        return CompiledEvaluator(model, **options)
-    raise InputError(f"unknown engine {engine!r}: use one of {', '.join(ENGINES)}")
+            return JumpOutcome(z, math.inf, False, self._lowest)
+        return JumpOutcome(apex_height(z, vz), context.get_time(), True, self._lowest)

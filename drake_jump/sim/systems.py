@@ -218,8 +218,8 @@ class MuscleTendonSystem(LeafSystem):
         output.SetFromVector(-out[:, physics.OUT_F_CE] * out[:, physics.OUT_V_CE])
 
 
-class SwitchTimeStimulation(LeafSystem):
-    """One switch per MTC from its initial level STIM0 to maximal stimulation.
+class StimulationController(LeafSystem):
+    """STIM(t) of one stimulation family (:mod:`drake_jump.control`) per MTC.
 
     .. pydrake_system::
 
@@ -227,144 +227,47 @@ class SwitchTimeStimulation(LeafSystem):
         output_ports:
         - stimulation
 
-    Numeric parameters of the context (the decision variables of the optimisers):
-    ``switch_times`` (6, s), ``ramp_rate`` (1, 1/s; ``inf`` for an instant switch)
-    and ``initial_stimulation`` (6, STIM0 in [0, 1]). STIM(t) = STIM0 up to the
-    switch time, then ``min(1, STIM0 + ramp_rate (t - t_switch))`` (MODEL.md 3).
-
-    A fourth parameter, ``switched`` (6 flags), lets a simulation loop that stops
-    exactly at each switch time turn the MTC on for the steps that start there: a
-    step never straddles the discontinuity, and no stage of a step ending at the
-    switch sees the new level (the switch is exact, not left to error control).
+    Numeric parameters of the context (the decision variables of the optimisers live in
+    the first): ``parameters`` (the control's parameter vector,
+    :meth:`~drake_jump.control.base.Control.parameters`) and ``phase`` (6), which a
+    simulation loop that stops exactly at every breakpoint of the control sets for the
+    steps that start there (the family's ``segment`` function): a step never straddles
+    a jump or kink of STIM, and no stage of a step ending at a switch sees the new
+    level. STIM is the family's compiled ``stimulation`` function, the one the compiled
+    path calls.
     """
 
-    SWITCH_TIMES, RAMP_RATE, INITIAL_STIMULATION, SWITCHED = 0, 1, 2, 3
+    PARAMETERS, PHASE = 0, 1
 
-    def __init__(self) -> None:
+    def __init__(self, kernel) -> None:
         super().__init__()
         self.set_name("controller")
-        self.DeclareNumericParameter(BasicVector(np.full(N, 0.1)))
-        self.DeclareNumericParameter(BasicVector([math.inf]))
-        self.DeclareNumericParameter(BasicVector(np.zeros(N)))
+        self.kernel = kernel
+        self.DeclareNumericParameter(BasicVector(np.zeros(kernel.n_parameters)))
         self.DeclareNumericParameter(BasicVector(np.zeros(N)))
         self.DeclareVectorOutputPort(
             "stimulation", N, self._calc, {self.time_ticket(), self.all_parameters_ticket()}
         )
 
-    def set_control(self, context, switch_times, ramp_rate: float, initial_stimulation) -> None:
-        """Write the decision variables into ``context``."""
-        context.get_mutable_numeric_parameter(self.SWITCH_TIMES).SetFromVector(switch_times)
-        context.get_mutable_numeric_parameter(self.RAMP_RATE).SetFromVector([ramp_rate])
-        context.get_mutable_numeric_parameter(self.INITIAL_STIMULATION).SetFromVector(
-            initial_stimulation
-        )
-        self.set_switched(context, np.zeros(N, dtype=bool))
+    def set_control(self, context, control, initial_stimulation) -> None:
+        """Write a control (started from the levels ``initial_stimulation``) into
+        ``context``, with the phase of its first segment (t = 0)."""
+        p = control.parameters(initial_stimulation)
+        context.get_mutable_numeric_parameter(self.PARAMETERS).SetFromVector(p)
+        self.start_segment(context, 0.0)
 
-    def set_switched(self, context, switched) -> None:
-        """Mark MTCs as switched on (from now on, whatever the time)."""
-        context.get_mutable_numeric_parameter(self.SWITCHED).SetFromVector(
-            np.asarray(switched, dtype=float)
-        )
-
-    def switch_times(self, context) -> np.ndarray:
-        return context.get_numeric_parameter(self.SWITCH_TIMES).CopyToVector()
+    def start_segment(self, context, t: float) -> None:
+        """Set the phase for the smooth segment of STIM that starts at ``t``."""
+        p = context.get_numeric_parameter(self.PARAMETERS).CopyToVector()
+        phase = np.zeros(N)
+        self.kernel.segment(float(t), p, phase)
+        context.get_mutable_numeric_parameter(self.PHASE).SetFromVector(phase)
 
     def _calc(self, context, output: BasicVector) -> None:
         out = np.empty(N)
-        physics.stimulation(
+        self.kernel.stimulation(
             context.get_time(),
-            context.get_numeric_parameter(self.INITIAL_STIMULATION).CopyToVector(),
-            context.get_numeric_parameter(self.SWITCH_TIMES).CopyToVector(),
-            context.get_numeric_parameter(self.RAMP_RATE)[0],
-            context.get_numeric_parameter(self.SWITCHED).CopyToVector() > 0.5,
-            out,
-        )
-        output.SetFromVector(out)
-
-
-class CountermovementStimulation(LeafSystem):
-    """Two switches per MTC: off (down to a minimum level), then on (up to maximal).
-
-    .. pydrake_system::
-
-        name: controller
-        output_ports:
-        - stimulation
-
-    Numeric parameters of the context (the decision variables of the optimisers live
-    in the first two): ``off_times`` (6, s), ``on_times`` (6, s, each >= its off time),
-    ``rates`` (2, 1/s: the drop rate after the switch-off and the rise rate after the
-    switch-on; ``inf`` for an instant change), ``initial_stimulation`` (6, the standing
-    levels STIM0), ``minimum_stimulation`` (6, the level a switch-off goes to) and
-    ``phase`` (6: :data:`~drake_jump.model.physics.PHASE_HOLD`, ``PHASE_DROP`` or
-    ``PHASE_RISE``), which a simulation loop that stops exactly at every switch time
-    sets for the steps that start there, as ``switched`` of
-    :class:`SwitchTimeStimulation`. STIM(t) is
-    :func:`drake_jump.model.physics.countermovement_stimulation`.
-    """
-
-    OFF_TIMES, ON_TIMES, RATES, INITIAL_STIMULATION, MINIMUM_STIMULATION, PHASE = range(6)
-
-    def __init__(self) -> None:
-        super().__init__()
-        self.set_name("controller")
-        self.DeclareNumericParameter(BasicVector(np.full(N, 0.1)))
-        self.DeclareNumericParameter(BasicVector(np.full(N, 0.2)))
-        self.DeclareNumericParameter(BasicVector([math.inf, math.inf]))
-        self.DeclareNumericParameter(BasicVector(np.zeros(N)))
-        self.DeclareNumericParameter(BasicVector(np.zeros(N)))
-        self.DeclareNumericParameter(BasicVector(np.zeros(N)))
-        self.DeclareVectorOutputPort(
-            "stimulation", N, self._calc, {self.time_ticket(), self.all_parameters_ticket()}
-        )
-
-    def set_control(
-        self,
-        context,
-        off_times,
-        on_times,
-        drop_rate: float,
-        rise_rate: float,
-        initial_stimulation,
-        minimum_stimulation,
-    ) -> None:
-        """Write the control into ``context`` (and reset every MTC to PHASE_HOLD)."""
-        params = (
-            (self.OFF_TIMES, off_times),
-            (self.ON_TIMES, on_times),
-            (self.RATES, [drop_rate, rise_rate]),
-            (self.INITIAL_STIMULATION, initial_stimulation),
-            (self.MINIMUM_STIMULATION, minimum_stimulation),
-        )
-        for index, value in params:
-            context.get_mutable_numeric_parameter(index).SetFromVector(
-                np.asarray(value, dtype=float)
-            )
-        self.set_phase(context, np.full(N, physics.PHASE_HOLD))
-
-    def set_phase(self, context, phase) -> None:
-        """Force MTCs into a phase (PHASE_HOLD/DROP/RISE) from now on, whatever the time."""
-        context.get_mutable_numeric_parameter(self.PHASE).SetFromVector(
-            np.asarray(phase, dtype=float)
-        )
-
-    def off_times(self, context) -> np.ndarray:
-        return context.get_numeric_parameter(self.OFF_TIMES).CopyToVector()
-
-    def on_times(self, context) -> np.ndarray:
-        return context.get_numeric_parameter(self.ON_TIMES).CopyToVector()
-
-    def _calc(self, context, output: BasicVector) -> None:
-        out = np.empty(N)
-        rates = context.get_numeric_parameter(self.RATES).CopyToVector()
-        physics.countermovement_stimulation(
-            context.get_time(),
-            context.get_numeric_parameter(self.INITIAL_STIMULATION).CopyToVector(),
-            context.get_numeric_parameter(self.MINIMUM_STIMULATION).CopyToVector(),
-            context.get_numeric_parameter(self.OFF_TIMES).CopyToVector(),
-            context.get_numeric_parameter(self.ON_TIMES).CopyToVector(),
-            float(rates[0]),
-            float(rates[1]),
+            context.get_numeric_parameter(self.PARAMETERS).CopyToVector(),
             context.get_numeric_parameter(self.PHASE).CopyToVector(),
             out,
         )

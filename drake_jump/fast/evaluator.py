@@ -1,0 +1,145 @@
+"""The fast path's evaluator: a jump to take-off in about a millisecond.
+
+The skeleton comes from the plant's symbolic form (:mod:`drake_jump.fast.codegen`),
+the muscles and STIM from the kernels the Diagram's systems call, and the integrator
+from :mod:`drake_jump.fast.integrator`: nothing of the model is written twice. Called
+as the Diagram's :class:`~drake_jump.sim.evaluator.DiagramEvaluator`, with a control of
+any family and an initial state; the tests check the two against each other.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from drake_jump.control.base import Control
+from drake_jump.fast import integrator as core
+from drake_jump.fast.codegen import load_skeleton_terms
+from drake_jump.fast.integrator import STATE_SCALE, RhsArgs, State, integrator_for
+from drake_jump.model import physics
+from drake_jump.model.equilibrium import InitialState
+from drake_jump.model.skeleton import GRAVITY, apex_height, posture_to_positions, total_mass
+from drake_jump.sim.evaluator import JumpOutcome
+from drake_jump.sim.model import Model
+from drake_jump.sim.simulation import check_max_time
+
+DEFAULT_RTOL = 1e-6
+"""Relative tolerance of the compiled integrator: apex within 0.01 mm of a run at
+1e-10 (benchmarks/bench_simulate.py)."""
+DEFAULT_ATOL = 1e-8
+
+
+@dataclass(frozen=True)
+class CompiledTakeoff:
+    """State at take-off from the compiled path."""
+
+    took_off: bool
+    time_s: float
+    cm_height_m: float
+    cm_vertical_velocity_m_s: float
+    apex_height_m: float
+    mtc_work_J: np.ndarray
+    ce_work_J: np.ndarray
+    heel_work_J: float
+    state: np.ndarray
+    """(33,) the state vector (:class:`~drake_jump.fast.integrator.State`)."""
+    evaluations: int
+    lowest_cm_height_m: float
+    """m, over the accepted steps."""
+
+
+class CompiledEvaluator:
+    """Apex heights of a Model's jumps on the compiled path (the same call as the
+    Diagram's evaluator). ``max_time`` (s) defaults to each control family's."""
+
+    def __init__(
+        self,
+        model: Model,
+        rtol: float = DEFAULT_RTOL,
+        atol: float = DEFAULT_ATOL,
+        max_time: float | None = None,
+    ) -> None:
+        self.model = model
+        plant = model.plant
+        self.terms = load_skeleton_terms(plant)
+        self.table, self.const = physics.pack(model.parameters)
+        self.mass = total_mass(plant)
+        heel = model.parameters.heel_contact
+        self.heel_point = np.array(heel.heel_in_foot, dtype=float)
+        self.heel = (float(heel.stiffness), float(heel.dissipation), bool(heel.enabled))
+        self.rtol, self.atol = rtol, atol
+        self.max_time = None if max_time is None else check_max_time(max_time)
+
+    def initial_vector(self, init: InitialState) -> np.ndarray:
+        """The state vector at rest in ``init``."""
+        y = np.zeros(State.SIZE)
+        y[State.Q : State.Q + 4] = posture_to_positions(init.posture_phi)
+        y[State.GAMMA : State.GAMMA + 6] = np.asarray(init.gamma0) / self.const[physics.HATZE_C]
+        y[State.LCE : State.LCE + 6] = init.lce_rel0
+        return y
+
+    def args(self, control: Control, init: InitialState) -> RhsArgs:
+        """The right-hand side's record for ``control`` started from ``init``."""
+        k, c, on = self.heel
+        return RhsArgs(
+            stim_parameters=control.parameters(np.asarray(init.stim0, dtype=float)),
+            phase=np.zeros(physics.N_MUSCLES),
+            table=self.table,
+            const=self.const,
+            mass=self.mass,
+            gravity=GRAVITY,
+            heel_point=self.heel_point,
+            heel_stiffness=k,
+            heel_dissipation=c,
+            heel_on=on,
+            cm_height=np.zeros(1),
+            lowest_cm=np.array([np.inf]),
+        )
+
+    def takeoff(self, control: Control, initial_state: InitialState) -> CompiledTakeoff:
+        """Integrate to take-off and return the state there."""
+        max_time = control.max_time_s if self.max_time is None else self.max_time
+        args = self.args(control, initial_state)
+        integrate = integrator_for(control.kernel)
+        code, t, y, _, evals = integrate(
+            self.terms,
+            self.initial_vector(initial_state),
+            args,
+            control.breakpoints(initial_state.stim0),
+            max_time,
+            self.rtol,
+            self.atol,
+            STATE_SCALE,
+        )
+        z, vz = self.cm_height_velocity(y)
+        took_off = code == core.TOOK_OFF
+        return CompiledTakeoff(
+            took_off=took_off,
+            time_s=float(t) if took_off else math.inf,
+            cm_height_m=z,
+            cm_vertical_velocity_m_s=vz,
+            apex_height_m=apex_height(z, vz) if took_off else z,
+            mtc_work_J=y[State.WMTC : State.WMTC + 6].copy(),
+            ce_work_J=y[State.WCE : State.WCE + 6].copy(),
+            heel_work_J=float(y[State.WHEEL]),
+            state=y,
+            evaluations=int(evals),
+            lowest_cm_height_m=float(args.lowest_cm[0]),
+        )
+
+    def cm_height_velocity(self, y: np.ndarray) -> tuple[float, float]:
+        """CM height (m) and vertical velocity (m/s) of a state vector."""
+        m = np.empty((4, 4))
+        h = np.empty(4)
+        cm = np.empty(2)
+        jac = np.empty((2, 4))
+        bias = np.empty(2)
+        heel = np.empty(5)
+        self.terms(y[:4], y[4:8], self.heel_point, m, h, cm, jac, bias, heel)
+        return float(cm[1]), float(jac[1] @ y[4:8])
+
+    def __call__(self, control: Control, initial_state: InitialState) -> JumpOutcome:
+        r = self.takeoff(control, initial_state)
+        return JumpOutcome(r.apex_height_m, r.time_s, r.took_off, r.lowest_cm_height_m)
