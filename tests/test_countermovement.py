@@ -8,19 +8,18 @@ import math
 import numpy as np
 import pytest
 
-from drake_jump.control.countermovement import (
-    CountermovementControl,
-    CountermovementDiagramEvaluator,
-    load_countermovement_model,
-    lowest_cm,
-    simulate_countermovement,
-)
-from drake_jump.fast.compiled import CompiledCountermovementEvaluator
+from drake_jump.control import countermovement as family
+from drake_jump.control.countermovement import CountermovementControl
+from drake_jump.fast.evaluator import CompiledEvaluator
 from drake_jump.model import physics
+from drake_jump.sim.evaluator import DiagramEvaluator
+from drake_jump.sim.model import load_countermovement_model
+from drake_jump.sim.simulation import simulate
+from drake_jump.sim.summary import lowest_cm
 from drake_jump.util.errors import InputError
 
 N = physics.N_MUSCLES
-HOLD, DROP, RISE = physics.PHASE_HOLD, physics.PHASE_DROP, physics.PHASE_RISE
+HOLD, DROP, RISE = family.PHASE_HOLD, family.PHASE_DROP, family.PHASE_RISE
 
 PLAIN_CMJ = ([0.0] * 6, [0.25] * 6)
 """s: every MTC off at 0 and on at 0.25 s: a (poor but) complete countermovement jump."""
@@ -33,23 +32,16 @@ def cmj_model():
 
 @pytest.fixture(scope="module")
 def cmj(cmj_model):
-    return simulate_countermovement(cmj_model, CountermovementControl.create(*PLAIN_CMJ))
+    return simulate(cmj_model, CountermovementControl.create(*PLAIN_CMJ))
 
 
 def _stim(t, stim0, low, off, on, drop, rise, phase=None):
     out = np.empty(N)
     phase = np.zeros(N) if phase is None else np.asarray(phase, float)
-    physics.countermovement_stimulation(
-        t,
-        np.full(N, stim0),
-        np.full(N, low),
-        np.full(N, off),
-        np.full(N, on),
-        drop,
-        rise,
-        phase,
-        out,
+    control = CountermovementControl.create(
+        [off] * N, [on] * N, drop_rate=drop, rise_rate=rise, minimum_stimulation=low
     )
+    family.stimulation_kernel(t, control.parameters(np.full(N, stim0)), phase, out)
     return out[0]
 
 
@@ -115,7 +107,7 @@ def test_control_validation():
 
 
 def test_controller_ports_and_parameters(cmj_model):
-    jumper, _, _ = cmj_model.jumper_for("countermovement")
+    jumper, _, _ = cmj_model.jumper_for(CountermovementControl)
     controller = jumper.controller
     assert controller.get_name() == "controller"
     assert controller.num_input_ports() == 0
@@ -123,8 +115,11 @@ def test_controller_ports_and_parameters(cmj_model):
         (controller.get_output_port(i).get_name(), controller.get_output_port(i).size())
         for i in range(controller.num_output_ports())
     ] == [("stimulation", 6)]
-    # off_times, on_times, rates, initial_stimulation, minimum_stimulation, phase
-    assert controller.CreateDefaultContext().num_numeric_parameter_groups() == 6
+    # the control's parameter vector and the phase of its segment
+    context = controller.CreateDefaultContext()
+    assert context.num_numeric_parameter_groups() == 2
+    assert context.get_numeric_parameter(0).size() == family.N_PARAMETERS
+    assert context.get_numeric_parameter(1).size() == N
 
 
 # ----------------------------------------------------------------------------- simulation
@@ -137,7 +132,7 @@ def test_simulation_stops_exactly_at_each_switch(cmj_model):
     control = CountermovementControl.create(
         [0.02, 0.03, 0.0, 0.05, 0.04, 0.01], [0.27, 0.26, 0.25, 0.28, 0.24, 0.23]
     )
-    result = simulate_countermovement(cmj_model, control)
+    result = simulate(cmj_model, control)
     stim0 = np.asarray(result.initial_state.stim0)
     for i in range(N):
         for t_switch, before, after in (
@@ -187,18 +182,18 @@ def test_compiled_countermovement_agrees_with_the_diagram(cmj_model, rate):
     init = cmj_model.equilibrium("standing")
     times = np.concatenate(PLAIN_CMJ)
     control = CountermovementControl.from_vector(times, drop_rate=rate)
-    diagram = simulate_countermovement(cmj_model, control, accuracy=1e-7)
-    fast = CompiledCountermovementEvaluator(cmj_model, drop_rate=rate).takeoff(times, init)
+    diagram = simulate(cmj_model, control, accuracy=1e-7)
+    fast = CompiledEvaluator(cmj_model).takeoff(control, init)
     assert fast.took_off
     assert fast.apex_height_m == pytest.approx(diagram.summary["apex_height_m"], abs=1e-5)
     assert fast.time_s == pytest.approx(diagram.summary["takeoff_time_s"], abs=1e-5)
     np.testing.assert_allclose(fast.mtc_work_J, diagram.mtc_work[-1], atol=0.01)
-    assert fast.state[32] == pytest.approx(diagram.heel_work[-1], abs=0.01)
+    assert fast.heel_work_J == pytest.approx(diagram.heel_work[-1], abs=0.01)
 
 
 def test_diagram_evaluator_matches_the_logged_simulation(cmj_model, cmj):
-    evaluator = CountermovementDiagramEvaluator(cmj_model)
-    outcome = evaluator(np.concatenate(PLAIN_CMJ), cmj.initial_state)
+    evaluator = DiagramEvaluator(cmj_model)
+    outcome = evaluator(CountermovementControl.create(*PLAIN_CMJ), cmj.initial_state)
     assert outcome.took_off
     assert outcome.apex_height_m == pytest.approx(cmj.summary["apex_height_m"], abs=1e-9)
 

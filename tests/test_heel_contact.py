@@ -10,12 +10,15 @@ import numpy as np
 import pytest
 
 import drake_jump
-from drake_jump.control.countermovement import load_countermovement_model, simulate_standing
+from drake_jump.control.registry import FAMILIES
+from drake_jump.sim.model import load_countermovement_model
+from drake_jump.sim.simulation import simulate_standing
 from drake_jump.model import physics
 from drake_jump.model.equilibrium import HEEL_PLACEMENT_TOLERANCE_M, place_heel
 from drake_jump.model.params import HeelContactParameters, load_parameters, parameters_from_dict
 from drake_jump.model.skeleton import GRAVITY
 from drake_jump.sim.diagram import build_jumper_diagram
+from drake_jump.control.switch_time import SwitchTimeControl
 from drake_jump.sim.simulation import set_initial_context
 from drake_jump.util.errors import EquilibriumError, ParameterError
 
@@ -184,7 +187,7 @@ def test_standing_equilibrium_balances_toe_and_heel(heel_model, standing):
     )
     # every state derivative of the Diagram vanishes at the start
     jumper, context = heel_model.jumper, heel_model.context.Clone()
-    set_initial_context(jumper, context, standing, np.full(6, 5.0), math.inf)
+    set_initial_context(jumper, context, standing, SwitchTimeControl.create([5.0] * 6))
     xdot = jumper.diagram.EvalTimeDerivatives(context).get_vector().CopyToVector()
     assert np.abs(xdot[:4]).max() == 0.0
     assert np.abs(xdot[4:8]).max() < 1e-6  # rad/s^2
@@ -214,10 +217,7 @@ def test_misplaced_heel_does_not_stay_at_rest(heel_model, standing):
         standing,
         posture_phi=(heel_model.parameters.heel_contact.foot_flat_angle, *standing.posture_phi[1:]),
     )
-    from drake_jump.control.countermovement import CountermovementControl, _run
-
-    later = [5.0] * 6
-    result, _ = _run(heel_model, CountermovementControl.create(later, later), flat, 0.2, 1e-4)
+    result = simulate_standing(heel_model, 0.2, initial_state=flat)
     assert np.abs(result.q - result.q[0]).max() > 100 * REST_ANGLE_TOLERANCE_RAD
 
 
@@ -265,6 +265,6 @@ def test_squat_jump_with_an_idle_heel_contact_is_the_reference_jump(
 
 def test_heel_contact_builds_with_either_controller():
     params = load_parameters("revised").with_heel_contact()
-    for stimulation in ("switch_time", "countermovement"):
-        jumper = build_jumper_diagram(params, log=False, stimulation=stimulation)
+    for family in FAMILIES.values():
+        jumper = build_jumper_diagram(params, log=False, kernel=family.kernel)
         assert jumper.heel_contact is not None and jumper.loggers == {}

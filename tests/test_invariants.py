@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from drake_jump.control.switch_time import SwitchTimeControl
 from drake_jump.sim.simulation import set_initial_context
 
 
@@ -14,7 +15,7 @@ def test_equilibrium_state_is_static(model):
     four-decimal angles (the CM is 1e-5 m off the toe; MODEL.md gives 0.02 rad/s^2)."""
     init = model.equilibrium("squat")
     jumper, context = model.jumper, model.context.Clone()
-    set_initial_context(jumper, context, init, np.full(6, 0.1), np.inf)
+    set_initial_context(jumper, context, init, SwitchTimeControl.create([0.1] * 6))
     derivatives = jumper.diagram.EvalTimeDerivatives(context)
     muscles = jumper.muscles.GetMyContextFromRoot(context)
     xdot = derivatives.get_vector().CopyToVector()

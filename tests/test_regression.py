@@ -7,7 +7,8 @@ import pytest
 import yaml
 
 import drake_jump
-from drake_jump.fast.compiled import CompiledEvaluator
+from drake_jump.control.switch_time import SwitchTimeControl
+from drake_jump.fast.evaluator import CompiledEvaluator
 from drake_jump.model.params import MUSCLE_NAMES
 
 from .conftest import DATA, SHARED_REFERENCE
@@ -73,7 +74,8 @@ def test_compiled_path_agrees_with_the_diagram(model, run_a_switch_times, ramp_r
     both give the same apex to 0.01 mm (issue 3) and the same take-off time and work."""
     init = model.equilibrium()
     diagram = drake_jump.simulate(model, run_a_switch_times, ramp_rate=ramp_rate, accuracy=1e-7)
-    fast = CompiledEvaluator(model).takeoff(run_a_switch_times, init, ramp_rate)
+    control = SwitchTimeControl.create(run_a_switch_times, ramp_rate)
+    fast = CompiledEvaluator(model).takeoff(control, init)
     assert fast.took_off
     assert fast.apex_height_m == pytest.approx(diagram.summary["apex_height_m"], abs=1e-5)
     assert fast.time_s == pytest.approx(diagram.summary["takeoff_time_s"], abs=1e-5)

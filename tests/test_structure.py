@@ -51,8 +51,11 @@ def test_controller_and_ground_reaction_ports(model):
     j = model.jumper
     assert _ports(j.controller, "in") == []
     assert _ports(j.controller, "out") == [("stimulation", 6)]
-    # switch_times, ramp_rate, initial_stimulation, switched
-    assert j.controller.CreateDefaultContext().num_numeric_parameter_groups() == 4
+    # the control's parameter vector (STIM0, switch times, ramp rate) and the phase
+    context = j.controller.CreateDefaultContext()
+    assert context.num_numeric_parameter_groups() == 2
+    assert context.get_numeric_parameter(0).size() == 13
+    assert context.get_numeric_parameter(1).size() == 6
     assert _ports(j.ground_reaction, "in") == [
         ("multibody_state", 8),
         ("generalized_acceleration", 4),

@@ -85,10 +85,11 @@ from drake_jump.model.params import (
     SegmentOverride,
     parameters_from_dict,
 )
+from drake_jump.util import checks
 from drake_jump.util.errors import InputError, ParameterError
 
 if TYPE_CHECKING:
-    from drake_jump.sim.simulation import Model
+    from drake_jump.sim.model import Model
 
 ALL_MUSCLES = "ALL"
 """The word that selects all six MTCs in a MUSCLES list."""
@@ -153,7 +154,7 @@ class AppliedManipulations(NamedTuple):
         With ``check_equilibrium`` the static equilibrium of the start posture is solved
         (and cached in the Model); EquilibriumError if there is none.
         """
-        from drake_jump.sim.simulation import Model
+        from drake_jump.sim.model import Model
         from drake_jump.util.errors import EquilibriumError
 
         model = Model(self.parameters, manipulations=self.manipulations)
@@ -459,10 +460,8 @@ def _parse(text: str) -> Manipulation:
     if kind == "posture":
         return _parse_posture(arg, raw)
     if kind == "ramp-rate":
-        from drake_jump.sim.simulation import check_ramp_rate
-
         try:
-            rate = check_ramp_rate(arg)
+            rate = checks.rate(arg)
         except InputError as err:
             raise InputError(f"manipulation {raw!r}: {err}") from None
         return RampRate(rate=rate)

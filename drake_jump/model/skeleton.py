@@ -140,3 +140,11 @@ def total_mass(plant: MultibodyPlant) -> float:
 def apex_height(z: float, vz: float) -> float:
     """Apex of the CM (m) after take-off at height ``z`` with vertical velocity ``vz``."""
     return z + max(vz, 0.0) ** 2 / (2.0 * GRAVITY)
+
+
+def effective_energy(mass: float, z, vz):
+    """Effective energy (J) of a body of ``mass`` (kg) whose CM is at height ``z`` (m)
+    with vertical velocity ``vz`` (m/s): potential energy plus the kinetic energy of the
+    vertical CM velocity, the part of the energy that raises the CM after take-off
+    (docs/model.md section 4). Elementwise for arrays."""
+    return mass * GRAVITY * z + 0.5 * mass * vz**2

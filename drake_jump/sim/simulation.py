@@ -203,15 +203,17 @@ def simulate_standing(
     duration: float = 1.0,
     posture: str | Sequence[float] | None = None,
     accuracy: float = DEFAULT_ACCURACY,
+    initial_state: InitialState | dict | None = None,
 ) -> SimulationResult:
-    """Stand at rest for ``duration`` s with STIM at the equilibrium levels throughout
-    (every switch after the end): the test of a standing equilibrium. The default
-    posture is the set's ``standing`` posture (else its default)."""
+    """Stand for ``duration`` s with STIM at the initial levels throughout (every switch
+    after the end): the test of a standing equilibrium. The start is ``initial_state``
+    or the equilibrium of ``posture`` (default: the set's ``standing`` posture, else its
+    default posture)."""
     duration = check_max_time(duration)
     later = SwitchTimeControl.create([2.0 * duration + 1.0] * N)
     if posture is None and "standing" in model.parameters.postures:
         posture = "standing"
-    init = model.initial_state(None, posture, later)
+    init = model.initial_state(initial_state, posture, later)
     return _run(model, later, init, duration, accuracy)
 
 

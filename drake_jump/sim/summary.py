@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from drake_jump.model.params import JOINT_NAMES
-from drake_jump.model.skeleton import GRAVITY, apex_height
+from drake_jump.model.skeleton import GRAVITY, apex_height, effective_energy
 from drake_jump.util.checks import MUSCLES, keyed, rate_to_json
 from drake_jump.util.version import __version__
 
@@ -40,7 +40,7 @@ def summarize(r: SimulationResult) -> dict[str, Any]:
     mass, weight = r.total_mass, r.total_mass * GRAVITY
     z0, z1 = r.cm_position[0, 1], r.cm_position[-1, 1]
     vz1 = r.cm_velocity[-1, 1]
-    e_eff = mass * GRAVITY * r.cm_position[:, 1] + 0.5 * mass * r.cm_velocity[:, 1] ** 2
+    e_eff = effective_energy(mass, r.cm_position[:, 1], r.cm_velocity[:, 1])
     total_work = float(r.mtc_work[-1].sum())
     energy_change = float(r.total_energy[-1] - r.total_energy[0])
     external_work = total_work if r.heel_work is None else total_work + float(r.heel_work[-1])
