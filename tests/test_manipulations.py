@@ -28,6 +28,7 @@ from drake_jump.model.skeleton import (
     segment_com_offsets,
     total_mass,
 )
+from drake_jump.sim.model import manipulated_model
 from drake_jump.sim.simulation import Model
 from drake_jump.util.errors import EquilibriumError, InputError, ParameterError
 
@@ -322,7 +323,7 @@ def test_depth_posture_is_balanced_with_the_manipulated_masses(base):
 
 def test_model_records_the_normalised_manipulations(base):
     applied = apply_manipulations(base, ["strengthen: RF , VAS :1.20", "ramp-rate:20.0"])
-    model = applied.model()
+    model = manipulated_model(applied)
     assert model.manipulations == ("strengthen:VAS,RF:1.2", "ramp-rate:20")
     assert model.parameters is applied.parameters
     params, settings, strings = applied  # unpacks as a triple
@@ -417,7 +418,9 @@ def test_series_postures_parse_back_and_have_an_equilibrium(base):
     phi = squat_depth_series(base, [0.8])[0]
     applied = apply_manipulations(base, [posture_manipulation(phi)])
     assert applied.settings.posture == phi
-    state = applied.model(check_equilibrium=True).equilibrium(applied.settings.posture_name)
+    state = manipulated_model(applied, check_equilibrium=True).equilibrium(
+        applied.settings.posture_name
+    )
     assert state.posture_phi == phi
 
 
@@ -513,9 +516,9 @@ def test_invalid_results_are_parameter_errors_naming_the_manipulation(base, text
 
 def test_no_equilibrium_is_an_equilibrium_error(base):
     applied = apply_manipulations(base, ["strengthen:ALL:0.01"])  # far too weak to stand
-    applied.model()  # building is fine; the check finds no equilibrium
+    manipulated_model(applied)  # building is fine; the check finds no equilibrium
     with pytest.raises(EquilibriumError, match="strengthen:ALL:0.01"):
-        applied.model(check_equilibrium=True)
+        manipulated_model(applied, check_equilibrium=True)
 
 
 def test_normalised_strings_read_back(base):

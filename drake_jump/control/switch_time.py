@@ -188,8 +188,10 @@ class SwitchTimeVariables(DecisionVariables):
             raise InputError(
                 f"reference muscle {reference_muscle!r}: use one of {', '.join(MUSCLES)}"
             )
-        initial = dict(zip(MUSCLES, by_muscle(initial_switch_times, "initial switch time")))
-        scales = dict(zip(MUSCLES, by_muscle(scale_s, "scale", scalar=True)))
+        initial = dict(
+            zip(MUSCLES, by_muscle(initial_switch_times, "initial switch time"), strict=True)
+        )
+        scales = dict(zip(MUSCLES, by_muscle(scale_s, "scale", scalar=True), strict=True))
         bounds = dict(bounds or {})
         for name in bounds:
             if name not in MUSCLES:

@@ -1,1 +1,1 @@
-"""The compiled fast path: code generated from plant.ToSymbolic(), a compiled integrator and its evaluator."""
+"""The compiled fast path: code generated from the symbolic plant, integrator, evaluator."""

@@ -189,6 +189,7 @@ def _muscles_and_dynamics(
         a_z += jac[1, i] * vdot[i]
     return mass * (a_z + gravity)
 
+
 def _make_rhs(stimulation):
     """The right-hand side ``rhs(terms, t, y, args, dydt)`` with STIM from the family
     kernel's ``stimulation``; returns the total vertical ground force (toe + heel, N),
@@ -220,8 +221,19 @@ def _make_rhs(stimulation):
         stimulation(t, args.stim_parameters, args.phase, stim)
         dydt[WHEEL] = force * v_z
         return _muscles_and_dynamics(
-            q, v, y, stim, mass_matrix, h, jac, bias, args.table, args.const, args.mass,
-            args.gravity, dydt,
+            q,
+            v,
+            y,
+            stim,
+            mass_matrix,
+            h,
+            jac,
+            bias,
+            args.table,
+            args.const,
+            args.mass,
+            args.gravity,
+            dydt,
         )
 
     return rhs

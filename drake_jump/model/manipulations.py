@@ -73,7 +73,7 @@ import dataclasses
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -87,9 +87,6 @@ from drake_jump.model.params import (
 )
 from drake_jump.util import checks
 from drake_jump.util.errors import InputError, ParameterError
-
-if TYPE_CHECKING:
-    from drake_jump.sim.model import Model
 
 ALL_MUSCLES = "ALL"
 """The word that selects all six MTCs in a MUSCLES list."""
@@ -147,24 +144,6 @@ class AppliedManipulations(NamedTuple):
     settings: ConditionSettings
     manipulations: tuple[str, ...]
     """Normalised manipulation strings in effective order (what was applied)."""
-
-    def model(self, check_equilibrium: bool = False) -> Model:
-        """A :class:`~drake_jump.sim.simulation.Model` that records these manipulations.
-
-        With ``check_equilibrium`` the static equilibrium of the start posture is solved
-        (and cached in the Model); EquilibriumError if there is none.
-        """
-        from drake_jump.sim.model import Model
-        from drake_jump.util.errors import EquilibriumError
-
-        model = Model(self.parameters, manipulations=self.manipulations)
-        if check_equilibrium:
-            try:
-                model.equilibrium(self.settings.posture_name)
-            except EquilibriumError as err:
-                label = ", ".join(self.manipulations) or "no manipulation"
-                raise EquilibriumError(f"[{label}] {err}") from None
-        return model
 
 
 # ============================================================================ parsing

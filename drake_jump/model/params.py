@@ -20,8 +20,8 @@ from typing import Any
 import yaml
 
 from drake_jump.model.resources import model_directory
-from drake_jump.util.errors import ParameterError
 from drake_jump.util.checks import MUSCLES
+from drake_jump.util.errors import ParameterError
 
 MUSCLE_NAMES: tuple[str, ...] = MUSCLES
 """The six MTCs, in the order used by every array of the package."""

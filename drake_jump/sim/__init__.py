@@ -1,1 +1,1 @@
-"""Simulation on the Drake Diagram: systems, the Diagram, the Model, simulate() and the Diagram evaluator."""
+"""Simulation on the Drake Diagram: systems, the Diagram, the Model, simulate(), evaluator."""

@@ -8,10 +8,10 @@ from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Adder, Integrator, VectorLogSink
 
-from drake_jump.model.params import ModelParameters
-from drake_jump.model.skeleton import Skeleton, add_skeleton
 from drake_jump.control.base import StimulationKernel
 from drake_jump.control.switch_time import SwitchTimeControl
+from drake_jump.model.params import ModelParameters
+from drake_jump.model.skeleton import Skeleton, add_skeleton
 from drake_jump.sim.systems import (
     GroundReaction,
     HeelContact,
@@ -30,6 +30,7 @@ LOGGED_MUSCLE_PORTS: tuple[str, ...] = (
     "mtc_length",
 )
 """MuscleTendonSystem outputs recorded at every integrator step."""
+
 
 @dataclass
 class JumperDiagram:

@@ -24,10 +24,11 @@ from drake_jump.model.equilibrium import (
     solve_equilibrium,
     solve_standing_equilibrium,
 )
+from drake_jump.model.manipulations import AppliedManipulations
 from drake_jump.model.params import ModelParameters, load_parameters
 from drake_jump.model.skeleton import GRAVITY, posture_to_positions, total_mass
 from drake_jump.sim.diagram import JumperDiagram, build_jumper_diagram
-from drake_jump.util.errors import InputError
+from drake_jump.util.errors import EquilibriumError, InputError
 
 DEFAULT_ACCURACY = 1e-4
 """Integrator and witness accuracy of the Diagram path: apex within 0.01 mm and each
@@ -209,3 +210,20 @@ def load_countermovement_model(
     if not isinstance(name_or_path, ModelParameters):
         name_or_path = load_parameters(name_or_path)
     return Model(name_or_path.with_heel_contact(True), manipulations)
+
+
+def manipulated_model(applied: AppliedManipulations, check_equilibrium: bool = False) -> Model:
+    """The Model of an :func:`~drake_jump.model.manipulations.apply_manipulations`
+    result, recording its manipulations.
+
+    With ``check_equilibrium`` the static equilibrium of the start posture is solved
+    (and cached in the Model); EquilibriumError if there is none.
+    """
+    model = Model(applied.parameters, manipulations=applied.manipulations)
+    if check_equilibrium:
+        try:
+            model.equilibrium(applied.settings.posture_name)
+        except EquilibriumError as err:
+            label = ", ".join(applied.manipulations) or "no manipulation"
+            raise EquilibriumError(f"[{label}] {err}") from None
+    return model

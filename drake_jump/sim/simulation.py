@@ -136,7 +136,6 @@ class SimulationResult:
         return out
 
 
-
 def as_control(control: Any, ramp_rate: float = math.inf) -> Control:
     """A Control, or six switch times (with ``ramp_rate``) as a SwitchTimeControl."""
     if isinstance(control, Control):
@@ -352,4 +351,3 @@ def collect(
     )
     result.summary = summarize(result)
     return result
-

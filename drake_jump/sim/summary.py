@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -114,4 +113,3 @@ def _heel_summary(r: SimulationResult) -> dict[str, Any]:
             float(r.time[last + 1]) if last is not None and last + 1 < r.time.size else None
         ),
     }
-

@@ -7,7 +7,6 @@ derivatives and outputs from that one evaluation.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -457,11 +456,10 @@ class GroundReaction(LeafSystem):
 
 __all__ = [
     "MUSCLE_NAMES",
-    "CountermovementStimulation",
     "GroundReaction",
     "HeelContact",
     "HeelEvaluation",
     "MuscleStateView",
     "MuscleTendonSystem",
-    "SwitchTimeStimulation",
+    "StimulationController",
 ]

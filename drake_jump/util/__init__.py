@@ -1,1 +1,1 @@
-"""Helpers every layer uses: errors, the package version, file writing (atomic writes, JSON conversion, folder swaps), tables and input checks."""
+"""Helpers of every layer: errors, version, checks, file writing, tables, provenance."""
