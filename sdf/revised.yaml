@@ -1,4 +1,4 @@
-# drake_jump parameter set 'revised' (MODEL.md section 2). SI units.
+# drake_jump parameter set 'revised' (docs/model.md section 2). SI units.
 # Muscle order everywhere: SOL, GAS, VAS, RF, GLU, HAM.
 name: revised
 description: >
@@ -14,7 +14,7 @@ postures:
   # Our choice, for countermovement jumps; it needs the heel contact to be in balance.
   standing: [2.7035, 1.4312, 1.6057, 1.5010]
 heel_contact:
-  # Optional unilateral heel-floor contact; off in the reference model (MODEL.md 1).
+  # Optional unilateral heel-floor contact; off in the reference model (docs/model.md 1).
   # Heel location and contact law: see drake_jump.model.params.HeelContactParameters.
   enabled: false
   foot_flat_angle: 2.7035       # rad, phi1 with the foot flat: pi - asin(0.070 / 0.165)

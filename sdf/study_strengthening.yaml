@@ -1,4 +1,4 @@
-# drake_jump study: the seed's thought experiment (Bobbert 2009; MODEL.md section 4).
+# drake_jump study: the seed's thought experiment (Bobbert 2009; docs/model.md section 4).
 # Run it with `drake-jump study strengthening`. Format: drake_jump/study.py.
 name: strengthening
 description: >

@@ -12,7 +12,7 @@ from drake_jump.sim.simulation import set_initial_context
 def test_equilibrium_state_is_static(model):
     """At the equilibrium initial state all muscle-state derivatives vanish and the
     joint accelerations are ~0. Tolerance 0.03 rad/s^2: the residue of the posture's
-    four-decimal angles (the CM is 1e-5 m off the toe; MODEL.md gives 0.02 rad/s^2)."""
+    four-decimal angles (the CM is 1e-5 m off the toe; docs/model.md gives 0.02 rad/s^2)."""
     init = model.equilibrium("squat")
     jumper, context = model.jumper, model.context.Clone()
     set_initial_context(jumper, context, init, SwitchTimeControl.create([0.1] * 6))
@@ -74,5 +74,5 @@ def test_takeoff_is_where_vertical_force_crosses_zero(run_a):
     grf_z = run_a.ground_reaction_force[:, 1]
     assert grf_z[:-1].min() > 0.0
     assert abs(grf_z[-1]) < 1.0  # N, of a peak of ~2200 N: located by the witness
-    # the horizontal toe force at take-off is not zero (about +100 N, MODEL.md 1)
+    # the horizontal toe force at take-off is not zero (about +100 N, docs/model.md 1)
     assert 50.0 < run_a.ground_reaction_force[-1, 0] < 150.0

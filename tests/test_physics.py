@@ -1,4 +1,4 @@
-"""Unit physics: the pure functions of drake_jump.model.physics against MODEL.md section 2."""
+"""Unit physics: the pure functions of drake_jump.model.physics against docs/model.md section 2."""
 
 from __future__ import annotations
 
@@ -77,7 +77,7 @@ def test_force_velocity_inverse_round_trips(q, l_rel):
 
 
 def test_vfact_branch_scales_maximal_shortening_velocity():
-    # Below q = 0.3 the maximal velocity falls in proportion to q / 0.3 (MODEL.md 2.3).
+    # Below q = 0.3 the maximal velocity falls in proportion to q / 0.3 (docs/model.md 2.3).
     v_max_full = -v_of(0.0, 0.3, 1.0)
     assert v_max_full == pytest.approx(CE["b_rel"] / CE["a_rel"])  # b / a at l_opt
     for q in (0.05, 0.15, 0.25):
@@ -159,7 +159,7 @@ def test_hatze_dynamics_reach_analytic_steady_state():
 
 
 def test_mtc_lengths_at_squat_posture():
-    """l_OI at the squat posture against MODEL.md 2.1 (given to 4 decimals)."""
+    """l_OI at the squat posture against docs/model.md 2.1 (given to 4 decimals)."""
     p = load_parameters("revised")
     table, _ = physics.pack(p)
     angles = geometry_angles(posture_to_positions(p.posture("squat")))

@@ -112,7 +112,7 @@ def test_ramp_is_slower_than_bang_bang(model, run_a_switch_times):
 def test_original_set_runs(published_runs):
     model = drake_jump.load_model("original")
     result = drake_jump.simulate(model, [0.12, 0.12, 0.1, 0.1, 0.09, 0.08], posture="original")
-    # the original model's start CM height (MODEL.md section 1) and a real jump
+    # the original model's start CM height (docs/model.md section 1) and a real jump
     assert result.summary["initial_cm_height_m"] == pytest.approx(0.7751, abs=1e-4)
     assert result.summary["rise_m"] > 0.3
 

@@ -1,4 +1,4 @@
-"""Initial muscle states: static equilibrium in a posture (MODEL.md section 3), or explicit.
+"""Initial muscle states: static equilibrium in a posture (docs/model.md section 3), or explicit.
 
 At rest (v = 0) in a posture, gamma0 = c STIM0 keeps calcium constant, each CE is
 isometric (F_SE = q F_isom F_max + F_PE, so dl_CE/dt = 0) and the MTC moments balance
@@ -136,7 +136,7 @@ def solve_equilibrium(
     generalized_gravity: np.ndarray,
     posture_name: str = "posture",
 ) -> InitialState:
-    """Static equilibrium of MODEL.md section 3 at ``posture_phi``.
+    """Static equilibrium of docs/model.md section 3 at ``posture_phi``.
 
     ``generalized_gravity`` (4,) is the plant's gravity generalized force at the posture
     (toe, ankle, knee, hip); the MTC moments must cancel its last three entries.

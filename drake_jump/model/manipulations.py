@@ -9,7 +9,7 @@ and STIM ramp rate) and the normalised strings, which go into the Model's
 
 =====================================  ==============================================
 ``strengthen:MUSCLES:FACTOR``          F_max of the named MTCs times FACTOR (> 0). SE
-                                       and PE stiffness follow F_max (MODEL.md 2.2:
+                                       and PE stiffness follow F_max (docs/model.md 2.2:
                                        both are defined relative to F_max).
 ``tendon-compliance:MUSCLES:FACTOR``   SE strain at F_max times FACTOR (> 0), so k_SE
                                        is divided by FACTOR^2.
@@ -20,7 +20,7 @@ and STIM ramp rate) and the normalised strings, which go into the Model's
                                        ankle only; its l_OI at the start is unchanged.
 ``posture:NAME``                       start from a named posture of the set.
 ``posture:P1,P2,P3,P4``                start from explicit absolute segment angles
-                                       phi1..phi4 (rad, MODEL.md section 1).
+                                       phi1..phi4 (rad, docs/model.md section 1).
 ``posture:depth=D``                    start from the squat-depth posture D (> 0) of
                                        :func:`squat_depth_posture`: the default
                                        posture's joint flexion times D, balanced on
@@ -701,7 +701,7 @@ def segment_mass_properties(parameters: ModelParameters) -> dict[str, tuple[floa
 def one_leg(parameters: ModelParameters) -> ModelParameters:
     """A copy in which one leg pushes off and the other is carried by the HAT.
 
-    The model lumps both legs (MODEL.md section 1), so: every MTC's F_max is halved (its
+    The model lumps both legs (docs/model.md section 1), so: every MTC's F_max is halved (its
     SE and PE stiffness follow); foot, shank and thigh keep half their mass and half
     their inertia about their CM (same lengths and CM positions); the HAT carries the
     other leg, i.e. its mass grows by half the leg mass, so the total mass is unchanged.

@@ -1,7 +1,7 @@
 """Model parameters: typed, validated dataclasses loaded strictly from YAML.
 
 The schema is that of ``sdf/revised.yaml``; every field below names its unit, its
-domain and the symbol of MODEL.md / van Soest & Bobbert (1993). A parameter set is
+domain and the symbol of docs/model.md / van Soest & Bobbert (1993). A parameter set is
 chosen by name (``revised``, the default, or ``original``) or by the path of a user's
 own YAML file in the same schema. Unknown or missing keys, values of the wrong type,
 non-finite or non-physical values raise :class:`~drake_jump.util.errors.ParameterError`
@@ -68,7 +68,7 @@ def _vector(value: Any, n: int, where: str) -> tuple[float, ...]:
 
 @dataclass(frozen=True)
 class MuscleParameters:
-    """One muscle-tendon complex (MODEL.md section 2)."""
+    """One muscle-tendon complex (docs/model.md section 2)."""
 
     name: str
     """MTC name, one of :data:`MUSCLE_NAMES`."""
@@ -104,7 +104,7 @@ class MuscleParameters:
 
 @dataclass(frozen=True)
 class ContractileParameters:
-    """CE constants common to all MTCs (van Soest & Bobbert 1993; MODEL.md 2.2-2.3)."""
+    """CE constants common to all MTCs (van Soest & Bobbert 1993; docs/model.md 2.2-2.3)."""
 
     hill_a_rel: float = 0.41
     """a_rel, dimensionless, > 0: Hill's a / F_max."""
@@ -134,7 +134,7 @@ class ContractileParameters:
 
 @dataclass(frozen=True)
 class ActivationParameters:
-    """Hatze (1977) excitation dynamics (MODEL.md 2.4)."""
+    """Hatze (1977) excitation dynamics (docs/model.md 2.4)."""
 
     rate_constant: float = 11.25
     """m, 1/s, > 0: d gamma/dt = m (c STIM - gamma)."""
@@ -169,7 +169,7 @@ class SegmentOverride:
 
 @dataclass(frozen=True)
 class HeelContactParameters:
-    """Optional unilateral contact between the heel and the floor (MODEL.md section 1,
+    """Optional unilateral contact between the heel and the floor (docs/model.md section 1,
     "Heel contact"); off in the reference model, which stands on its toe hinge alone.
 
     The heel is a point of the foot. Where it lies is given the way one measures it on a
@@ -245,7 +245,7 @@ class ModelParameters:
     contractile: ContractileParameters
     activation: ActivationParameters
     postures: dict[str, tuple[float, float, float, float]]
-    """Named postures: absolute segment angles phi1..phi4, rad (MODEL.md section 1)."""
+    """Named postures: absolute segment angles phi1..phi4, rad (docs/model.md section 1)."""
     default_posture: str = "squat"
     description: str = ""
     segments: dict[str, SegmentOverride] = field(default_factory=dict)

@@ -1,7 +1,7 @@
 """Muscle-tendon physics as pure, compiled functions (no hidden state).
 
 Hill-type MTC of van Soest & Bobbert (1993) with Hatze (1977) excitation dynamics, as
-specified in MODEL.md section 2. Every function is a numba ``njit`` function of scalars
+specified in docs/model.md section 2. Every function is a numba ``njit`` function of scalars
 so that the same source serves the Drake LeafSystem, the compiled fast path and the
 analysis; ``np.vectorize`` wrappers (suffix ``_v``) accept arrays.
 
@@ -65,7 +65,7 @@ N_JOINTS = len(JOINT_NAMES)
 
 
 def pe_stiffness(fmax: float, lce_opt: float, width: float, r_pe: float) -> float:
-    """k_PE, N/m^2: the PE carries F_max/2 at l_rel = 1 + width (MODEL.md 2.2)."""
+    """k_PE, N/m^2: the PE carries F_max/2 at l_rel = 1 + width (docs/model.md 2.2)."""
     return 0.5 * fmax / (((1.0 + width) - r_pe) * lce_opt) ** 2
 
 
@@ -119,7 +119,7 @@ def force_length(l_rel: float, width: float, f_min: float = 1e-5) -> float:
 
 @jit
 def _fv_coefficients(q, l_rel, width, a_rel, b_rel, slopfac, fasympt, f_min, q_full):
-    """F_isom, a*, b*, vfact and the eccentric hyperbola's p1, p2, p3 (MODEL.md 2.3)."""
+    """F_isom, a*, b*, vfact and the eccentric hyperbola's p1, p2, p3 (docs/model.md 2.3)."""
     f_isom = force_length(l_rel, width, f_min)
     a_star = a_rel if l_rel <= 1.0 else a_rel * f_isom
     vfact = min(1.0, q / q_full)

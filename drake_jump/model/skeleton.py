@@ -3,7 +3,7 @@
 The SDF (``sdf/jumper_*.sdf``) chains foot, shank, thigh and HAT from the ground up,
 with the hinges toe (foot to world), ankle, knee and hip, all turning about -y so that
 positive coordinates turn counter-clockwise in the x-z plane. Hence the *only* mapping
-between Drake's coordinates q and the angles of MODEL.md section 1 is
+between Drake's coordinates q and the angles of docs/model.md section 1 is
 
     q = [phi1, phi2 - phi1, phi3 - phi2, phi4 - phi3]
 
@@ -30,7 +30,7 @@ from drake_jump.model.resources import make_parser, resolve_uri
 from drake_jump.util.errors import ParameterError
 
 GRAVITY = 9.81
-"""m/s^2, along -z (Drake's default, MODEL.md section 1)."""
+"""m/s^2, along -z (Drake's default, docs/model.md section 1)."""
 
 JOINTS: tuple[str, ...] = ("toe", "ankle", "knee", "hip")
 """Plant joints, in the order of q and v."""
@@ -50,7 +50,7 @@ def positions_to_posture(q) -> np.ndarray:
 
 
 def geometry_angles(q) -> np.ndarray:
-    """Geometry angles (ankle, knee, hip) of MODEL.md from q (..., 4): q[..., 1:]."""
+    """Geometry angles (ankle, knee, hip) of docs/model.md from q (..., 4): q[..., 1:]."""
     return np.asarray(q, dtype=float)[..., 1:4]
 
 
@@ -93,7 +93,7 @@ def add_skeleton(builder: DiagramBuilder, params: ModelParameters) -> Skeleton:
         joint = plant.GetJointByName(name)
         x_pj: RigidTransform = joint.frame_on_parent().GetFixedPoseInBodyFrame()
         lengths.append(float(np.linalg.norm(x_pj.translation())))
-    lengths.append(0.5)  # the HAT has no joint above it; its drawn length (MODEL.md 1)
+    lengths.append(0.5)  # the HAT has no joint above it; its drawn length (docs/model.md 1)
     return Skeleton(plant, scene_graph, SEGMENTS, np.array(lengths))
 
 

@@ -287,7 +287,7 @@ class HeelEvaluation:
 
 
 class HeelContact(LeafSystem):
-    """Unilateral compliant contact of the heel with the floor (optional; MODEL.md 1).
+    """Unilateral compliant contact of the heel with the floor (optional; docs/model.md 1).
 
     .. pydrake_system::
 
@@ -390,7 +390,7 @@ class GroundReaction(LeafSystem):
     input) is subtracted. ``ground_reaction_force`` (2: horizontal x, vertical z; N) is
     the force on the toe, applied at the toe. A witness function ends the simulation
     where the *total* vertical force (toe + heel) goes from positive to non-positive
-    (take-off, MODEL.md section 1): the heel can only push, so then the toe is unloaded
+    (take-off, docs/model.md section 1): the heel can only push, so then the toe is unloaded
     and the heel is off the floor as well. Without heel contact this is the vertical
     toe force.
     """
