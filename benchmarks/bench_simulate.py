@@ -18,7 +18,8 @@ import time
 import numpy as np
 
 import drake_jump
-from drake_jump.fast.compiled import CompiledEvaluator
+from drake_jump.control.switch_time import SwitchTimeControl
+from drake_jump.fast.evaluator import CompiledEvaluator
 from drake_jump.sim.evaluator import DiagramEvaluator
 
 RUN_A = np.array([0.111, 0.109, 0.098, 0.101, 0.096, 0.088])
@@ -38,7 +39,9 @@ def main() -> None:
     parser.add_argument("--jumps", type=int, default=20)
     args = parser.parse_args()
     rng = np.random.default_rng(0)
-    cases = [RUN_A + rng.uniform(-0.01, 0.01, 6) for _ in range(args.jumps)]
+    cases = [
+        SwitchTimeControl.create(RUN_A + rng.uniform(-0.01, 0.01, 6)) for _ in range(args.jumps)
+    ]
     model = drake_jump.load_model("revised")
     init = model.equilibrium()
     print(f"{args.jumps} jumps per engine; revised set, squat equilibrium, bang-bang")
@@ -54,7 +57,7 @@ def main() -> None:
 
         def run(ts, ev=ev):
             out = ev(ts, init)
-            run.evals.append(ev.simulator.get_integrator().get_num_derivative_evaluations())
+            run.evals.append(ev.derivative_evaluations)
             return out.apex_height_m
 
         run.evals = []
@@ -70,7 +73,8 @@ def main() -> None:
 
     def with_logs(ts):
         r = drake_jump.simulate(model, ts)
-        with_logs.evals.append(model._simulator.get_integrator().get_num_derivative_evaluations())
+        simulator = model.jumper_for(SwitchTimeControl)[2]
+        with_logs.evals.append(simulator.get_integrator().get_num_derivative_evaluations())
         return r.summary["apex_height_m"]
 
     with_logs.evals = []

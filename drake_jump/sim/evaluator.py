@@ -53,6 +53,8 @@ class DiagramEvaluator:
         self.track_lowest_cm = track_lowest_cm
         self._built: dict[StimulationKernel, tuple] = {}
         self._lowest = math.inf
+        self.derivative_evaluations = 0
+        """Right-hand-side evaluations of the last jump."""
 
     def _for(self, kernel: StimulationKernel):
         if kernel not in self._built:
@@ -78,6 +80,7 @@ class DiagramEvaluator:
         max_time = control.max_time_s if self.max_time is None else self.max_time
         self._lowest = math.inf
         took_off = advance(jumper, context, simulator, initial_state, control, max_time)
+        self.derivative_evaluations = simulator.get_integrator().get_num_derivative_evaluations()
         plant = jumper.plant
         pc = plant.GetMyContextFromRoot(context)
         z = float(plant.CalcCenterOfMassPositionInWorld(pc)[2])
