@@ -188,6 +188,11 @@ class DecisionVariables(ABC):
         """The control a candidate ``x`` is simulated with."""
 
     @abstractmethod
+    def simulated_switch_times(self, x: Sequence[float]) -> np.ndarray:
+        """The times (s) of the control a candidate ``x`` is simulated with, in the
+        family's own layout (six switch times; twelve off then on times; ...)."""
+
+    @abstractmethod
     def decision_vector(self, control: Control) -> np.ndarray:
         """The decision vector of a control of this family (inverse of :meth:`control`,
         up to the shift of a free start)."""

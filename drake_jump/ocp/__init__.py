@@ -1,1 +1,2 @@
-"""Optimal control: decision variables, the problem, optimiser back ends, checkpoints and parallel evaluation."""
+"""Optimal control: the problem over a family's decision variables, the evaluator engines,
+parallel evaluation, the optimiser back ends, checkpoints and result records."""

@@ -1,12 +1,14 @@
-"""Evaluating a population of switch-time candidates in parallel: in-process, on a
-process pool on one machine, or on a Dask cluster.
+"""Evaluating a population of candidates in parallel: in-process, on a process pool on
+one machine, or on a Dask cluster.
 
-pydrake Diagrams, contexts and simulators do not pickle (PERFORMANCE.md), so only
-plain data crosses a process boundary: an :class:`EvaluationSpec` (the parameter set
-as the plain mapping of :meth:`ModelParameters.to_dict`, the initial state, the ramp
-rate, the engine name) and lists of switch times. Each worker process rebuilds the
-model and its evaluator from the spec once, in the module-level cache of this
-(importable) module, and keeps it for every later chunk.
+pydrake Diagrams, contexts and simulators do not pickle (docs/speed.md), so only plain
+data crosses a process boundary: an :class:`EvaluationSpec` (the parameter set as the
+plain mapping of :meth:`ModelParameters.to_dict`, the initial state, the engine and its
+options, the decision variables, a frozen dataclass of numbers) and lists of decision
+vectors. Each worker process rebuilds the model and its evaluator from the spec once,
+in the module-level cache of this (importable) module, and keeps it for every later
+chunk; it turns each decision vector into its control itself
+(:meth:`~drake_jump.control.base.DecisionVariables.control`), whatever the family.
 
 One task carries a *chunk* of the population (about popsize / workers candidates),
 not one candidate: a task costs milliseconds of overhead, comparable to a compiled
@@ -15,9 +17,9 @@ jump. Every back end is driven through :meth:`concurrent.futures.Executor.map`: 
 ``distributed.Client.get_executor()`` (also a ``concurrent.futures.Executor``) on a
 Dask cluster, so the optimiser's loop is the same for both.
 
->>> spec = EvaluationSpec.create(model, model.equilibrium(), math.inf, "compiled")
+>>> spec = problem.spec()
 >>> with PopulationEvaluator(spec, workers=2) as evaluate:
-...     outcomes = evaluate(population)          # (n, 6) switch times, s
+...     outcomes = evaluate(population)          # (n, number of variables)
 """
 
 from __future__ import annotations
@@ -35,18 +37,22 @@ from typing import Any
 
 import numpy as np
 
+from drake_jump.control.base import DecisionVariables
 from drake_jump.model.equilibrium import InitialState
-from drake_jump.model.params import MUSCLE_NAMES, parameters_from_dict
-from drake_jump.sim.evaluator import JumpOutcome, make_evaluator
-from drake_jump.sim.simulation import Model
+from drake_jump.model.params import parameters_from_dict
+from drake_jump.ocp.engines import make_evaluator
+from drake_jump.sim.evaluator import JumpOutcome
+from drake_jump.sim.model import Model
 from drake_jump.util.errors import DrakeJumpError, InputError
 
 DEFAULT_CONNECT_TIMEOUT_S = 5.0
 """s: how long to wait for a Dask scheduler (and for its first worker) before giving up."""
 
-
 STATE_KEYS = ("posture_phi", "stim0", "lce_rel0", "gamma0")
 """The fields of an :class:`InitialState` that define a start."""
+
+FAILED = JumpOutcome(math.nan, math.inf, False, math.inf)
+"""The outcome of a candidate whose simulation failed (the objective decides its worth)."""
 
 
 class SchedulerError(InputError):
@@ -65,35 +71,41 @@ class EvaluationSpec:
     """Names of the manipulations already applied to ``parameters`` (provenance only)."""
     initial_state: dict[str, Any]
     """:meth:`InitialState.to_dict` of the start."""
-    ramp_rate: float
-    """STIM rise rate after a switch, 1/s (``inf``: instant)."""
     engine: str
-    """Evaluator engine of :func:`drake_jump.sim.evaluator.make_evaluator`."""
-    kind: str = "switch_time"
-    """What a candidate is: ``switch_time`` (six switch times, SOL..HAM) or
-    ``countermovement`` (twelve times: six switch-offs, then six switch-ons, evaluated
-    by :func:`drake_jump.control.countermovement.make_countermovement_evaluator` with
-    ``options``)."""
-    options: dict[str, Any] = field(default_factory=dict)
-    """Keyword options of the countermovement evaluator (rates, minimum STIM)."""
-
-    @property
-    def control_size(self) -> int:
-        """Numbers per candidate: 6 (switch times) or 12 (countermovement times)."""
-        return 2 * len(MUSCLE_NAMES) if self.kind == "countermovement" else len(MUSCLE_NAMES)
+    """Evaluator engine (:data:`drake_jump.ocp.engines.ENGINES`)."""
+    variables: DecisionVariables
+    """The decision variables: a worker maps each candidate to its control with them."""
+    minimum_cm_height_m: float | None = None
+    """m: the problem's limit of the CM height (the outcomes then carry the lowest CM
+    height on every engine); None: no limit."""
+    engine_options: dict[str, Any] = field(default_factory=dict)
+    """Keyword options of the engine's evaluator (tolerances, ``max_time``)."""
 
     @classmethod
     def create(
-        cls, model: Model, initial_state: InitialState, ramp_rate: float, engine: str
+        cls,
+        model: Model,
+        initial_state: InitialState,
+        variables: DecisionVariables,
+        engine: str,
+        minimum_cm_height_m: float | None = None,
+        engine_options: dict[str, Any] | None = None,
     ) -> EvaluationSpec:
         return cls(
             parameters=model.parameters.to_dict(),
             parameter_source=model.parameters.source,
             manipulations=tuple(model.manipulations),
             initial_state=initial_state.to_dict(),
-            ramp_rate=float(ramp_rate),
             engine=engine,
+            variables=variables,
+            minimum_cm_height_m=minimum_cm_height_m,
+            engine_options=dict(engine_options or {}),
         )
+
+    @property
+    def size(self) -> int:
+        """Numbers per candidate (the number of decision variables)."""
+        return len(self.variables.variables)
 
     @property
     def key(self) -> str:
@@ -103,11 +115,12 @@ class EvaluationSpec:
             self.parameter_source,
             list(self.manipulations),
             self.initial_state,
-            repr(self.ramp_rate),
             self.engine,
+            self.engine_options,
+            f"{type(self.variables).__module__}.{type(self.variables).__qualname__}",
+            self.variables.to_dict(),
+            repr(self.minimum_cm_height_m),
         ]
-        if self.kind != "switch_time":
-            fields += [self.kind, self.options]
         text = json.dumps(fields, sort_keys=True, default=repr)
         return hashlib.sha256(text.encode()).hexdigest()
 
@@ -129,37 +142,42 @@ def _evaluator_for(spec: EvaluationSpec) -> tuple[Any, InitialState]:
         params = parameters_from_dict(spec.parameters, source=spec.parameter_source)
         model = Model(params, spec.manipulations)
         init = InitialState.from_mapping({k: spec.initial_state[k] for k in STATE_KEYS})
-        if spec.kind == "countermovement":
-            from drake_jump.control.countermovement import make_countermovement_evaluator
-
-            evaluator = make_countermovement_evaluator(model, spec.engine, **spec.options)
-        else:
-            evaluator = make_evaluator(model, spec.engine)
+        evaluator = make_evaluator(
+            model,
+            spec.engine,
+            track_lowest_cm=spec.minimum_cm_height_m is not None,
+            **spec.engine_options,
+        )
         evaluators[key] = (evaluator, init)
     return evaluators[key]
 
 
 def evaluate_chunk(
-    spec: EvaluationSpec, switch_times: Sequence[Sequence[float]]
-) -> list[tuple[float, float, bool]]:
-    """Jump outcomes (apex height m, take-off time s, took off) of a chunk of candidates.
+    spec: EvaluationSpec, candidates: Sequence[Sequence[float]]
+) -> list[tuple[float, float, bool, float]]:
+    """Jump outcomes (apex height m, take-off time s, took off, lowest CM height m) of a
+    chunk of candidates, each a decision vector of ``spec.variables``.
 
-    ``switch_times`` is a list of six-element lists (SOL..HAM, s), or of twelve for a
-    countermovement spec (off times, then on times). A candidate whose
-    simulation fails (a DrakeJumpError, or a RuntimeError from Drake) comes back as
-    ``(nan, inf, False)``; the caller decides what it is worth.
+    A candidate whose simulation fails (a DrakeJumpError, or a RuntimeError from Drake)
+    comes back as :data:`FAILED`; the caller decides what it is worth.
     """
     evaluator, init = _evaluator_for(spec)
+    variables = spec.variables
     out = []
-    for ts in switch_times:
+    for x in candidates:
         try:
-            if spec.kind == "countermovement":
-                o = evaluator(np.asarray(ts, float), init)
-            else:
-                o = evaluator(np.asarray(ts, float), init, spec.ramp_rate)
-            out.append((float(o.apex_height_m), float(o.takeoff_time_s), bool(o.took_off)))
+            o = evaluator(variables.control(np.asarray(x, float)), init)
+            out.append(
+                (
+                    float(o.apex_height_m),
+                    float(o.takeoff_time_s),
+                    bool(o.took_off),
+                    float(o.lowest_cm_height_m),
+                )
+            )
         except (DrakeJumpError, RuntimeError):
-            out.append((math.nan, math.inf, False))
+            f = FAILED
+            out.append((f.apex_height_m, f.takeoff_time_s, f.took_off, f.lowest_cm_height_m))
     return out
 
 
@@ -201,7 +219,7 @@ def _dask_threads(client, timeout_s: float) -> int:
 
 
 class PopulationEvaluator:
-    """Evaluates populations of switch times, in chunks, on one of three back ends.
+    """Evaluates populations of decision vectors, in chunks, on one of three back ends.
 
     - ``workers=1`` and no scheduler/executor: in this process;
     - ``workers=N``: a ProcessPoolExecutor of N spawned processes, each building its
@@ -259,14 +277,14 @@ class PopulationEvaluator:
             self.n_chunks = 1
         self.workers = self.n_chunks
 
-    def __call__(self, switch_times: np.ndarray) -> list[JumpOutcome]:
-        """Outcomes of a population, (n, 6) switch times (s), in the population's order
-        ((n, 12) times for a countermovement spec)."""
-        population = np.atleast_2d(np.asarray(switch_times, float))
-        size = self.spec.control_size
-        if population.shape[1] != size:
+    def __call__(self, candidates: np.ndarray) -> list[JumpOutcome]:
+        """Outcomes of a population, (n, number of variables) decision vectors (a single
+        vector is a population of one), in the population's order."""
+        population = np.atleast_2d(np.asarray(candidates, float))
+        size = self.spec.size
+        if population.ndim != 2 or population.shape[1] != size:
             raise InputError(
-                f"population: expected (n, {size}) switch times, got {population.shape}"
+                f"population: expected (n, {size}) decision vectors, got {population.shape}"
             )
         rows = population.tolist()
         if self.executor is None or len(rows) == 0:
@@ -280,7 +298,7 @@ class PopulationEvaluator:
                 for part in self.executor.map(evaluate_chunk, [self.spec] * n, chunks)
                 for o in part
             ]
-        return [JumpOutcome(a, t, k) for a, t, k in raw]
+        return [JumpOutcome(*o) for o in raw]
 
     def close(self, cancel: bool = False) -> None:
         """Shut down what this object started (a process pool, a Dask client)."""

@@ -1,0 +1,692 @@
+"""The optimiser: the decision vector of maximal objective, for a problem of any family.
+
+:func:`optimize` reads a problem only through :class:`~drake_jump.ocp.problem.OptimalControlProblem`
+(its variables' initial values, scales and bounds, its evaluation spec, its objective);
+it never asks which stimulation family it runs. Back ends:
+
+- ``cmaes`` (default): CMA-ES through pycma, an ask/tell loop whose population is
+  evaluated in parallel (:mod:`drake_jump.ocp.parallel`), seeded, stopping when the
+  objectives of recent generations agree within ``tolfun_m``, when the best has stalled,
+  or when the budget is spent;
+- ``nlopt``: Drake's MathematicalProgram solved by NloptSolver with a derivative-free
+  algorithm (BOBYQA by default), serial;
+- ``cmaes+nlopt``: CMA-ES, then NLopt polishing its result within a box of a few of
+  CMA-ES's final standard deviations.
+
+Long runs write a checkpoint atomically after every generation (every
+``evaluations_per_checkpoint`` evaluations for NLopt, :mod:`drake_jump.ocp.checkpoint`);
+:func:`optimize` with ``resume=True`` continues from it and reaches the same result as an
+uninterrupted run (CMA-ES's state and its own random generator are pickled; NLopt, being
+deterministic, is replayed from its recorded evaluations). Ctrl-C stops cleanly with the
+best result.
+
+>>> problem = OptimalControlProblem.create(load_model("revised"))
+>>> result = optimize(problem, OptimizerSettings(seed=1), workers=2)
+>>> result.control, result.apex_height_m
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import cma
+import numpy as np
+from pydrake.autodiffutils import AutoDiffXd, ExtractValue
+from pydrake.solvers import MathematicalProgram, NloptSolver, SolverOptions
+from tqdm import tqdm
+
+from drake_jump.control.base import Control
+from drake_jump.ocp.checkpoint import (
+    Checkpoint,
+    CheckpointError,
+    NloptPhase,
+    Randn,
+    RunState,
+    check_destination,
+    check_matches,
+    fingerprint,
+    read_checkpoint,
+    stored_initial_state,
+    write_checkpoint,
+)
+from drake_jump.ocp.parallel import DEFAULT_CONNECT_TIMEOUT_S, PopulationEvaluator
+from drake_jump.ocp.problem import OptimalControlProblem
+from drake_jump.sim.evaluator import JumpOutcome
+from drake_jump.util.checks import MUSCLES, number
+from drake_jump.util.errors import InputError
+from drake_jump.util.files import to_jsonable
+
+METHODS = ("cmaes", "nlopt", "cmaes+nlopt")
+"""Optimiser back ends (module docstring)."""
+DEFAULT_MAX_EVALUATIONS = 5000
+"""Default budget of jumps per optimisation (the default CMA-ES run converges in 2100-3000)."""
+DERIVATIVE_FREE_PREFIXES = ("LN_", "GN_")
+"""NLopt algorithm families that use no gradient (local and global)."""
+FAILED_APEX_M = 0.0
+"""m: the objective given to a candidate whose simulation failed (worse than any jump)."""
+
+NLOPT_STATUS = {
+    1: "success",
+    2: "stopval reached",
+    3: "ftol reached",
+    4: "xtol reached",
+    5: "max_eval reached",
+    6: "max_time reached",
+    -1: "failure",
+    -2: "invalid arguments",
+    -3: "out of memory",
+    -4: "roundoff limited",
+    -5: "forced stop",
+}
+"""NLopt's result codes (nlopt.h)."""
+NLOPT_CONVERGED = ("success", "stopval reached", "ftol reached", "xtol reached")
+NLOPT_BUDGET = ("max_eval reached", "max_time reached")
+
+__all__ = [
+    "CheckpointError",
+    "CmaesSettings",
+    "NloptSettings",
+    "OptimizationResult",
+    "OptimizerSettings",
+    "optimize",
+]
+
+
+# ----------------------------------------------------------------------------- settings
+
+
+@dataclass(frozen=True)
+class CmaesSettings:
+    """CMA-ES (pycma) settings."""
+
+    popsize: int = 24
+    """Candidates per generation (several times the number of workers). The default
+    squat problem has two optima 0.11 mm apart; with 24 every one of 24 seeds found the
+    higher one, with 12 or 16 about three seeds in four (benchmarks/bench_optimize.py)."""
+    sigma0: float = 1.0
+    """Initial step size in units of each variable's ``scale``."""
+    tolfun_m: float = 1e-6
+    """m: stop when the objectives of recent generations and of all of the current one
+    agree within this (pycma's ``tolfun``)."""
+    stall_tol_m: float = 1e-6
+    """m: stop when the best objective so far has improved by less than this over the
+    last ``stall_generations`` generations: the compiled jump's apex is smooth only to
+    about 1e-6 m, so ``tolfun`` alone may wait for a population tighter than that noise."""
+    stall_generations: int | None = None
+    """Generations of the stall test; None: pycma's history length, 10 + ceil(30 n / popsize)."""
+    stall_median_gap_m: float = 1e-5
+    """m: the stall test also needs the current generation's median objective within
+    this of the best, i.e. a population gathered at the optimum (not one still exploring
+    after a lucky early candidate)."""
+
+    def stall_window(self, n_variables: int) -> int:
+        """Generations over which :attr:`stall_tol_m` is tested."""
+        if self.stall_generations is not None:
+            return self.stall_generations
+        return 10 + math.ceil(30 * n_variables / self.popsize)
+
+    def stalled(self, history: list[dict[str, Any]], n_variables: int) -> bool:
+        """True when, over the CMA-ES entries of ``history``, the best objective has
+        gained less than :attr:`stall_tol_m` over the window and the latest generation's
+        median is within :attr:`stall_median_gap_m` of it."""
+        window = self.stall_window(n_variables)
+        entries = [h for h in history if h["phase"] == "cmaes"]
+        if len(entries) <= window:
+            return False
+        best = entries[-1]["best_apex_m"]
+        gathered = best - entries[-1]["generation_median_apex_m"] <= self.stall_median_gap_m
+        return gathered and best - entries[-1 - window]["best_apex_m"] < self.stall_tol_m
+
+
+@dataclass(frozen=True)
+class NloptSettings:
+    """Drake NloptSolver settings (derivative-free algorithms only)."""
+
+    algorithm: str = "LN_BOBYQA"
+    """An NLopt algorithm name without derivatives (LN_* or GN_*)."""
+    xtol_abs_s: float = 1e-6
+    """s: stop when a step changes every variable by less than this."""
+    ftol_abs_m: float = 1e-9
+    """m: stop when a step changes the objective by less than this."""
+    polish_radius: float = 3.0
+    """Half-width of the polishing box around the CMA-ES result, in CMA-ES's final
+    standard deviations per variable (at least ``10 * xtol_abs_s``)."""
+    evaluations_per_checkpoint: int = 12
+    """NLopt evaluates serially: write a checkpoint and a history entry this often."""
+
+
+@dataclass(frozen=True)
+class OptimizerSettings:
+    """Which back end, its settings, the seed and the budget."""
+
+    method: str = "cmaes"
+    """One of :data:`METHODS`."""
+    seed: int = 0
+    """Seed of CMA-ES's random generator (NLopt's local algorithms are deterministic)."""
+    max_evaluations: int = DEFAULT_MAX_EVALUATIONS
+    """Budget of jumps (>= 1; a CMA-ES run needs at least one generation)."""
+    cmaes: CmaesSettings = field(default_factory=CmaesSettings)
+    nlopt: NloptSettings = field(default_factory=NloptSettings)
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise InputError(f"unknown optimizer {self.method!r}: use one of {', '.join(METHODS)}")
+        _whole(self.seed, "seed", 0)
+        if self.seed >= 2**32:
+            raise InputError(f"seed: must be < 2**32, got {self.seed}")
+        _whole(self.max_evaluations, "budget (max evaluations)", 1)
+        c, n = self.cmaes, self.nlopt
+        _whole(c.popsize, "popsize", 2)
+        if not (number(c.sigma0, "sigma0") > 0):
+            raise InputError(f"sigma0: must be > 0, got {c.sigma0}")
+        for name in ("tolfun_m", "stall_tol_m", "stall_median_gap_m"):
+            if not (number(getattr(c, name), name) >= 0):
+                raise InputError(f"{name}: must be >= 0 m, got {getattr(c, name)}")
+        if c.stall_generations is not None:
+            _whole(c.stall_generations, "stall_generations", 1)
+        if "cmaes" in self.method and self.max_evaluations < c.popsize:
+            raise InputError(
+                f"budget of {self.max_evaluations} evaluations is less than one CMA-ES "
+                f"generation (popsize {c.popsize})"
+            )
+        if not isinstance(n.algorithm, str) or not n.algorithm.startswith(DERIVATIVE_FREE_PREFIXES):
+            raise InputError(
+                f"NLopt algorithm {n.algorithm!r}: use a derivative-free one (LN_* or GN_*, "
+                "e.g. LN_BOBYQA, LN_COBYLA, LN_SBPLX, LN_NELDERMEAD)"
+            )
+        for name in ("xtol_abs_s", "ftol_abs_m", "polish_radius"):
+            if not (number(getattr(n, name), name) >= 0):
+                raise InputError(f"{name}: must be >= 0, got {getattr(n, name)}")
+        _whole(n.evaluations_per_checkpoint, "evaluations_per_checkpoint", 1)
+
+    def describe(self) -> dict[str, Any]:
+        """What makes two runs the same optimisation (everything but the budget)."""
+        out = asdict(self)
+        out.pop("max_evaluations")
+        return out
+
+
+def _whole(value: Any, where: str, minimum: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise InputError(f"{where}: must be a whole number, got {value!r}")
+    if value < minimum:
+        raise InputError(f"{where}: must be >= {minimum}, got {value}")
+
+
+def run_fingerprint(problem: OptimalControlProblem, settings: OptimizerSettings) -> str:
+    """SHA-256 of the problem and the optimiser settings (not the budget or workers)."""
+    return fingerprint(problem.describe(), to_jsonable(settings.describe()))
+
+
+# ----------------------------------------------------------------------------- result
+
+
+@dataclass
+class OptimizationResult:
+    """The outcome of :func:`optimize`."""
+
+    problem: OptimalControlProblem
+    settings: OptimizerSettings
+    decision_vector_s: np.ndarray
+    """The best candidate (s, in ``problem.variables.names`` order)."""
+    control: Control
+    """The best candidate's control (``problem.control(decision_vector_s)``): the jump
+    the optimiser found, as it was simulated."""
+    apex_height_m: float
+    """m: the best objective on the optimiser's engine: the apex of the best jump, less
+    the problem's penalties (none for a jump that took off within the depth limit)."""
+    evaluations: int
+    """Jumps evaluated (including those of earlier sessions of a resumed run)."""
+    generations: int
+    """CMA-ES generations (NLopt: checkpoint blocks)."""
+    wall_time_s: float
+    """s, over all sessions of the run."""
+    status: str
+    """``converged``, ``budget``, ``interrupted`` or ``failed`` (NLopt gave up)."""
+    stop_reason: dict[str, Any]
+    history: list[dict[str, Any]]
+    """One entry per generation / NLopt block: evaluations, wall_time_s, best_apex_m, ..."""
+    fingerprint: str
+    backend: str
+    failed_evaluations: int = 0
+    resumed: bool = False
+
+    @property
+    def switch_times_s(self) -> np.ndarray:
+        """s: the switch times the best candidate is simulated with, in its family's
+        layout (:meth:`DecisionVariables.simulated_switch_times`: six switch times
+        SOL..HAM of a squat jump, twelve off then on times of a countermovement)."""
+        return self.problem.variables.simulated_switch_times(self.decision_vector_s)
+
+    @property
+    def relative_switch_times_s(self) -> np.ndarray:
+        """When each MTC's STIM starts its rise to maximal (s, (6,)), relative to the
+        first one to do so."""
+        on = np.asarray(self.control.switch_on_times, float)
+        return on - on.min()
+
+    @property
+    def switch_order(self) -> tuple[str, ...]:
+        """MTC names in the order their STIM starts its rise (ties keep SOL..HAM order)."""
+        order = np.argsort(self.control.switch_on_times, kind="stable")
+        return tuple(MUSCLES[i] for i in order)
+
+    def describe(self) -> dict[str, Any]:
+        """The optimiser's side of the result file (JSON-ready)."""
+        p = self.problem
+        return to_jsonable(
+            {
+                "method": self.settings.method,
+                "status": self.status,
+                "stop_reason": self.stop_reason,
+                "engine": p.engine,
+                "engine_apex_height_m": self.apex_height_m,
+                "minimum_cm_height_m": p.minimum_cm_height_m,
+                "control": self.control.to_dict(),
+                "switch_times_relative_to_first_s": dict(
+                    zip(MUSCLES, self.relative_switch_times_s, strict=True)
+                ),
+                "switch_order": list(self.switch_order),
+                "decision_vector_s": dict(
+                    zip(p.variables.names, self.decision_vector_s, strict=True)
+                ),
+                "evaluations": self.evaluations,
+                "generations": self.generations,
+                "failed_evaluations": self.failed_evaluations,
+                "wall_time_s": self.wall_time_s,
+                "settings": asdict(self.settings),
+                "variables": p.variables.to_dict(),
+                "backend": self.backend,
+                "resumed": self.resumed,
+                "fingerprint": self.fingerprint,
+                "history": self.history,
+            }
+        )
+
+
+# ----------------------------------------------------------------------------- the run
+
+
+class _Run:
+    """One optimisation: its :class:`RunState` (what a checkpoint stores) and the loops."""
+
+    def __init__(
+        self,
+        problem: OptimalControlProblem,
+        settings: OptimizerSettings,
+        evaluator_factory: Callable[[], PopulationEvaluator] | None,
+        checkpoint: Path | None,
+        progress: bool,
+        callback: Callable[[dict[str, Any]], None] | None,
+    ) -> None:
+        self.problem = problem
+        self.settings = settings
+        self.variables = problem.variables
+        self.make_population_evaluator = evaluator_factory
+        self.checkpoint = checkpoint
+        self.callback = callback
+        self.progress = progress
+        self.bar = None
+        self.started = time.perf_counter()
+        self.state = RunState(
+            phase="nlopt" if settings.method == "nlopt" else "cmaes",
+            initial_state=problem.initial_state.to_dict(),
+        )
+        self.elapsed_before = 0.0
+        self.population_evaluator: PopulationEvaluator | None = None
+        self.serial_evaluator: PopulationEvaluator | None = None
+        self.descriptions: tuple[dict[str, Any], dict[str, Any], str] | None = None
+        """(problem description, settings description, fingerprint) of the checkpoints."""
+
+    # -- bookkeeping
+    def wall_time(self) -> float:
+        return self.elapsed_before + time.perf_counter() - self.started
+
+    def save(self) -> None:
+        if self.checkpoint is None:
+            return
+        self.state.wall_time_s = self.wall_time()
+        problem, settings, key = self.descriptions
+        write_checkpoint(self.checkpoint, Checkpoint(key, problem, settings, self.state))
+
+    def score(self, outcome: JumpOutcome) -> float:
+        """The problem's objective of an outcome (m; NaN for a failed simulation)."""
+        return self.problem.objective(outcome)
+
+    @staticmethod
+    def cost(apex: float) -> float:
+        """What the optimisers minimise: -objective (m); a failed simulation counts as
+        FAILED_APEX_M."""
+        return -apex if math.isfinite(apex) else -FAILED_APEX_M
+
+    def note(self, x: np.ndarray, apex: float) -> None:
+        s = self.state
+        s.evaluations += 1
+        if not math.isfinite(apex):
+            s.failed_evaluations += 1
+        elif apex > s.best_apex_m:
+            s.best_apex_m = apex
+            s.best_x = np.array(x, float)
+
+    def record_history(self, entry: dict[str, Any]) -> None:
+        s = self.state
+        s.generations += 1
+        entry = {
+            "generation": s.generations,
+            "phase": s.phase,
+            "evaluations": s.evaluations,
+            "wall_time_s": self.wall_time(),
+            "best_apex_m": s.best_apex_m,
+            **entry,
+        }
+        s.history.append(entry)
+        if self.bar is not None:
+            self.bar.n = s.evaluations
+            self.bar.set_postfix_str(f"best {s.best_apex_m:.5f} m", refresh=True)
+
+    def notify(self) -> None:
+        """Hand the latest history entry (already checkpointed) to the callback."""
+        if self.callback is not None:
+            self.callback(dict(self.state.history[-1]))
+
+    def stalled(self) -> bool:
+        return self.settings.cmaes.stalled(self.state.history, len(self.variables.names))
+
+    # -- CMA-ES
+    def new_es(self) -> cma.CMAEvolutionStrategy:
+        c = self.settings.cmaes
+        v = self.variables
+        options = {
+            "popsize": c.popsize,
+            "bounds": [v.lower.tolist(), v.upper.tolist()],
+            "CMA_stds": v.scale.tolist(),
+            "tolfun": c.tolfun_m,
+            "seed": math.nan,  # pycma must not seed numpy's global generator
+            "randn": Randn(self.settings.seed),
+            "verbose": -9,
+            "verb_log": 0,
+            "verb_disp": 0,
+        }
+        return cma.CMAEvolutionStrategy(v.initial.tolist(), c.sigma0, options)
+
+    def run_cmaes(self) -> None:
+        s = self.state
+        if s.es is None:
+            s.es = self.new_es()
+        es = s.es
+        c = self.settings.cmaes
+        if self.population_evaluator is None:
+            self.population_evaluator = self.make_population_evaluator()
+        while True:
+            stop = dict(es.stop())
+            if stop:
+                s.stop_reason = {"cmaes": to_jsonable(stop)}
+                break
+            if self.stalled():
+                s.stop_reason = {
+                    "stalled": {
+                        "improvement_below_m": c.stall_tol_m,
+                        "generations": c.stall_window(len(self.variables.names)),
+                        "median_within_m": c.stall_median_gap_m,
+                    }
+                }
+                break
+            if s.evaluations + c.popsize > self.settings.max_evaluations:
+                s.stop_reason = {"budget": self.settings.max_evaluations}
+                break
+            candidates = es.ask()
+            outcomes = self.population_evaluator(np.array(candidates))
+            apexes = [self.score(o) for o in outcomes]
+            for x, apex in zip(candidates, apexes, strict=True):
+                self.note(x, apex)
+            es.tell(candidates, [self.cost(a) for a in apexes])
+            finite = [a for a in apexes if math.isfinite(a)]
+            self.record_history(
+                {
+                    "generation_best_apex_m": max(finite) if finite else math.nan,
+                    "generation_median_apex_m": float(np.median(finite)) if finite else math.nan,
+                    "sigma": float(es.sigma),
+                }
+            )
+            self.save()
+            self.notify()
+        if self.settings.method == "cmaes+nlopt":
+            self.start_polish(es)
+        else:
+            s.phase = "done"
+        self.save()
+
+    def start_polish(self, es: cma.CMAEvolutionStrategy) -> None:
+        """Set up the NLopt phase around the CMA-ES result."""
+        s, v, n = self.state, self.variables, self.settings.nlopt
+        center = np.asarray(s.best_x, float)
+        half = np.maximum(n.polish_radius * np.asarray(es.stds, float), 10.0 * n.xtol_abs_s)
+        lower = np.maximum(center - half, v.lower)
+        upper = np.minimum(center + half, v.upper)
+        s.phase = "nlopt"
+        s.nlopt = self.nlopt_phase(center, lower, upper)
+
+    def nlopt_phase(self, start, lower, upper) -> NloptPhase:
+        s = self.state
+        return NloptPhase(
+            start=np.asarray(start, float),
+            lower=np.asarray(lower, float),
+            upper=np.asarray(upper, float),
+            max_eval=self.settings.max_evaluations - s.evaluations,
+            evaluations_before=s.evaluations,
+            failed_before=s.failed_evaluations,
+        )
+
+    # -- NLopt through Drake's MathematicalProgram
+    def run_nlopt(self) -> None:
+        s, v, n = self.state, self.variables, self.settings.nlopt
+        if s.nlopt is None:
+            s.nlopt = self.nlopt_phase(v.initial, v.lower, v.upper)
+        ns = s.nlopt
+        dim = len(v.names)
+        if ns.max_eval < 2 * dim + 1:  # BOBYQA's initial model needs 2n+1 points
+            s.stop_reason["nlopt"] = f"skipped: {ns.max_eval} evaluations left"
+            s.phase = "done"
+            self.save()
+            return
+        if self.serial_evaluator is None:
+            # NLopt is serial: a pool already started (and warm) serves it one jump at a
+            # time; otherwise this process evaluates (the same results either way)
+            self.serial_evaluator = self.population_evaluator or PopulationEvaluator(
+                self.problem.spec()
+            )
+        # resume: the deterministic algorithm is replayed; recorded points are not re-simulated
+        s.evaluations = ns.evaluations_before
+        s.failed_evaluations = ns.failed_before
+        recorded = len(ns.cache)
+        history_until = s.history[-1]["evaluations"] if s.history else 0
+        scale = v.scale
+        cache = ns.cache
+        raised: list[BaseException] = []
+
+        def cost(u):
+            if raised:  # NLopt swallows exceptions: stop at once and re-raise after Solve
+                raise raised[0]
+            is_autodiff = u.dtype == object
+            values = ExtractValue(u).ravel() if is_autodiff else np.asarray(u, float)
+            x = values * scale
+            key = x.tobytes()
+            try:
+                if key not in cache:
+                    cache[key] = self.score(self.serial_evaluator(x[np.newaxis])[0])
+                apex = cache[key]
+                self.note(x, apex)
+                done = s.evaluations - ns.evaluations_before
+                if done % n.evaluations_per_checkpoint == 0 and s.evaluations > history_until:
+                    self.record_history({"generation_best_apex_m": s.best_apex_m})
+                    if len(cache) > recorded:
+                        self.save()
+                    self.notify()
+            except BaseException as err:
+                raised.append(err)
+                raise
+            f = self.cost(apex)
+            if is_autodiff:
+                return AutoDiffXd(f, np.zeros(u[0].derivatives().size))
+            return f
+
+        prog = MathematicalProgram()
+        u = prog.NewContinuousVariables(dim, "u")
+        prog.AddBoundingBoxConstraint(ns.lower / scale, ns.upper / scale, u)
+        prog.AddCost(cost, u, description="negative apex height (m)")
+        options = SolverOptions()
+        sid = NloptSolver.id()
+        options.SetOption(sid, NloptSolver.AlgorithmName(), n.algorithm)
+        options.SetOption(sid, NloptSolver.MaxEvalName(), int(ns.max_eval))
+        options.SetOption(
+            sid, NloptSolver.XAbsoluteToleranceName(), float(n.xtol_abs_s / scale.max())
+        )
+        options.SetOption(sid, NloptSolver.XRelativeToleranceName(), 0.0)
+        options.SetOption(sid, NloptSolver.FAbsoluteToleranceName(), float(n.ftol_abs_m))
+        result = NloptSolver().Solve(prog, ns.start / scale, options)
+        if raised:
+            raise raised[0]
+        code = int(result.get_solver_details().status)
+        s.stop_reason["nlopt"] = NLOPT_STATUS.get(code, f"status {code}")
+        last_entry = s.history[-1]["evaluations"] if s.history else None
+        if last_entry != s.evaluations:
+            self.record_history({"generation_best_apex_m": s.best_apex_m})
+        s.phase = "done"
+        self.save()
+
+    def status(self, interrupted: bool) -> str:
+        """``interrupted``, ``budget``, ``failed`` (NLopt gave up) or ``converged``."""
+        reasons = self.state.stop_reason
+        nlopt_reason = reasons.get("nlopt")
+        if interrupted:
+            return "interrupted"
+        if "budget" in reasons or nlopt_reason in NLOPT_BUDGET:
+            return "budget"
+        if (
+            nlopt_reason is not None
+            and nlopt_reason not in NLOPT_CONVERGED
+            and not str(nlopt_reason).startswith("skipped")
+        ):
+            return "failed"  # NLopt gave up; the best point found so far is still reported
+        return "converged"
+
+    def close(self, cancel: bool) -> None:
+        for ev in (self.population_evaluator, self.serial_evaluator):
+            if ev is not None:
+                ev.close(cancel=cancel)
+        if self.bar is not None:
+            self.bar.close()
+
+
+def optimize(
+    problem: OptimalControlProblem,
+    settings: OptimizerSettings | None = None,
+    *,
+    workers: int = 1,
+    scheduler: Any = None,
+    checkpoint: str | Path | None = None,
+    resume: bool = False,
+    progress: bool = False,
+    callback: Callable[[dict[str, Any]], None] | None = None,
+    connect_timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S,
+) -> OptimizationResult:
+    """Find the decision vector of maximal objective (the apex height) of ``problem``.
+
+    ``workers`` processes on this machine, or ``scheduler`` (a ``distributed.Client``
+    or a scheduler address such as ``tcp://host:8786``), evaluate CMA-ES's populations
+    in chunks. ``checkpoint`` is written atomically after every generation; with
+    ``resume`` the run continues from it (it must exist and belong to the same problem
+    and settings; the budget may differ). Without ``resume`` an existing checkpoint is
+    an error, so no run is overwritten. ``progress`` shows a tqdm bar on stderr;
+    ``callback`` gets each history entry once it is checkpointed. A scheduler that does
+    not answer within ``connect_timeout_s`` is an error before any work. Ctrl-C
+    (KeyboardInterrupt) ends the run with status ``interrupted`` and the best result so
+    far; the checkpoint keeps the last finished generation.
+    """
+    settings = settings if settings is not None else OptimizerSettings()
+    if not isinstance(problem, OptimalControlProblem):
+        raise InputError(f"problem: expected an OptimalControlProblem, got {problem!r}")
+    problem_description = problem.describe()
+    settings_description = to_jsonable(settings.describe())
+    key = fingerprint(problem_description, settings_description)
+    path = Path(checkpoint) if checkpoint is not None else None
+    loaded = None
+    if path is not None:
+        check_destination(path, resume)
+        if resume:
+            loaded = read_checkpoint(path)
+            check_matches(path, loaded, problem_description, settings_description)
+            init = stored_initial_state(path, loaded, problem.initial_state)
+            problem = replace(problem, initial_state=init)
+    elif resume:
+        raise InputError("resume: needs a checkpoint file")
+
+    spec = problem.spec()
+    backend = ["in-process"]
+
+    def factory() -> PopulationEvaluator:
+        ev = PopulationEvaluator(
+            spec, workers=workers, scheduler=scheduler, connect_timeout_s=connect_timeout_s
+        )
+        backend[0] = ev.backend
+        return ev
+
+    run = _Run(problem, settings, factory, path, progress, callback)
+    run.descriptions = (problem_description, settings_description, key)
+    if loaded is not None:
+        run.state = loaded.state
+        run.elapsed_before = float(run.state.wall_time_s)
+    s = run.state
+    if s.phase == "cmaes" and scheduler is not None:
+        run.population_evaluator = factory()  # an unreachable scheduler fails before any work
+
+    interrupted = False
+    try:
+        if progress:
+            run.bar = tqdm(
+                total=settings.max_evaluations,
+                initial=s.evaluations,
+                unit="jump",
+                desc=f"optimize {settings.method}",
+                file=sys.stderr,
+                dynamic_ncols=True,
+                disable=None,
+            )
+        if s.phase == "cmaes":
+            run.run_cmaes()
+        if s.phase == "nlopt":
+            run.run_nlopt()
+    except KeyboardInterrupt:
+        interrupted = True
+        if s.phase == "nlopt" and s.nlopt is not None:
+            run.save()  # the NLopt record holds only finished evaluations: keep them all
+    finally:
+        run.close(cancel=interrupted)
+    if s.best_x is None:
+        if interrupted:
+            raise KeyboardInterrupt
+        raise InputError("no candidate was evaluated before the run stopped")
+    best = np.array(s.best_x, float)
+    return OptimizationResult(
+        problem=problem,
+        settings=settings,
+        decision_vector_s=best,
+        control=problem.control(best),
+        apex_height_m=float(s.best_apex_m),
+        evaluations=int(s.evaluations),
+        generations=int(s.generations),
+        wall_time_s=run.wall_time(),
+        status=run.status(interrupted),
+        stop_reason=to_jsonable(s.stop_reason),
+        history=to_jsonable(s.history),
+        fingerprint=key,
+        backend=backend[0],
+        failed_evaluations=int(s.failed_evaluations),
+        resumed=loaded is not None,
+    )
