@@ -322,11 +322,51 @@ def test_stored_time_series_are_used_as_they_are(run_a, tmp_path):
 def test_optimizer_style_records_are_accepted(run_a_json):
     record = json.loads(run_a_json.read_text())
     record.update(evaluations=1234, wall_time_s=5.6)
-    as_list = dict(record, switch_times_s=[record["switch_times_s"][m] for m in MUSCLE_NAMES])
+    # a file without "control" (written before controls were recorded), its switch
+    # times as a list
+    as_list = {k: v for k, v in record.items() if k != "control"}
+    as_list["switch_times_s"] = [record["switch_times_s"][m] for m in MUSCLE_NAMES]
     for variant in (record, as_list):
         loaded = report.result_from_record(variant, where="optimize.json")
         assert loaded.rerun and loaded.stored["evaluations"] == 1234
         assert loaded.apex_difference_m == pytest.approx(0.0, abs=1e-9)
+
+
+@pytest.mark.parametrize("name", ["squat", "countermovement"])
+def test_result_files_of_the_earlier_format_re_run_to_the_same_jump(name):
+    """Files written before controls carried their family (tests/data, by ``drake-jump
+    simulate --json`` and ``drake-jump countermovement simulate --rate 10 --json``): a
+    squat jump's ``switch_times_s`` and ``ramp_rate_per_s``, a countermovement control
+    without ``family``. Both re-run on their own model to the apex they store."""
+    path = ROOT / "tests" / "data" / f"legacy_{name}_result.json"
+    record = json.loads(path.read_text())
+    assert "family" not in record.get("control", {})
+    loaded = report.load_result(path)
+    assert loaded.rerun
+    assert loaded.apex_difference_m == pytest.approx(0.0, abs=1e-9)
+    assert loaded.result.control.to_dict()["family"] == (
+        "countermovement" if name == "countermovement" else "switch_time"
+    )
+    assert (loaded.result.heel_force is not None) == (name == "countermovement")
+    for key in ("takeoff_time_s", "total_mtc_work_J", "efficacy_ratio"):
+        assert loaded.result.summary[key] == pytest.approx(record[key], rel=1e-9), key
+
+
+def test_a_countermovement_result_with_time_series_round_trips(tmp_path):
+    """One result format for every family: a countermovement jump's file keeps its
+    control and heel contact series, and is used as it is."""
+    model = drake_jump.load_countermovement_model()
+    control = drake_jump.CountermovementControl.create([0.0] * 6, [0.25] * 6, drop_rate=10.0)
+    jump = drake_jump.simulate(model, control)
+    loaded = report.load_result(report.save_result(jump, tmp_path / "cmj.json"))
+    assert not loaded.rerun
+    assert loaded.result.control == control
+    np.testing.assert_array_equal(loaded.result.heel_force, jump.heel_force)
+    np.testing.assert_array_equal(loaded.result.heel_work, jump.heel_work)
+    assert loaded.result.summary["apex_height_m"] == jump.summary["apex_height_m"]
+    written = report.write_report({"cmj": loaded}, tmp_path / "report", **CHEAP)
+    manifest = json.loads((written.folder / report.MANIFEST).read_text())
+    assert manifest["conditions"]["cmj"]["control"] == control.to_dict()
 
 
 def _write(path: Path, data) -> Path:
@@ -345,6 +385,9 @@ def _write(path: Path, data) -> Path:
         ("missing key", InputError, "missing 'initial_state'"),
         ("bad parameters", ParameterError, "parameters"),
         ("bad switch times", InputError, "switch"),
+        ("bad switch times, no control", InputError, "switch"),
+        ("missing control", InputError, "missing 'switch_times_s'"),
+        ("unknown control family", InputError, "unknown control family 'twitch'"),
     ],
 )
 def test_bad_result_files_give_one_line_errors(run_a_json, tmp_path, case, error, message):
@@ -366,7 +409,14 @@ def test_bad_result_files_give_one_line_errors(run_a_json, tmp_path, case, error
         del params["muscles"]
         _write(path, dict(good, parameters=params))
     elif case == "bad switch times":
-        _write(path, dict(good, switch_times_s={"SOL": 0.1}))
+        _write(path, dict(good, control=dict(good["control"], switch_times_s={"SOL": 0.1})))
+    elif case == "bad switch times, no control":
+        old = {k: v for k, v in good.items() if k != "control"}
+        _write(path, dict(old, switch_times_s={"SOL": 0.1}))
+    elif case == "missing control":
+        _write(path, {k: v for k, v in good.items() if k not in ("control", "switch_times_s")})
+    elif case == "unknown control family":
+        _write(path, dict(good, control=dict(good["control"], family="twitch")))
     with pytest.raises(error, match=message) as info:
         report.load_result(path)
     assert isinstance(info.value, DrakeJumpError)

@@ -1,4 +1,4 @@
-"""The analysis framework of MODEL.md section 4: energies, work and efficacy of a push-off.
+"""The analysis framework of docs/model.md section 4: energies, work and efficacy of a push-off.
 
 Pure functions of a :class:`~drake_jump.sim.simulation.SimulationResult` (and of the
 :class:`~drake_jump.sim.simulation.Model` whose MultibodyPlant made it). The segment
@@ -22,7 +22,7 @@ angular velocity w_i and central inertia I_i,
             + sum 1/2 w_i . I_i w_i            (rotational energy)
             + sum 1/2 m_i |v_i - v|^2          (segment motion relative to the CM)
 
-Work (MODEL.md section 4): MTC work = integral of F_SE d(-l_OI), CE work = integral of
+Work (docs/model.md section 4): MTC work = integral of F_SE d(-l_OI), CE work = integral of
 F_CE d(-l_CE), SE work = MTC work - CE work (energy stored in and returned by the
 tendon; it includes the parallel element's work, which is zero in squat jumps because
 the PE carries no force there).
@@ -39,8 +39,10 @@ import numpy as np
 
 from drake_jump.model import physics
 from drake_jump.model.params import JOINT_NAMES, MUSCLE_NAMES, SEGMENT_NAMES, parameters_from_dict
-from drake_jump.model.skeleton import geometry_angles
-from drake_jump.sim.simulation import Model, SimulationResult, summarize
+from drake_jump.model.skeleton import effective_energy, geometry_angles
+from drake_jump.sim.model import Model
+from drake_jump.sim.simulation import SimulationResult
+from drake_jump.sim.summary import summarize
 from drake_jump.util.errors import InputError
 
 POINT_NAMES: tuple[str, ...] = ("toe", "ankle", "knee", "hip", "hat_top")
@@ -230,7 +232,7 @@ def ground_reaction(
     toe_force = _interpolate(result.time, result.ground_reaction_force, t)
     kin = segment_kinematics(result, model, None if times is None else t)
     toe = kin.joint_positions[:, POINT_NAMES.index("toe")]
-    heel_force = getattr(result, "heel_force", None)
+    heel_force = result.heel_force
     if heel_force is None:
         return toe_force, toe.copy()
     heel_force = _interpolate(result.time, np.asarray(heel_force, dtype=float), t)
@@ -312,7 +314,7 @@ class EnergyBookkeeping:
         """Energy-balance residual: change of total energy minus the work done on the
         segments (total MTC work, plus the heel's with a heel contact), J, (n,).
 
-        The toe hinge does no work, so it is zero for an exact simulation (MODEL.md 4).
+        The toe hinge does no work, so it is zero for an exact simulation (docs/model.md section 4).
         """
         return self.total - self.total[0] - self.external_work
 
@@ -348,18 +350,18 @@ class EnergyBookkeeping:
 
 
 def energy_bookkeeping(result: SimulationResult, model: Model | None = None) -> EnergyBookkeeping:
-    """Energies per segment and the decomposition of MODEL.md section 4, at every sample."""
+    """Energies per segment and the decomposition of docs/model.md section 4, at every sample."""
     seg = segment_kinematics(result, model)
     mass = seg.masses.sum()
     v_cm = seg.whole_body_cm_velocity
     relative = seg.cm_velocities - v_cm[:, None, :]
     horizontal, vertical = v_cm[:, 0], v_cm[:, 1]
     mtc_work = result.mtc_work.sum(axis=1)
-    heel_work = getattr(result, "heel_work", None)
+    heel_work = result.heel_work
     return EnergyBookkeeping(
         time=seg.time,
         segments=seg,
-        effective=seg.potential_energy.sum(axis=1) + 0.5 * mass * vertical**2,
+        effective=effective_energy(mass, seg.whole_body_cm_position[:, 1], vertical),
         cm_horizontal_kinetic=0.5 * mass * horizontal**2,
         rotational=seg.rotational_kinetic_energy.sum(axis=1),
         relative_motion=0.5 * np.einsum("s,nsk,nsk->n", seg.masses, relative, relative),
@@ -433,7 +435,7 @@ def work_from_force_and_length(force: np.ndarray, length: np.ndarray) -> np.ndar
     """Cumulative work of a force along a shortening length: integral of F d(-l), J.
 
     Trapezoidal in length; ``force`` (N) and ``length`` (m) are (n, k). It is the
-    definition of MODEL.md section 4 (MTC: F_SE and l_OI; CE: F_CE and l_CE).
+    definition of docs/model.md section 4 (MTC: F_SE and l_OI; CE: F_CE and l_CE).
     """
     force = np.asarray(force, dtype=float)
     steps = 0.5 * (force[1:] + force[:-1]) * -np.diff(np.asarray(length, dtype=float), axis=0)
@@ -500,7 +502,7 @@ def mtc_length_gradients(result: SimulationResult, model: Model | None = None) -
 
 
 def work_bookkeeping(result: SimulationResult, model: Model | None = None) -> WorkBookkeeping:
-    """Power and work per MTC, CE, SE and joint over the push-off (MODEL.md section 4).
+    """Power and work per MTC, CE, SE and joint over the push-off (docs/model.md section 4).
 
     Powers at the samples: MTC ``F_SE (-dl_OI/dt)``, CE ``F_CE (-dl_CE/dt)``, SE their
     difference, joint ``M_j dx_j/dt`` with ``M_j = -sum F_SE dl_OI/dx_j`` (whose sum over
@@ -532,8 +534,9 @@ def elastic_energies(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Energy stored in the SE and PE of each MTC, J, (n, 6) each.
 
-    The integrals of the quadratic laws of MODEL.md 2.2: ``k_SE (l_SE - l_slack)^3 / 3``
-    above slack and ``k_PE (l_CE - r_PE l_CE,opt)^3 / 3`` above r_PE. The SE work of
+    The integrals of the quadratic laws of docs/model.md section 2.2:
+    ``k_SE (l_SE - l_slack)^3 / 3`` above slack and ``k_PE (l_CE - r_PE l_CE,opt)^3 / 3``
+    above r_PE. The SE work of
     :func:`work_bookkeeping` equals the decrease of their sum (elastic elements return
     what they store), a check of the work integrals that needs no quadrature.
     """

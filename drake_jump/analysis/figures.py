@@ -1,4 +1,4 @@
-"""The figures of the analysis framework (MODEL.md section 4), headless.
+"""The figures of the analysis framework (docs/model.md section 4), headless.
 
 Every function takes the conditions to compare as a mapping ``{name: SimulationResult}``
 (a single result is shown as one condition) and returns a matplotlib
@@ -35,6 +35,8 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import FancyArrowPatch, Patch
+from pydrake.geometry import Box, Meshcat, Rgba
+from pydrake.math import RigidTransform
 
 from drake_jump.analysis.bookkeeping import (
     ENERGY_COMPONENTS,
@@ -47,7 +49,9 @@ from drake_jump.analysis.bookkeeping import (
 from drake_jump.model import physics
 from drake_jump.model.params import JOINT_NAMES, MUSCLE_NAMES
 from drake_jump.model.skeleton import GRAVITY
-from drake_jump.sim.simulation import Model, SimulationResult
+from drake_jump.sim.diagram import build_replay_diagram
+from drake_jump.sim.model import Model
+from drake_jump.sim.simulation import SimulationResult
 from drake_jump.util.errors import InputError
 
 FIGURE_FORMATS: tuple[str, ...] = ("png", "svg")
@@ -598,11 +602,6 @@ def write_replay(
     an existing :class:`pydrake.geometry.Meshcat` to reuse (its scene is cleared); by
     default one is started on localhost for the call.
     """
-    from pydrake.geometry import Box, Meshcat, Rgba
-    from pydrake.math import RigidTransform
-
-    from drake_jump.sim.diagram import build_replay_diagram
-
     if not (slow_motion > 0 and frames_per_second > 0):
         raise InputError("slow_motion and frames_per_second must be > 0")
     model = model_for(result, model)

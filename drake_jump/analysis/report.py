@@ -4,11 +4,16 @@
 >>> write_report(runs, "report/")          # or: drake-jump report a.json b.json --out report/
 
 A *result file* is the JSON that ``drake-jump simulate --json`` (and ``drake-jump
-optimize``) write: the summary keys of a jump at the top level, its ``parameters``
-(the full parameter set), ``initial_state``, ``switch_times_s``, ``ramp_rate_per_s``
-and ``provenance``. Such files hold no time series, so :func:`load_result` re-runs
-the simulation from those inputs; a file written by :func:`save_result` also holds
-the time series (``time_series``) and is used as it is.
+optimize``) write, one format for every stimulation family: the summary keys of a jump
+at the top level, its ``parameters`` (the full parameter set), ``initial_state``,
+``control`` (the stimulation, with its ``family``:
+:func:`~drake_jump.control.registry.control_from_dict` reads it back) and
+``provenance``. Such files hold no time series, so :func:`load_result` re-runs the
+simulation from those inputs; a file written by :func:`save_result` also holds the time
+series (``time_series``) and is used as it is. Files written before controls carried
+their family still load: a squat jump's ``switch_times_s`` and ``ramp_rate_per_s`` are
+its switch-time control, and a countermovement control without ``family`` is
+recognised by its keys.
 
 The report folder (:data:`REPORT_FILES` plus one replay page per condition) is written
 into a temporary sibling folder and renamed into place at the end, so it is never
@@ -17,22 +22,18 @@ left half-written; an existing folder is replaced only if it is a drake_jump rep
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import html
-import io
 import json
 import math
-import os
 import re
-import shutil
-import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from pydrake.geometry import Meshcat
 
 from drake_jump.analysis.bookkeeping import JumpAnalysis, analyse, cached_model, model_for
 from drake_jump.analysis.figures import (
@@ -47,35 +48,37 @@ from drake_jump.analysis.figures import (
     write_animation,
     write_replay,
 )
-from drake_jump.cli.common import atomic_write_text, to_jsonable
+from drake_jump.control.base import Control
+from drake_jump.control.registry import control_from_dict
+from drake_jump.control.switch_time import SwitchTimeControl
 from drake_jump.model.equilibrium import InitialState
 from drake_jump.model.params import JOINT_NAMES, MUSCLE_NAMES
-from drake_jump.sim.simulation import (
-    Model,
-    SimulationResult,
-    check_ramp_rate,
-    check_switch_times,
-    simulate,
-)
+from drake_jump.sim.model import Model
+from drake_jump.sim.simulation import SimulationResult, simulate
+from drake_jump.util.checks import keyed
 from drake_jump.util.errors import DrakeJumpError, InputError
+from drake_jump.util.files import (
+    atomic_write_text,
+    build_folder,
+    check_folder_destination,
+    json_text,
+    to_jsonable,
+)
+from drake_jump.util.tables import csv_table, fmt, markdown_table
 from drake_jump.util.version import __version__
 
-REQUIRED_KEYS: tuple[str, ...] = (
-    "model",
-    "parameters",
-    "initial_state",
-    "switch_times_s",
-    "ramp_rate_per_s",
-    "provenance",
-)
-"""Keys every result file must have: what is needed to re-run the jump, and its origin."""
+REQUIRED_KEYS: tuple[str, ...] = ("model", "parameters", "initial_state", "provenance")
+"""Keys every result file must have: what is needed to re-run the jump, and its origin
+(besides its control: ``control``, or :data:`SWITCH_TIME_KEYS` in older files)."""
+
+CONTROL_KEY = "control"
+SWITCH_TIME_KEYS: tuple[str, ...] = ("switch_times_s", "ramp_rate_per_s")
+"""The keys that describe a squat jump's stimulation in files without ``control``."""
 
 TIME_SERIES_KEY = "time_series"
 
 TIME_SERIES_FIELDS: tuple[str, ...] = tuple(
-    f.name
-    for f in dataclasses.fields(SimulationResult)
-    if f.type == "np.ndarray" and f.name != "switch_times"
+    f.name for f in dataclasses.fields(SimulationResult) if f.type == "np.ndarray"
 )
 """The array fields of a SimulationResult that :func:`save_result` stores."""
 
@@ -175,53 +178,44 @@ def check_record(record: Any, where: str) -> None:
             f"with this version {__version__}"
         )
     missing = [key for key in REQUIRED_KEYS if key not in record]
+    if CONTROL_KEY not in record:
+        missing += [key for key in SWITCH_TIME_KEYS if key not in record]
     if missing:
         raise InputError(
             f"{where}: incompatible result file (missing {', '.join(map(repr, missing))})"
         )
 
 
-def _switch_times(value: Any, where: str) -> list[float]:
-    if isinstance(value, dict):
-        if set(value) != set(MUSCLE_NAMES):
-            raise InputError(
-                f"{where}: switch_times_s must have the keys {', '.join(MUSCLE_NAMES)}"
-            )
-        return [value[m] for m in MUSCLE_NAMES]
-    if isinstance(value, list):
-        return value
-    raise InputError(f"{where}: switch_times_s must be a mapping SOL..HAM or a list of 6 times")
+def record_control(record: Mapping[str, Any]) -> Control:
+    """The control of a result record: its ``control`` mapping (any family), or, in a
+    file written before controls were recorded, the squat jump's ``switch_times_s`` (a
+    mapping SOL..HAM or six times) and ``ramp_rate_per_s``. InputError if malformed."""
+    if CONTROL_KEY in record:
+        return control_from_dict(record[CONTROL_KEY], CONTROL_KEY)
+    data = {key: record[key] for key in SWITCH_TIME_KEYS}
+    return SwitchTimeControl.from_dict(data, "switch_times_s, ramp_rate_per_s")
 
 
 def result_from_record(record: Any, where: str = "result") -> LoadedResult:
     """The jump of a result record (the parsed JSON of a result file).
 
     With stored time series they are used as they are; otherwise the simulation is
-    re-run on the record's parameter set from its initial state, switch times and
-    ramp rate. Every problem raises a one-line DrakeJumpError starting with ``where``.
+    re-run on the record's parameter set (on the model a jump of its control's family
+    starts from) from its initial state with its control. Every problem raises a
+    one-line DrakeJumpError starting with ``where``.
     """
     check_record(record, where)
     try:
+        control = record_control(record)
         model = cached_model(
             record["parameters"], _manipulations(record), where=f"{where}: parameters"
-        )
-        switch_times = check_switch_times(_switch_times(record["switch_times_s"], where))
-        ramp_rate = check_ramp_rate(record["ramp_rate_per_s"])
+        ).for_control(control)
         init = InitialState.from_mapping(record["initial_state"], where="initial_state")
         stored = {k: v for k, v in record.items() if k not in ("parameters", TIME_SERIES_KEY)}
         if TIME_SERIES_KEY in record:
-            result = _result_from_time_series(record, model, switch_times, ramp_rate, init)
+            result = _result_from_time_series(record, model, control, init)
             return LoadedResult(result, where, False, stored)
-        if record.get("jump") == "countermovement":  # switch-off and -on times (issue 6)
-            from drake_jump.control.countermovement import (
-                CountermovementControl,
-                simulate_countermovement,
-            )
-
-            control = CountermovementControl.from_dict(record.get("control"))
-            result = simulate_countermovement(model, control, initial_state=init)
-            return LoadedResult(result, where, True, stored)
-        result = simulate(model, switch_times, initial_state=init, ramp_rate=ramp_rate)
+        result = simulate(model, control, initial_state=init)
     except DrakeJumpError as err:
         message = str(err)
         if not message.startswith(where):
@@ -238,7 +232,7 @@ def _manipulations(record: dict) -> tuple[str, ...]:
 
 
 def _result_from_time_series(
-    record: dict, model: Model, switch_times, ramp_rate: float, init: InitialState
+    record: dict, model: Model, control: Control, init: InitialState
 ) -> SimulationResult:
     series = record[TIME_SERIES_KEY]
     if not isinstance(series, dict):
@@ -260,8 +254,8 @@ def _result_from_time_series(
     }
     return SimulationResult(
         model=model.name,
-        switch_times=np.asarray(switch_times, dtype=float),
-        ramp_rate=ramp_rate,
+        control=control,
+        took_off=bool(record.get("took_off", True)),
         initial_state=init,
         total_mass=model.total_mass,
         parameters=model.parameters.to_dict(),
@@ -322,31 +316,6 @@ def save_result(
 # ----------------------------------------------------------------------------- tables
 
 
-def _fmt(value: Any, spec: str = "{:.1f}") -> str:
-    if isinstance(value, (int, float)) and not isinstance(value, bool):
-        return spec.format(value) if math.isfinite(value) else str(value)
-    return str(value)
-
-
-def _csv_value(value: Any) -> str:
-    return repr(float(value)) if isinstance(value, (int, float, np.floating)) else str(value)
-
-
-def _csv(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
-    buf = io.StringIO()
-    writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow(header)
-    for row in rows:
-        writer.writerow([_csv_value(v) for v in row])
-    return buf.getvalue()
-
-
-def _markdown(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(row) + " |" for row in rows]
-    return "\n".join(lines) + "\n"
-
-
 def _per_name(values: Mapping[str, float], names: Sequence[str]) -> list[float]:
     row = [float(values[n]) for n in names]
     return row + [float(sum(row))]
@@ -367,10 +336,10 @@ def work_tables(analyses: Mapping[str, JumpAnalysis]) -> dict[str, str]:
         for quantity, element, part in WORK_QUANTITIES:
             values = _per_name(getattr(a.work, element).at_takeoff(part), MUSCLE_NAMES)
             rows.append([name, quantity, *values])
-            per_quantity[quantity].append([name, *(_fmt(v) for v in values)])
+            per_quantity[quantity].append([name, *(fmt(v) for v in values)])
     for quantity, element, part in WORK_QUANTITIES:
         md.append(f"\n## {element.upper()} work{titles[part]}\n\n")
-        md.append(_markdown(["condition", *MUSCLE_NAMES, "total"], per_quantity[quantity]))
+        md.append(markdown_table(["condition", *MUSCLE_NAMES, "total"], per_quantity[quantity]))
     joint_rows, joint_md = [], []
     for name, a in analyses.items():
         for part in ("total", "positive", "negative"):
@@ -378,13 +347,13 @@ def work_tables(analyses: Mapping[str, JumpAnalysis]) -> dict[str, str]:
             quantity = "joint_work" if part == "total" else f"joint_{part}"
             joint_rows.append([name, quantity, *values])
             if part == "total":
-                joint_md.append([name, *(_fmt(v) for v in values)])
+                joint_md.append([name, *(fmt(v) for v in values)])
     md.append("\n## Joint work (joint moment x angular velocity)\n\n")
-    md.append(_markdown(["condition", *JOINT_NAMES, "total"], joint_md))
+    md.append(markdown_table(["condition", *JOINT_NAMES, "total"], joint_md))
     return {
-        "work.csv": _csv(header, rows),
+        "work.csv": csv_table(header, rows),
         "work.md": "".join(md),
-        "joint_work.csv": _csv(["condition", "quantity", *JOINT_NAMES, "total"], joint_rows),
+        "joint_work.csv": csv_table(["condition", "quantity", *JOINT_NAMES, "total"], joint_rows),
     }
 
 
@@ -395,9 +364,9 @@ def energy_tables(analyses: Mapping[str, JumpAnalysis]) -> dict[str, str]:
     keys = [k for k, _, _ in ENERGY_COLUMNS]
     rows = [[name, *(n[k] for k in keys)] for name, n in numbers.items()]
     md_rows = [
-        [name, *(_fmt(n[k], spec) for k, _, spec in ENERGY_COLUMNS)] for name, n in numbers.items()
+        [name, *(fmt(n[k], spec) for k, _, spec in ENERGY_COLUMNS)] for name, n in numbers.items()
     ]
-    md = "# Energies at take-off and efficacy\n\n" + _markdown(
+    md = "# Energies at take-off and efficacy\n\n" + markdown_table(
         ["condition", *(label for _, label, _ in ENERGY_COLUMNS)], md_rows
     )
     md += (
@@ -405,7 +374,7 @@ def energy_tables(analyses: Mapping[str, JumpAnalysis]) -> dict[str, str]:
         "efficacy = effective energy gain / total MTC work. The residual is the change of "
         "total mechanical energy minus the total MTC work (zero for an exact simulation).\n"
     )
-    return {"energy.csv": _csv(["condition", *keys], rows), "energy.md": md}
+    return {"energy.csv": csv_table(["condition", *keys], rows), "energy.md": md}
 
 
 # ----------------------------------------------------------------------------- the report
@@ -455,35 +424,6 @@ def _conditions(
     return runs, loaded
 
 
-def _prepare_destination(out: Path) -> None:
-    if out.exists() and not out.is_dir():
-        raise InputError(f"{out}: exists and is not a folder")
-    if out.is_dir() and any(out.iterdir()) and not (out / MANIFEST).is_file():
-        raise InputError(
-            f"{out}: folder exists and is not a drake_jump report; choose another --out"
-        )
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise InputError(f"{out.parent}: cannot create folder: {err}") from None
-
-
-def _move_into_place(tmp: Path, out: Path) -> None:
-    """Rename the finished ``tmp`` folder to ``out``, replacing an old report there."""
-    if not out.exists():
-        tmp.rename(out)
-        return
-    old = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.old-"))
-    old.rmdir()
-    out.rename(old)
-    try:
-        tmp.rename(out)
-    except BaseException:
-        old.rename(out)
-        raise
-    shutil.rmtree(old, ignore_errors=True)
-
-
 def write_report(
     results: Mapping[str, SimulationResult | LoadedResult],
     out_dir: str | Path,
@@ -520,12 +460,8 @@ def write_report(
     }
     analyses = {name: analyse(r, models[name]) for name, r in runs.items()}
     out = Path(out_dir).resolve()  # "." or "a/.." name a folder with a parent too
-    _prepare_destination(out)
-    tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.tmp-"))
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes it private; a report folder is not
-    try:
+    check_folder_destination(out, MANIFEST, "drake_jump report")
+    with build_folder(out) as tmp:
         files = _write_contents(
             tmp,
             runs,
@@ -539,10 +475,6 @@ def write_report(
             stick_interval,
             chosen,
         )
-        _move_into_place(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     return Report(out, tuple(files), tuple(runs))
 
 
@@ -581,8 +513,6 @@ def _write_contents(
         files.append(ANIMATION)
     replays: dict[str, str] = {}
     if replay:
-        from pydrake.geometry import Meshcat
-
         meshcat = Meshcat()
         for name, r in runs.items():
             replays[name] = replay_file_name(name, set(replays.values()))
@@ -594,8 +524,8 @@ def _write_contents(
     manifest = _manifest(runs, loaded, analyses, replays, title)
     manifest["figures"] = [stem for stem in FIGURES if stem in chosen]
     manifest["files"] = sorted([*files, *INDEX_FILES, MANIFEST])
-    text(MANIFEST, json.dumps(to_jsonable(manifest), indent=2) + "\n")
-    text("index.md", _index_markdown(manifest, tables, formats, animation, replays))
+    text(MANIFEST, json_text(manifest))
+    text("index.md", _indexmarkdown_table(manifest, tables, formats, animation, replays))
     text("index.html", _index_html(manifest, tables, formats, animation, replays))
     return files
 
@@ -628,7 +558,8 @@ def _manifest(runs, loaded, analyses, replays, title) -> dict[str, Any]:
         "conditions": {
             name: {
                 "source": _source(name, r, loaded),
-                "switch_times_s": dict(zip(MUSCLE_NAMES, map(float, r.switch_times), strict=True)),
+                "control": r.control.to_dict(),
+                "switch_times_s": keyed(r.switch_times),
                 "ramp_rate_per_s": r.ramp_rate,
                 "takeoff": analyses[name].takeoff_numbers(),
                 "replay": replays.get(name),
@@ -655,6 +586,7 @@ def _provenance_rows(manifest: dict) -> list[list[str]]:
                 name,
                 s["parameter_set"],
                 ", ".join(s["manipulations"]) or "none",
+                c["control"]["family"],
                 switch,
                 "instant" if not math.isfinite(rate) else f"{rate:g} /s",
                 origin,
@@ -667,7 +599,8 @@ _PROVENANCE_HEADER = [
     "condition",
     "parameter set",
     "manipulations",
-    "switch times SOL..HAM (s)",
+    "control",
+    "switch-on times SOL..HAM (s)",
     "STIM rise",
     "source",
 ]
@@ -684,13 +617,13 @@ _FIGURE_TITLES = {
 }
 
 
-def _index_markdown(manifest, tables, formats, animation, replays) -> str:
+def _indexmarkdown_table(manifest, tables, formats, animation, replays) -> str:
     image = "png" if "png" in formats else formats[0]
     out = [
         f"# {manifest['title']}\n\n",
         f"drake_jump {manifest['drake_jump_report']}; {len(manifest['conditions'])} "
         "condition(s).\n\n## Conditions\n\n",
-        _markdown(_PROVENANCE_HEADER, _provenance_rows(manifest)),
+        markdown_table(_PROVENANCE_HEADER, _provenance_rows(manifest)),
         "\n",
     ]
     out.append(tables["energy.md"].replace("# ", "## ", 1) + "\n")
@@ -724,7 +657,7 @@ def _index_html(manifest, tables, formats, animation, replays) -> str:
     image = "png" if "png" in formats else formats[0]
     conditions = manifest["conditions"]
     energy_rows = [
-        [name, *(_fmt(c["takeoff"][k], spec) for k, _, spec in ENERGY_COLUMNS)]
+        [name, *(fmt(c["takeoff"][k], spec) for k, _, spec in ENERGY_COLUMNS)]
         for name, c in conditions.items()
     ]
     parts = [
@@ -750,10 +683,7 @@ def _index_html(manifest, tables, formats, animation, replays) -> str:
         rows = [
             [
                 name,
-                *(
-                    _fmt(v)
-                    for v in _per_name(c["takeoff"][f"{element}_work_total_J"], MUSCLE_NAMES)
-                ),
+                *(fmt(v) for v in _per_name(c["takeoff"][f"{element}_work_total_J"], MUSCLE_NAMES)),
             ]
             for name, c in conditions.items()
         ]
@@ -762,7 +692,7 @@ def _index_html(manifest, tables, formats, animation, replays) -> str:
             _html_table(["condition", *MUSCLE_NAMES, "total"], rows),
         ]
     rows = [
-        [name, *(_fmt(v) for v in _per_name(c["takeoff"]["joint_work_total_J"], JOINT_NAMES))]
+        [name, *(fmt(v) for v in _per_name(c["takeoff"]["joint_work_total_J"], JOINT_NAMES))]
         for name, c in conditions.items()
     ]
     parts += ["<h3>Joint work</h3>", _html_table(["condition", *JOINT_NAMES, "total"], rows)]
