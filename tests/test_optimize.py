@@ -1,5 +1,6 @@
-"""Optimal control (drake_jump.ocp.optimize, drake_jump.ocp.parallel): decision variables, back
-ends, parallel evaluation (process pool, Dask), checkpoints and resume, bad input.
+"""Optimal control (drake_jump.ocp): the problem and its objective, engines, decision
+variables, back ends, parallel evaluation (process pool, Dask), checkpoints and resume,
+result records, bad input.
 
 Budgets are small (a few generations of 8) so the module stays quick; the acceptance
 runs (default settings, three seeds) are in benchmarks/bench_optimize.py.
@@ -21,21 +22,25 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-import drake_jump.ocp.optimize as opt
+import drake_jump.ocp.optimizer as opt
 from drake_jump.cli import main
+from drake_jump.control import switch_time
+from drake_jump.control.switch_time import SwitchTimeControl, SwitchTimeVariables
 from drake_jump.model.params import MUSCLE_NAMES
-from drake_jump.ocp.optimize import (
-    CheckpointError,
+from drake_jump.ocp import engines, parallel
+from drake_jump.ocp.checkpoint import CheckpointError, read_checkpoint
+from drake_jump.ocp.engines import EngineUnavailableError, make_evaluator
+from drake_jump.ocp.optimizer import (
     CmaesSettings,
     NloptSettings,
+    OptimizationResult,
     OptimizerSettings,
-    SwitchTimeProblem,
-    SwitchTimeVariables,
     optimize,
-    read_checkpoint,
-    result_record,
 )
 from drake_jump.ocp.parallel import EvaluationSpec, PopulationEvaluator, SchedulerError
+from drake_jump.ocp.problem import OptimalControlProblem
+from drake_jump.ocp.records import result_record
+from drake_jump.sim.evaluator import DiagramEvaluator, JumpOutcome
 from drake_jump.util.errors import InputError
 
 SMALL = OptimizerSettings(seed=3, max_evaluations=40, cmaes=CmaesSettings(popsize=8))
@@ -71,29 +76,29 @@ LONG_CLI = [
 
 
 @pytest.fixture(scope="module")
-def problem(model) -> SwitchTimeProblem:
-    return SwitchTimeProblem.create(model)
+def problem(model) -> OptimalControlProblem:
+    return OptimalControlProblem.create(model)
 
 
 @pytest.fixture(scope="module")
-def diagram_problem(model) -> SwitchTimeProblem:
+def diagram_problem(model) -> OptimalControlProblem:
     """The parallel machinery does not depend on the engine; the Diagram's has no
     per-process compilation, which keeps the worker start-up of these tests short."""
-    return SwitchTimeProblem.create(model, engine="diagram")
+    return OptimalControlProblem.create(model, engine="diagram")
 
 
 @pytest.fixture(scope="module")
-def parallel_reference(diagram_problem) -> opt.OptimizationResult:
+def parallel_reference(diagram_problem) -> OptimizationResult:
     return optimize(diagram_problem, PARALLEL)
 
 
 @pytest.fixture(scope="module")
-def small_run(problem) -> opt.OptimizationResult:
+def small_run(problem) -> OptimizationResult:
     return optimize(problem, SMALL)
 
 
 @pytest.fixture(scope="module")
-def long_run(problem) -> opt.OptimizationResult:
+def long_run(problem) -> OptimizationResult:
     return optimize(problem, long_settings())
 
 
@@ -112,7 +117,7 @@ def restored_environment():
                 os.environ[key] = value
 
 
-def same_run(a: opt.OptimizationResult, b: opt.OptimizationResult) -> None:
+def same_run(a: OptimizationResult, b: OptimizationResult) -> None:
     """The two runs took the same path to the same result (wall times aside)."""
     assert np.array_equal(a.switch_times_s, b.switch_times_s)
     assert a.apex_height_m == b.apex_height_m
@@ -145,12 +150,12 @@ def test_result_does_not_depend_on_the_reference_time(model, small_run):
     t = 0, so moving the reference (and the bounds) by a constant changes nothing."""
     shift = 0.1
     v = SwitchTimeVariables.create(
-        initial_switch_times=[t + shift for t in opt.PUBLISHED_RUN_A_SWITCH_TIMES],
-        lower_s=opt.DEFAULT_LOWER_S + shift,
-        upper_s=opt.DEFAULT_UPPER_S + shift,
+        initial_switch_times=[t + shift for t in switch_time.RUN_A_SWITCH_TIMES],
+        lower_s=switch_time.DEFAULT_LOWER_S + shift,
+        upper_s=switch_time.DEFAULT_UPPER_S + shift,
     )
     assert v.reference_time_s == pytest.approx(0.088 + shift)
-    shifted = optimize(SwitchTimeProblem.create(model, variables=v), SMALL)
+    shifted = optimize(OptimalControlProblem.create(model, variables=v), SMALL)
     assert small_run.switch_times_s.min() == 0.0
     np.testing.assert_allclose(shifted.switch_times_s, small_run.switch_times_s, atol=1e-12)
     # the same candidates to 1e-12 s; their apexes differ by the integrator's noise, whose
@@ -162,9 +167,7 @@ def test_result_does_not_depend_on_the_reference_time(model, small_run):
 
 
 def test_cmaes_improves_and_is_reproducible(problem, small_run):
-    start = PopulationEvaluator(problem.spec())(
-        problem.variables.simulated_switch_times(problem.variables.initial)
-    )[0]
+    start = PopulationEvaluator(problem.spec())(problem.variables.initial)[0]
     assert small_run.apex_height_m > start.apex_height_m
     assert small_run.evaluations == 40 and small_run.generations == 5
     assert small_run.status == "budget"
@@ -185,9 +188,7 @@ def test_cmaes_improves_and_is_reproducible(problem, small_run):
 def test_nlopt_through_mathematical_program(problem):
     """NLopt calls the cost with AutoDiff arrays even without gradients; a cost that
     mishandled them would end in NLopt's failure with a NaN solution."""
-    start = PopulationEvaluator(problem.spec())(
-        problem.variables.simulated_switch_times(problem.variables.initial)
-    )[0]
+    start = PopulationEvaluator(problem.spec())(problem.variables.initial)[0]
     r = optimize(problem, OptimizerSettings(method="nlopt", max_evaluations=30))
     assert r.stop_reason["nlopt"] == "max_eval reached"
     assert r.evaluations == 30
@@ -247,9 +248,7 @@ def test_chunks_are_about_popsize_over_workers(problem):
 
     rec = Recorder()
     ev = PopulationEvaluator(problem.spec(), executor=rec, n_chunks=3)
-    population = np.tile(
-        problem.variables.simulated_switch_times(problem.variables.initial), (8, 1)
-    )
+    population = np.tile(problem.variables.initial, (8, 1))
     ev(population)
     assert rec.calls == [[3, 2, 3]]
 
@@ -262,12 +261,12 @@ def test_checkpoint_after_every_generation(problem, small_run, tmp_path):
     seen = []
 
     def check(entry):  # called once the generation is checkpointed
-        state = read_checkpoint(path)["state"]
-        seen.append((entry["generation"], state["generations"], state["evaluations"]))
+        state = read_checkpoint(path).state
+        seen.append((entry["generation"], state.generations, state.evaluations))
 
     r = optimize(problem, SMALL, checkpoint=path, callback=check)
     assert seen == [(g, g, 8 * g) for g in range(1, 6)]
-    assert read_checkpoint(path)["state"]["phase"] == "done"
+    assert read_checkpoint(path).state.phase == "done"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.ckpt"]  # no temporary left
     same_run(small_run, r)
     # resuming a finished run returns its result without evaluating anything
@@ -286,7 +285,7 @@ def test_interrupt_then_resume_gives_the_uninterrupted_result(problem, small_run
     r = optimize(problem, SMALL, checkpoint=path, callback=interrupt)
     assert r.status == "interrupted"
     assert r.evaluations == 24 and math.isfinite(r.apex_height_m)
-    assert read_checkpoint(path)["state"]["generations"] == 3
+    assert read_checkpoint(path).state.generations == 3
     same_run(small_run, optimize(problem, SMALL, checkpoint=path, resume=True))
 
 
@@ -334,7 +333,7 @@ def test_cli_ctrl_c_writes_the_best_result(tmp_path, capsys, monkeypatch):
 
     def record_then_interrupt(self, entry):
         original(self, entry)
-        if self.state["generations"] == 2:
+        if self.state.generations == 2:
             raise KeyboardInterrupt
 
     monkeypatch.setattr(opt._Run, "record_history", record_then_interrupt)
@@ -358,7 +357,7 @@ def test_cli_ctrl_c_writes_the_best_result(tmp_path, capsys, monkeypatch):
     assert record["optimization"]["status"] == "interrupted"
     assert record["evaluations"] == 16
     assert "resume" in capsys.readouterr().err
-    assert read_checkpoint(ckpt)["state"]["generations"] == 1
+    assert read_checkpoint(ckpt).state.generations == 1
 
 
 def test_killed_run_resumes_to_the_uninterrupted_result(problem, long_run, tmp_path):
@@ -373,7 +372,7 @@ def test_killed_run_resumes_to_the_uninterrupted_result(problem, long_run, tmp_p
             assert proc.poll() is None, proc.stderr.read().decode()
             assert time.monotonic() < deadline, "no checkpoint within 120 s"
             if ckpt.exists():
-                generations = read_checkpoint(ckpt)["state"]["generations"]
+                generations = read_checkpoint(ckpt).state.generations
             time.sleep(0.005)
         proc.send_signal(signal.SIGKILL)
         proc.wait(timeout=30)
@@ -381,9 +380,9 @@ def test_killed_run_resumes_to_the_uninterrupted_result(problem, long_run, tmp_p
         if proc.poll() is None:
             proc.kill()
         proc.stderr.close()
-    state = read_checkpoint(ckpt)["state"]
+    state = read_checkpoint(ckpt).state
     assert proc.returncode == -signal.SIGKILL
-    assert state["phase"] == "cmaes" and state["evaluations"] < LONG_BUDGET  # killed mid-run
+    assert state.phase == "cmaes" and state.evaluations < LONG_BUDGET  # killed mid-run
     resumed = optimize(problem, long_settings(), checkpoint=ckpt, resume=True)
     assert resumed.resumed
     same_run(long_run, resumed)
@@ -433,7 +432,7 @@ def test_cli_json_to_stdout(capsys):
         ({"bounds": {"GAS": (0.1, 0.1)}}, "bounds of GAS are empty"),
         ({"lower_s": 0.2, "upper_s": 0.1}, "inverted"),
         ({"lower_s": -0.1}, "must be >= 0"),
-        ({"upper_s": 0.1}, "outside its bounds"),
+        ({"upper_s": 0.1}, "lies outside"),
         ({"bounds": {"HAM": (0.0, 0.3)}}, "HAM is the fixed reference"),
         ({"bounds": {"TOE": (0.0, 0.3)}}, "unknown muscle 'TOE'"),
         ({"reference_muscle": "TOE"}, "reference muscle 'TOE'"),
@@ -477,10 +476,10 @@ def test_checkpoint_of_another_problem(model, problem, small_run, tmp_path):
     path = tmp_path / "run.ckpt"
     optimize(problem, SMALL, checkpoint=path)
     before = path.read_bytes()
-    ramp = SwitchTimeProblem.create(model, ramp_rate=20.0)
+    ramp = OptimalControlProblem.create(model, SwitchTimeVariables.create(ramp_rate=20.0))
     with pytest.raises(CheckpointError, match="another problem .*ramp_rate_per_s"):
         optimize(ramp, SMALL, checkpoint=path, resume=True)
-    bounds = SwitchTimeProblem.create(model, variables=SwitchTimeVariables.create(upper_s=0.4))
+    bounds = OptimalControlProblem.create(model, SwitchTimeVariables.create(upper_s=0.4))
     with pytest.raises(CheckpointError, match="another problem .*variables"):
         optimize(bounds, SMALL, checkpoint=path, resume=True)
     seed = OptimizerSettings(seed=9, max_evaluations=40, cmaes=CmaesSettings(popsize=8))
@@ -588,11 +587,157 @@ def test_stall_needs_a_gathered_population(problem):
         ]
 
     flat = [1.4, 1.4 + 2e-6, 1.4 + 2e-6, 1.4 + 2e-6, 1.4 + 2.5e-6]
-    run.state["history"] = history(flat, 5e-6)
+    run.state.history = history(flat, 5e-6)
     assert run.stalled()
-    run.state["history"] = history(flat, 5e-4)  # still exploring
+    run.state.history = history(flat, 5e-4)  # still exploring
     assert not run.stalled()
-    run.state["history"] = history([1.4, 1.4, 1.4, 1.4 + 1e-5, 1.4 + 2e-5], 5e-6)  # improving
+    run.state.history = history([1.4, 1.4, 1.4, 1.4 + 1e-5, 1.4 + 2e-5], 5e-6)  # improving
     assert not run.stalled()
-    run.state["history"] = history(flat[:3], 0.0)  # too few generations
+    run.state.history = history(flat[:3], 0.0)  # too few generations
     assert not run.stalled()
+
+
+# ----------------------------------------------------------------------------- problem
+
+
+def test_problem_of_the_squat_jump(model, problem):
+    """The default problem: the switch times of a squat jump from the set's default
+    posture, on the compiled engine, without a depth limit."""
+    assert isinstance(problem.variables, SwitchTimeVariables)
+    assert problem.family is SwitchTimeControl
+    assert problem.model is model  # the squat jump needs no heel contact
+    assert problem.initial_state == model.equilibrium()
+    assert problem.engine == "compiled" and problem.minimum_cm_height_m is None
+    x = problem.variables.initial
+    assert problem.control(x) == problem.variables.control(x)
+    d = problem.describe()
+    assert d["family"] == "switch_time" and d["variables"]["family"] == "switch_time"
+    assert d["initial_state"] == {"equilibrium_of_posture_phi": list(model.parameters.posture())}
+    json.dumps(d)  # JSON-ready
+
+
+def test_objective_is_the_apex_less_the_penalties(model):
+    """A squat jump that stays on the floor scores its CM height (no penalty); a depth
+    limit costs DEPTH_PENALTY per metre below it, only for a jump that took off."""
+    from drake_jump.ocp.problem import DEPTH_PENALTY
+
+    squat = OptimalControlProblem.create(model)
+    assert squat.objective(JumpOutcome(1.4, 0.3, True, 0.5)) == 1.4
+    assert squat.objective(JumpOutcome(0.74, math.inf, False)) == 0.74
+    assert math.isnan(squat.objective(parallel.FAILED))
+    limited = OptimalControlProblem.create(model, minimum_cm_height=0.7)
+    assert limited.minimum_cm_height_m == 0.7
+    assert limited.objective(JumpOutcome(1.4, 0.3, True, 0.8)) == 1.4
+    assert limited.objective(JumpOutcome(1.4, 0.3, True, 0.6)) == pytest.approx(
+        1.4 - DEPTH_PENALTY * 0.1
+    )
+    assert limited.objective(JumpOutcome(0.74, math.inf, False, 0.6)) == 0.74
+    squat_cm = model.cm_height(model.parameters.posture("squat"))
+    by_name = OptimalControlProblem.create(model, minimum_cm_height="squat")
+    assert by_name.minimum_cm_height_m == squat_cm
+    for bad, message in [
+        ("deep", "unknown posture 'deep'"),
+        (0.0, "must be > 0 m"),
+        (math.inf, "must be finite"),
+    ]:
+        with pytest.raises(InputError, match=message):
+            OptimalControlProblem.create(model, minimum_cm_height=bad)
+    with pytest.raises(InputError, match="expected DecisionVariables"):
+        OptimalControlProblem.create(model, variables=[0.1] * 6)
+
+
+def test_problems_differ_in_their_descriptions(model, problem):
+    ramp = OptimalControlProblem.create(model, SwitchTimeVariables.create(ramp_rate=20.0))
+    assert ramp.describe()["variables"]["ramp_rate_per_s"] == 20.0
+    assert ramp.describe() != problem.describe()
+    assert opt.run_fingerprint(ramp, SMALL) != opt.run_fingerprint(problem, SMALL)
+    assert opt.run_fingerprint(problem, SMALL) == opt.run_fingerprint(
+        problem, replace(SMALL, max_evaluations=80)
+    )
+
+
+# ----------------------------------------------------------------------------- engines
+
+
+def test_unknown_engine(model):
+    with pytest.raises(InputError, match="unknown engine 'fast': use one of compiled, diagram"):
+        OptimalControlProblem.create(model, engine="fast")
+    with pytest.raises(InputError, match="unknown engine"):
+        make_evaluator(model, "fast")
+
+
+def test_an_unavailable_compiled_engine_is_an_error_not_the_diagram(model, monkeypatch):
+    """No silent fallback: a compiled path that failed to import is an error naming the
+    cause, for the default engine too."""
+    monkeypatch.setitem(engines.ENGINES, "compiled", None)
+    monkeypatch.setattr(engines, "_COMPILED_IMPORT_ERROR", "ModuleNotFoundError: no numba")
+    for engine in (None, "compiled"):
+        with pytest.raises(EngineUnavailableError, match="compiled is not available.*no numba"):
+            OptimalControlProblem.create(model, engine=engine)
+    with pytest.raises(EngineUnavailableError, match="no numba"):
+        make_evaluator(model, "compiled")
+    assert isinstance(make_evaluator(model, "diagram"), DiagramEvaluator)
+
+
+def test_a_generated_module_that_fails_to_import_is_an_engine_error(model, monkeypatch):
+    class Broken:
+        def __init__(self, model, **options):
+            raise ImportError("generated skeleton module")
+
+    monkeypatch.setitem(engines.ENGINES, "compiled", Broken)
+    with pytest.raises(EngineUnavailableError, match="compiled is not available.*skeleton"):
+        make_evaluator(model, "compiled")
+
+
+def test_the_diagram_tracks_the_lowest_cm_only_for_a_limit(model):
+    def worker_evaluator(p):
+        parallel._CACHE.evaluators = {}
+        return parallel._evaluator_for(p.spec())[0]
+
+    free = OptimalControlProblem.create(model, engine="diagram")
+    limited = OptimalControlProblem.create(model, engine="diagram", minimum_cm_height=0.5)
+    assert worker_evaluator(free).track_lowest_cm is False
+    assert worker_evaluator(limited).track_lowest_cm is True
+    x = free.variables.initial
+    (a,) = PopulationEvaluator(free.spec())(x)
+    (b,) = PopulationEvaluator(limited.spec())(x)
+    assert a.lowest_cm_height_m == math.inf and b.lowest_cm_height_m < 1.0
+    assert a.apex_height_m == b.apex_height_m
+
+
+def test_spec_pickles_with_its_variables(problem):
+    spec = problem.spec()
+    clone = pickle.loads(pickle.dumps(spec))
+    assert clone.variables == problem.variables
+    assert clone.size == len(problem.variables.names) == 5
+    with pytest.raises(InputError, match=r"expected \(n, 5\) decision vectors"):
+        PopulationEvaluator(spec)(np.zeros((1, 6)))
+
+
+# ----------------------------------------------------------------------------- record keys
+
+OPTIMIZE_JSON_KEYS = {
+    "apex_height_m", "ce_work_J", "effective_energy_gain_J", "efficacy_ratio",
+    "energy_balance_residual_J", "evaluations", "initial_cm_height_m", "initial_state",
+    "manipulations", "model", "mtc_work_J", "optimization", "parameters",
+    "peak_vertical_grf_N", "peak_vertical_grf_body_weights", "provenance", "ramp_rate_per_s",
+    "rise_m", "se_work_J", "stim0", "switch_times_s", "takeoff_cm_height_m",
+    "takeoff_horizontal_velocity_m_s", "takeoff_joint_angles_deg", "takeoff_time_s",
+    "takeoff_vertical_velocity_m_s", "total_mtc_work_J", "version", "wall_time_s",
+}  # fmt: skip
+"""The keys of ``drake-jump optimize --json`` (drake_jump 0.1.0)."""
+OPTIMIZATION_KEYS = {
+    "backend", "decision_vector_s", "engine", "engine_apex_height_m", "failed_evaluations",
+    "fingerprint", "generations", "history", "method", "resumed", "settings", "status",
+    "stop_reason", "switch_order", "switch_times_relative_to_first_s", "variables",
+}  # fmt: skip
+"""The keys of its ``optimization``."""
+
+
+def test_result_record_keeps_the_keys_of_optimize_json(small_run):
+    record = result_record(small_run, command="test")
+    assert OPTIMIZE_JSON_KEYS <= set(record)
+    assert OPTIMIZATION_KEYS <= set(record["optimization"])
+    assert record["optimization"]["control"] == small_run.control.to_dict()
+    assert record["control"] == small_run.control.to_dict()
+    assert np.array_equal(small_run.control.switch_on_times, small_run.switch_times_s)
