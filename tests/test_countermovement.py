@@ -4,16 +4,26 @@ simulation with exact switches, the energy balance, and the compiled fast path."
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 import pytest
 
 from drake_jump.control import countermovement as family
-from drake_jump.control.countermovement import CountermovementControl
+from drake_jump.control.countermovement import (
+    NO_TAKEOFF_PENALTY_M,
+    CountermovementControl,
+    CountermovementVariables,
+)
 from drake_jump.fast.evaluator import CompiledEvaluator
 from drake_jump.model import physics
+from drake_jump.ocp.optimizer import CmaesSettings, OptimizerSettings, optimize
+from drake_jump.ocp.parallel import PopulationEvaluator
+from drake_jump.ocp.problem import DEPTH_PENALTY, OptimalControlProblem, constrained_apex
+from drake_jump.ocp.records import result_record, simulate_optimum
 from drake_jump.sim.evaluator import DiagramEvaluator
-from drake_jump.sim.model import load_countermovement_model
+from drake_jump.sim.model import load_countermovement_model, load_model
 from drake_jump.sim.simulation import simulate
 from drake_jump.sim.summary import lowest_cm
 from drake_jump.util.errors import InputError
@@ -23,6 +33,25 @@ HOLD, DROP, RISE = family.PHASE_HOLD, family.PHASE_DROP, family.PHASE_RISE
 
 PLAIN_CMJ = ([0.0] * 6, [0.25] * 6)
 """s: every MTC off at 0 and on at 0.25 s: a (poor but) complete countermovement jump."""
+COUNTERMOVEMENT_OPTIMIZE_JSON_KEYS = {
+    "active_state_at_lowest_cm", "active_state_at_start_of_shortening", "apex_height_m",
+    "ce_work_J", "control", "countermovement_depth_m", "effective_energy_gain_J",
+    "efficacy_ratio", "energy_balance_residual_J", "heel_contact", "heel_off_time_s",
+    "heel_work_J", "initial_cm_height_m", "initial_heel_force_N", "initial_state", "jump",
+    "lowest_cm_height_m", "lowest_cm_time_s", "manipulations", "model", "mtc_work_J",
+    "optimization", "parameters", "peak_heel_force_N", "peak_vertical_grf_N",
+    "peak_vertical_grf_body_weights", "provenance", "ramp_rate_per_s", "rise_m", "se_work_J",
+    "start_of_shortening_s", "stim0", "switch_times_s", "takeoff_cm_height_m",
+    "takeoff_horizontal_velocity_m_s", "takeoff_joint_angles_deg", "takeoff_time_s",
+    "takeoff_vertical_velocity_m_s", "took_off", "total_mtc_work_J", "version",
+}  # fmt: skip
+"""The keys of ``drake-jump countermovement optimize --json`` (drake_jump 0.1.0)."""
+COUNTERMOVEMENT_OPTIMIZATION_KEYS = {
+    "backend", "control", "decision_vector_s", "engine", "engine_apex_height_m",
+    "evaluations", "failed_evaluations", "fingerprint", "generations", "history", "method",
+    "minimum_cm_height_m", "resumed", "status", "stop_reason", "variables", "wall_time_s",
+}  # fmt: skip
+"""The keys of its ``optimization``."""
 
 
 @pytest.fixture(scope="module")
@@ -202,8 +231,6 @@ def test_diagram_evaluator_matches_the_logged_simulation(cmj_model, cmj):
 
 
 def test_variables_keep_every_switch_on_after_its_switch_off():
-    from drake_jump.ocp.countermovement import CountermovementVariables
-
     v = CountermovementVariables.create()
     assert len(v.names) == 12 and v.names[0] == "SOL.off" and v.names[-1] == "HAM.on_delay"
     rng = np.random.default_rng(0)
@@ -212,73 +239,61 @@ def test_variables_keep_every_switch_on_after_its_switch_off():
         times = v.simulated_switch_times(x)
         assert np.all(times[N:] >= times[:N]) and times[:N].min() == 0.0
         np.testing.assert_allclose(v.decision_vector(v.switch_times(x)), x, atol=1e-15)
+        control = v.control(x)
+        assert np.array_equal(control.vector(), times)
     with pytest.raises(InputError, match="unknown variable 'SOL.on'"):
         CountermovementVariables.create(bounds={"SOL.on": (0.0, 0.1)})
-    with pytest.raises(InputError, match="bounds of GAS.on_delay are empty or inverted"):
+    with pytest.raises(InputError, match="bounds of GAS.on_delay are inverted"):
         CountermovementVariables.create(bounds={"GAS.on_delay": (0.3, 0.1)})
     with pytest.raises(InputError, match=r"initial value of VAS.off \(0.5 s\) lies outside"):
         CountermovementVariables.create(initial_off_s=[0, 0, 0.5, 0, 0, 0])
 
 
 def test_population_evaluator_takes_twelve_times(cmj_model):
-    from drake_jump.ocp.countermovement import CountermovementProblem
-    from drake_jump.ocp.parallel import PopulationEvaluator
-
-    problem = CountermovementProblem.create(cmj_model, drop_rate=5.0)
+    variables = CountermovementVariables.create(drop_rate=5.0)
+    problem = OptimalControlProblem.create(cmj_model, variables)
     spec = problem.spec()
-    assert spec.kind == "countermovement" and spec.control_size == 12
-    times = np.concatenate(PLAIN_CMJ)
+    assert spec.variables.family is CountermovementControl and spec.size == 12
+    control = CountermovementControl.create(*PLAIN_CMJ, drop_rate=5.0)
+    x = variables.decision_vector(control)
+    assert variables.control(x) == control
     with PopulationEvaluator(spec) as evaluate:
-        (outcome,) = evaluate(times[np.newaxis])
+        (outcome,) = evaluate(x[np.newaxis])
         with pytest.raises(InputError, match=r"expected \(n, 12\)"):
             evaluate(np.zeros((1, 6)))
-    direct = CompiledCountermovementEvaluator(cmj_model, drop_rate=5.0)(
-        times, problem.initial_state
-    )
+    direct = CompiledEvaluator(cmj_model)(control, problem.initial_state)
     assert outcome == direct
 
 
 def test_a_jump_that_never_leaves_the_floor_scores_below_standing(cmj_model):
-    """Standing still must not beat jumping: the evaluators put a jump without take-off
+    """Standing still must not beat jumping: the objective puts a jump without take-off
     below the CM height where it ended."""
-    from drake_jump.control.countermovement import NO_TAKEOFF_PENALTY_M
-    from drake_jump.model.skeleton import posture_to_positions
-
     init = cmj_model.equilibrium("standing")
-    plant = cmj_model.jumper.plant
-    pc = plant.CreateDefaultContext()
-    plant.SetPositions(pc, posture_to_positions(init.posture_phi))
-    standing_cm = plant.CalcCenterOfMassPositionInWorld(pc)[2]
-    never = [5.0] * 12  # nothing happens within the time limit: the model stands
-    outcome = CompiledCountermovementEvaluator(cmj_model, max_time=0.3)(never, init)
+    standing_cm = cmj_model.cm_height(init.posture_phi)
+    problem = OptimalControlProblem.create(cmj_model, CountermovementVariables.create())
+    never = CountermovementControl.create([5.0] * 6, [5.0] * 6)  # the model stands
+    outcome = CompiledEvaluator(cmj_model, max_time=0.3)(never, init)
     assert not outcome.took_off and outcome.takeoff_time_s == math.inf
-    assert outcome.apex_height_m == pytest.approx(standing_cm - NO_TAKEOFF_PENALTY_M, abs=1e-6)
+    assert problem.objective(outcome) == pytest.approx(standing_cm - NO_TAKEOFF_PENALTY_M, abs=1e-6)
 
 
 def test_optimiser_improves_on_its_initial_countermovement(cmj_model):
     """Two CMA-ES generations on the compiled path: the best candidate beats the initial
     guess, respects its bounds, and the Diagram re-simulation gives the same apex."""
-    from drake_jump.ocp.countermovement import (
-        CountermovementProblem,
-        countermovement_record,
-        optimize_countermovement,
-    )
-    from drake_jump.ocp.optimize import CmaesSettings, OptimizerSettings
-
-    problem = CountermovementProblem.create(cmj_model)
+    problem = OptimalControlProblem.create(cmj_model, CountermovementVariables.create())
     v = problem.variables
-    initial = CompiledCountermovementEvaluator(cmj_model)(
-        v.simulated_switch_times(v.initial), problem.initial_state
+    initial = problem.objective(
+        CompiledEvaluator(cmj_model)(problem.control(v.initial), problem.initial_state)
     )
     settings = OptimizerSettings(seed=3, max_evaluations=16, cmaes=CmaesSettings(popsize=8))
-    result = optimize_countermovement(problem, settings)
+    result = optimize(problem, settings)
     assert result.evaluations == 16
-    assert result.apex_height_m > initial.apex_height_m
+    assert result.apex_height_m > initial
     x = result.decision_vector_s
     assert np.all(x >= v.lower) and np.all(x <= v.upper)
-    record, jump = countermovement_record(result, command="test")
-    from drake_jump.control.countermovement import constrained_apex
-
+    assert result.control == problem.control(x)
+    jump = simulate_optimum(result)
+    record = result_record(result, command="test", jump=jump)
     seen = constrained_apex(
         jump.summary["apex_height_m"],
         jump.summary["lowest_cm_height_m"],
@@ -289,6 +304,8 @@ def test_optimiser_improves_on_its_initial_countermovement(cmj_model):
         result.switch_times_s[N]
     )
     assert record["provenance"]["command"] == "test"
+    assert COUNTERMOVEMENT_OPTIMIZE_JSON_KEYS <= set(record)
+    assert COUNTERMOVEMENT_OPTIMIZATION_KEYS <= set(record["optimization"])
 
 
 # ----------------------------------------------------------------------------- CLI and study
@@ -439,30 +456,50 @@ def test_a_countermovement_result_file_is_rerun_as_a_countermovement(cmj):
 def test_depth_limit_penalises_deeper_countermovements(cmj_model, cmj):
     """The soft limit on the CM height: both engines see the same lowest CM, and an apex
     is lowered by DEPTH_PENALTY per metre below the limit (untouched above it)."""
-    from drake_jump.control.countermovement import DEPTH_PENALTY, constrained_apex
-    from drake_jump.ocp.countermovement import CountermovementProblem, posture_cm_height
-
     assert constrained_apex(1.4, 0.8, 0.7) == 1.4
     assert constrained_apex(1.4, 0.6, 0.7) == pytest.approx(1.4 - DEPTH_PENALTY * 0.1)
     assert constrained_apex(1.4, 0.1, None) == 1.4
-    problem = CountermovementProblem.create(cmj_model)  # default: the squat posture's CM
-    squat_cm = posture_cm_height(cmj_model, cmj_model.parameters.posture("squat"))
+    variables = CountermovementVariables.create()
+    problem = OptimalControlProblem.create(cmj_model, variables)  # default: the squat CM
+    squat_cm = cmj_model.cm_height(cmj_model.parameters.posture("squat"))
     assert problem.minimum_cm_height_m == pytest.approx(squat_cm)
     with pytest.raises(InputError, match="unknown posture 'deep'"):
-        CountermovementProblem.create(cmj_model, minimum_cm_height="deep")
+        OptimalControlProblem.create(cmj_model, variables, minimum_cm_height="deep")
+    unlimited = OptimalControlProblem.create(cmj_model, variables, minimum_cm_height=None)
+    assert unlimited.minimum_cm_height_m is None
     lowest = cmj.summary["lowest_cm_height_m"]
     limit = lowest + 0.02  # this jump goes 2 cm too deep
-    times = np.concatenate(PLAIN_CMJ)
-    fast = CompiledCountermovementEvaluator(cmj_model, minimum_cm_height=limit)
-    r = fast.takeoff(times, cmj.initial_state)
+    limited = OptimalControlProblem.create(cmj_model, variables, minimum_cm_height=limit)
+    assert limited.minimum_cm_height_m == limit
+    control = CountermovementControl.create(*PLAIN_CMJ)
+    fast = CompiledEvaluator(cmj_model)
+    r = fast.takeoff(control, cmj.initial_state)
     assert r.lowest_cm_height_m == pytest.approx(lowest, abs=2e-4)
-    assert fast(times, cmj.initial_state).apex_height_m == pytest.approx(
+    assert limited.objective(fast(control, cmj.initial_state)) == pytest.approx(
         r.apex_height_m - DEPTH_PENALTY * (limit - r.lowest_cm_height_m)
     )
-    slow = CountermovementDiagramEvaluator(cmj_model, minimum_cm_height=limit)
-    outcome = slow(times, cmj.initial_state)
-    assert slow.lowest_cm_height_m == pytest.approx(lowest, abs=2e-4)
-    assert outcome.apex_height_m == pytest.approx(
-        cmj.summary["apex_height_m"] - DEPTH_PENALTY * (limit - slow.lowest_cm_height_m),
+    slow = DiagramEvaluator(cmj_model, track_lowest_cm=True)
+    outcome = slow(control, cmj.initial_state)
+    assert outcome.lowest_cm_height_m == pytest.approx(lowest, abs=2e-4)
+    assert limited.objective(outcome) == pytest.approx(
+        cmj.summary["apex_height_m"] - DEPTH_PENALTY * (limit - outcome.lowest_cm_height_m),
         abs=1e-6,
     )
+
+
+def test_a_default_limit_the_set_lacks_gives_no_limit(cmj_model):
+    """The family's default limit names a posture; a set without it has no limit (an
+    explicit unknown name is an error, above)."""
+
+    @dataclass(frozen=True)
+    class Deep(CountermovementVariables):
+        default_minimum_cm_height: ClassVar[str | None] = "deep"
+
+    problem = OptimalControlProblem.create(cmj_model, Deep.create())
+    assert problem.minimum_cm_height_m is None
+    assert problem.model is cmj_model and problem.family is CountermovementControl
+    heel_off = load_model("revised")
+    assert not heel_off.parameters.heel_contact.enabled
+    on = OptimalControlProblem.create(heel_off, CountermovementVariables.create())
+    assert on.model.parameters.heel_contact.enabled  # countermovement jumps start flat-footed
+    assert on.initial_state == cmj_model.equilibrium("standing")
