@@ -193,3 +193,70 @@ def test_cli_prints_no_traceback():
     assert "Traceback" not in proc.stderr
     assert proc.stderr.strip().count("\n") == 0
     assert "/nonexistent.yaml: parameter file does not exist" in proc.stderr
+
+
+def _exit_status(argv: list[str]) -> int:
+    """main's status, or the status of argparse's exit for a malformed argument."""
+    try:
+        return main(argv)
+    except SystemExit as exit:
+        return int(exit.code)
+
+
+SIX = "0.1,0.1,0.1,0.1,0.1,0.1"
+
+
+@pytest.mark.parametrize(
+    "argv,message",
+    [
+        (
+            ["simulate", "--control", "twitch"],
+            "drake-jump simulate: error: unknown control family 'twitch': use one of "
+            "switch_time, countermovement",
+        ),
+        (["optimize", "--control", "twitch"], "unknown control family 'twitch'"),
+        (
+            ["simulate", "--off-times", SIX],
+            "--off-times is an option of --control countermovement, not of --control switch_time",
+        ),
+        (
+            ["simulate", "--control", "countermovement", "--switch-times", SIX],
+            "--switch-times is an option of --control switch_time",
+        ),
+        (
+            ["optimize", "--control", "countermovement", "--reference", "GAS"],
+            "--reference is an option of --control switch_time",
+        ),
+        (["countermovement", "simulate", "--ramp-rate", "5"], "unrecognized arguments"),
+        (["simulate", "--control", "countermovement", "--drop-rate", "0"], "--drop-rate"),
+        (
+            [
+                "simulate",
+                "--control",
+                "countermovement",
+                "--rise-rate",
+                "5",
+                "--manipulation",
+                "ramp-rate:20",
+            ],
+            "give the ramp rate by --rise-rate or by ramp-rate:, not both",
+        ),
+        (["simulate", "--switch-times", "0.1,0.1"], "argument --switch-times"),
+    ],
+)
+def test_cli_control_family_errors_are_one_line(capsys, argv, message):
+    assert _exit_status(argv) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1, err
+
+
+def test_cli_unknown_control_prints_one_line():
+    proc = subprocess.run(
+        [sys.executable, "-m", "drake_jump.cli", "simulate", "--control", "twitch"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 2
+    assert proc.stderr.strip().count("\n") == 0 and "Traceback" not in proc.stderr
+    assert "unknown control family 'twitch'" in proc.stderr

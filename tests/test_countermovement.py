@@ -440,7 +440,7 @@ def test_a_countermovement_result_file_is_rerun_as_a_countermovement(cmj):
     import json
 
     from drake_jump.analysis.report import result_from_record
-    from drake_jump.cli.common import to_jsonable
+    from drake_jump.util.files import to_jsonable
 
     record = json.loads(json.dumps(to_jsonable(cmj.record(command="test"))))
     assert CountermovementControl.from_dict(record["control"]) == cmj.control

@@ -128,3 +128,48 @@ def test_cli_json(capsys, tmp_path):
     text = capsys.readouterr().out
     assert "apex height" in text and "efficacy ratio" in text
     assert json.loads(out.read_text())["ramp_rate_per_s"] == "inf"
+
+
+CMJ_TIMES = ["--off-times", "0,0,0.01,0,0,0", "--on-times", "0.26,0.26,0.25,0.26,0.23,0.23"]
+
+
+def test_cli_control_family_and_its_alias_are_one_command(capsys):
+    """``simulate --control countermovement`` and its alias ``countermovement simulate``
+    run the same jump (heel contact on, from standing) and print the same summary."""
+    main(["simulate", "--control", "countermovement", *CMJ_TIMES, "--drop-rate", "10"])
+    printed = capsys.readouterr().out
+    main(["countermovement", "simulate", *CMJ_TIMES, "--rate", "10"])
+    assert capsys.readouterr().out == printed
+    assert "switch-off (s)" in printed and "lowest CM" in printed and "heel" in printed
+    records = []
+    for argv in (
+        ["simulate", "--control", "countermovement", *CMJ_TIMES, "--drop-rate", "10"],
+        ["countermovement", "simulate", *CMJ_TIMES, "--rate", "10", "--rise-rate", "10"],
+    ):
+        assert main([*argv, "--json", "-"]) == 0
+        record = json.loads(capsys.readouterr().out)
+        records.append({k: v for k, v in record.items() if k != "provenance"})
+    assert records[0] == records[1]
+    record = records[0]
+    assert record["jump"] == "countermovement" and record["heel_contact"] is True
+    assert record["control"]["family"] == "countermovement"
+    assert record["control"]["on_times_s"]["GLU"] == 0.23
+    assert record["switch_times_s"] == record["control"]["on_times_s"]
+    # from standing: the standing equilibrium sets the foot angle so the heel carries
+    # its share of the weight
+    standing = drake_jump.load_parameters("revised").posture("standing")
+    assert record["initial_state"]["posture_phi"][1:] == list(standing[1:])
+
+
+def test_cli_squat_jump_is_the_switch_time_family(capsys):
+    assert main(["simulate", "--control", "switch_time", "--ramp-rate", "20", "--json", "-"]) == 0
+    explicit = json.loads(capsys.readouterr().out)
+    assert main(["simulate", "--ramp-rate", "20", "--json", "-"]) == 0
+    default = json.loads(capsys.readouterr().out)
+    assert explicit["apex_height_m"] == default["apex_height_m"]
+    assert default["control"] == {
+        "family": "switch_time",
+        "switch_times_s": default["switch_times_s"],
+        "ramp_rate_per_s": 20.0,
+    }
+    assert default["jump"] == "switch_time" and "heel_contact" not in default

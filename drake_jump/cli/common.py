@@ -1,39 +1,57 @@
-"""Arguments and output helpers shared by the sub-commands."""
+"""Arguments and output helpers shared by the sub-commands.
+
+The options every jump has (parameter set, manipulations, start, output) are here; the
+options of one stimulation family (its times and rates) are in
+:mod:`drake_jump.cli.families`.
+"""
 
 from __future__ import annotations
 
 import argparse
-import json
 import math
-import os
 import sys
-import tempfile
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
-import numpy as np
-
+from drake_jump.control.base import Control
 from drake_jump.model.equilibrium import InitialState
-from drake_jump.model.params import MUSCLE_NAMES, read_yaml
+from drake_jump.model.manipulations import apply_manipulations, normalise_manipulations
+from drake_jump.model.params import MUSCLE_NAMES, load_parameters, read_yaml
+from drake_jump.sim.model import Model, manipulated_model
 from drake_jump.util.errors import DrakeJumpError, InputError
 
-PUBLISHED_RUN_A_SWITCH_TIMES = (0.111, 0.109, 0.098, 0.101, 0.096, 0.088)
-"""s, SOL..HAM: the switch times of the published run A (the default of ``simulate``)."""
+EXIT_USAGE = 2
+"""Exit status of every user error (one line on stderr)."""
+EXIT_INTERRUPTED = 130
+"""Exit status after Ctrl-C (the best result so far is still written)."""
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one line, like every other user error:
+    ``drake-jump simulate: error: ...`` and exit status 2 (``--help`` shows the usage)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
+
+
+# ----------------------------------------------------------------------------- arguments
 
 
 def add_model_arguments(parser: argparse.ArgumentParser) -> None:
-    """--model, --posture, --initial-state, --ramp-rate."""
+    """--model, --posture, --initial-state and --manipulation."""
     parser.add_argument(
         "--model",
         default="revised",
         metavar="NAME|PATH",
-        help="parameter set: revised (default), original, or a YAML file in the same schema",
+        help="parameter set: revised (default), original, or a YAML file in the same schema "
+        "(with the heel contact on for a family whose jumps start flat-footed)",
     )
     parser.add_argument(
         "--posture",
         default=None,
-        metavar="NAME",
-        help="named start posture of the parameter set (default: its default posture)",
+        metavar="NAME|P1,P2,P3,P4",
+        help="start posture: a name of the parameter set or four segment angles, rad "
+        "(default: the family's start posture, else the set's default)",
     )
     parser.add_argument(
         "--initial-state",
@@ -41,17 +59,6 @@ def add_model_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="FILE",
         help="YAML with posture_phi, stim0, lce_rel0, gamma0 (default: equilibrium of the posture)",
     )
-    parser.add_argument(
-        "--ramp-rate",
-        default="inf",
-        metavar="R|inf",
-        type=parse_ramp_rate,
-        help="STIM rise rate after the switch, 1/s (default inf: instant)",
-    )
-
-
-def add_manipulation_argument(parser: argparse.ArgumentParser) -> None:
-    """--manipulation TEXT (repeatable): the strings of :mod:`drake_jump.model.manipulations`."""
     parser.add_argument(
         "--manipulation",
         action="append",
@@ -64,39 +71,6 @@ def add_manipulation_argument(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def manipulated_model(args: argparse.Namespace):
-    """(Model, start posture, ramp rate) from --model, --manipulation, --posture, --ramp-rate.
-
-    ``--posture NAME`` with manipulations counts as ``posture:NAME`` (so that
-    ``monoarticular-gas`` freezes GAS at the actual start posture); a posture or ramp
-    rate given both ways is an InputError, as is a posture manipulation together with
-    --initial-state (which has its own posture).
-    """
-    from drake_jump.model.manipulations import apply_manipulations, normalise_manipulations
-    from drake_jump.model.params import load_parameters
-    from drake_jump.sim.simulation import Model
-
-    strings = list(getattr(args, "manipulation", None) or [])
-    parameters = load_parameters(args.model)
-    if not strings:
-        return Model(parameters), args.posture, args.ramp_rate
-    kinds = [s.split(":", 1)[0] for s in normalise_manipulations(strings)]
-    if args.posture is not None:
-        if "posture" in kinds:
-            raise InputError("give the start posture by --posture or by posture:, not both")
-        strings.insert(0, f"posture:{args.posture}")
-        kinds.insert(0, "posture")
-    if getattr(args, "initial_state", None) is not None and "posture" in kinds:
-        raise InputError("--initial-state has its own posture: drop the posture manipulation")
-    applied = apply_manipulations(parameters, strings)
-    ramp_rate = args.ramp_rate
-    if "ramp-rate" in kinds:
-        if math.isfinite(args.ramp_rate):
-            raise InputError("give the ramp rate by --ramp-rate or by ramp-rate:, not both")
-        ramp_rate = applied.settings.ramp_rate
-    return applied.model(), applied.settings.posture_name, ramp_rate
-
-
 def add_json_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--json",
@@ -106,7 +80,8 @@ def add_json_argument(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def parse_ramp_rate(text: str) -> float:
+def parse_rate(text: str) -> float:
+    """A dSTIM/dt (1/s): a number > 0 or inf."""
     try:
         value = float(text)
     except ValueError:
@@ -116,7 +91,19 @@ def parse_ramp_rate(text: str) -> float:
     return value
 
 
-def parse_switch_times(text: str) -> list[float]:
+def parse_rates(text: str) -> list[float]:
+    """Comma-separated dSTIM/dt values (1/s)."""
+    out = []
+    for part in text.split(","):
+        try:
+            out.append(parse_rate(part.strip()))
+        except argparse.ArgumentTypeError as err:
+            raise argparse.ArgumentTypeError(f"dSTIM/dt {part!r}: {err}") from None
+    return out
+
+
+def parse_times(text: str) -> list[float]:
+    """Six comma-separated times (s, SOL..HAM), each finite and >= 0."""
     parts = [p.strip() for p in text.split(",")]
     if len(parts) != len(MUSCLE_NAMES):
         raise argparse.ArgumentTypeError(
@@ -127,14 +114,59 @@ def parse_switch_times(text: str) -> list[float]:
         try:
             v = float(p)
         except ValueError:
-            raise argparse.ArgumentTypeError(
-                f"switch time of {name}: {p!r} is not a number"
-            ) from None
+            raise argparse.ArgumentTypeError(f"time of {name}: {p!r} is not a number") from None
         if not math.isfinite(v) or v < 0:
-            raise argparse.ArgumentTypeError(
-                f"switch time of {name}: must be finite and >= 0, got {p}"
-            )
+            raise argparse.ArgumentTypeError(f"time of {name}: must be finite and >= 0, got {p}")
         values.append(v)
+    return values
+
+
+def parse_interval(text: str) -> tuple[float, float]:
+    """``LO:HI`` (s) as two numbers."""
+    lo, sep, hi = text.partition(":")
+    try:
+        if not sep:
+            raise ValueError
+        return float(lo), float(hi)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected LO:HI in s, got {text!r}") from None
+
+
+def parse_bounds(items: list[str], name: str, example: str) -> dict[str, tuple[float, float]]:
+    """``["GAS=0.05:0.3", ...]`` as ``{"GAS": (0.05, 0.3)}``, else InputError; ``name``
+    and ``example`` say what goes left of ``=`` (``MUSCLE``, ``GAS=0.05:0.3``)."""
+    out: dict[str, tuple[float, float]] = {}
+    for item in items:
+        key, sep, rest = item.partition("=")
+        if not sep or ":" not in rest:
+            raise InputError(f"--bounds {item!r}: expected {name}=LO:HI, e.g. {example}")
+        try:
+            out[key] = parse_interval(rest)
+        except argparse.ArgumentTypeError:
+            raise InputError(f"--bounds {item!r}: LO and HI must be numbers (s)") from None
+    return out
+
+
+def parse_depth(text: str) -> float | str | None:
+    """--minimum-cm-height: metres, a posture name, or ``none``."""
+    if text.lower() == "none":
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
+def parse_posture(text: str | None) -> str | list[float] | None:
+    """--posture: a posture name, or four segment angles (rad) as ``P1,P2,P3,P4``."""
+    if text is None or "," not in text:
+        return text
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise InputError(f"--posture {text!r}: expected a name or four numbers (rad)") from None
+    if len(values) != 4:
+        raise InputError(f"--posture {text!r}: expected four segment angles, got {len(values)}")
     return values
 
 
@@ -149,64 +181,66 @@ def load_initial_state(path: str | None) -> InitialState | None:
     return InitialState.from_mapping(data, where=str(path))
 
 
-def to_jsonable(value: Any) -> Any:
-    """Numbers, arrays and mappings as JSON-ready values (inf/nan as strings)."""
-    if isinstance(value, dict):
-        return {str(k): to_jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [to_jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return to_jsonable(value.tolist())
-    if isinstance(value, (np.floating, float)):
-        v = float(value)
-        return v if math.isfinite(v) else ("inf" if v > 0 else "-inf" if v < 0 else "nan")
-    if isinstance(value, np.integer):
-        return int(value)
-    return value
-
-
-def atomic_write_text(path: str | Path, text: str) -> None:
-    """Write ``text`` to ``path`` via a temporary file and a rename: never half-written."""
-    path = Path(path)
-    if path.is_dir():
-        raise InputError(f"{path}: is a folder, expected a file path")
-    if not path.parent.exists():
-        raise InputError(f"{path.parent}: folder does not exist")
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; a result file is for sharing
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
-def emit_json(data: Any, destination: str | None) -> None:
-    """Write ``data`` as JSON to a path, or to stdout for ``-``."""
-    if destination is None:
+def check_json_destination(destination: str | None) -> None:
+    """That --json can be written (before a long computation)."""
+    if destination is None or destination == "-":
         return
-    text = json.dumps(to_jsonable(data), indent=2) + "\n"
-    if destination == "-":
-        sys.stdout.write(text)
-    else:
-        atomic_write_text(destination, text)
+    path = Path(destination)
+    if path.is_dir():
+        raise InputError(f"{path}: is a folder, expected a file path for --json")
+    if not path.parent.is_dir():
+        raise InputError(f"{path.parent}: folder does not exist (for --json)")
+
+
+# ----------------------------------------------------------------------------- the model
+
+
+def jump_model(
+    args: argparse.Namespace, family: type[Control]
+) -> tuple[Model, str | list[float] | None, float | None]:
+    """(Model, start posture, ramp rate of a ``ramp-rate:`` manipulation or None) from
+    --model, --manipulation and --posture, for jumps of ``family`` (the heel contact on
+    for a family whose jumps start flat-footed).
+
+    With manipulations, the start posture counts as a ``posture:`` manipulation (so that
+    ``monoarticular-gas`` freezes GAS at the actual start posture: --posture, else the
+    family's start posture); a posture given both ways is an InputError, as is a posture
+    manipulation together with --initial-state (which has its own posture).
+    """
+    strings = list(args.manipulation)
+    parameters = load_parameters(args.model)
+    if not strings:
+        return Model(parameters).for_control(family), parse_posture(args.posture), None
+    kinds = [s.split(":", 1)[0] for s in normalise_manipulations(strings)]
+    posture = args.posture
+    if posture is not None and "posture" in kinds:
+        raise InputError("give the start posture by --posture or by posture:, not both")
+    if args.initial_state is not None and "posture" in kinds:
+        raise InputError("--initial-state has its own posture: drop the posture manipulation")
+    if posture is None and "posture" not in kinds:
+        posture = Model(parameters).start_posture(family)
+    if posture is not None:
+        parse_posture(posture)  # a one-line error for a malformed list of angles
+        strings.insert(0, f"posture:{posture}")
+    applied = apply_manipulations(parameters, strings)
+    ramp_rate = applied.settings.ramp_rate if "ramp-rate" in kinds else None
+    model = manipulated_model(applied).for_control(family)
+    return model, applied.settings.posture_name, ramp_rate
+
+
+# ----------------------------------------------------------------------------- output
 
 
 def format_summary(summary: dict[str, Any]) -> str:
-    """A readable multi-line summary of a jump."""
+    """A readable multi-line summary of a jump (any family)."""
     s = summary
     angles = ", ".join(f"{k} {v:.1f} deg" for k, v in s["takeoff_joint_angles_deg"].items())
     velocity = (
         f"({s['takeoff_horizontal_velocity_m_s']:+.3f}, {s['takeoff_vertical_velocity_m_s']:+.4f})"
     )
 
-    def row(label: str, key: str, fmt: str) -> str:
-        return f"{label:20s}" + "".join(format(s[key][m], fmt) for m in MUSCLE_NAMES)
+    def row(label: str, key: str, spec: str) -> str:
+        return f"{label:20s}" + "".join(format(s[key][m], spec) for m in MUSCLE_NAMES)
 
     lines = [
         f"model {s['model']}  (drake_jump {s['version']})",
@@ -227,4 +261,23 @@ def format_summary(summary: dict[str, Any]) -> str:
     ]
     if s.get("manipulations"):
         lines.insert(1, f"manipulations       {', '.join(s['manipulations'])}")
+    if "active_state_at_start_of_shortening" in s:
+        lines.append(row("q at shortening", "active_state_at_start_of_shortening", "8.3f"))
+    if "lowest_cm_height_m" in s:
+        lines.append(
+            f"lowest CM           {s['lowest_cm_height_m']:.4f} m at "
+            f"{s['lowest_cm_time_s']:.4f} s (depth {s['countermovement_depth_m']:.4f} m)"
+        )
+    if s.get("heel_contact"):
+        off = s["heel_off_time_s"]
+        lines.append(
+            f"heel                {s['initial_heel_force_N']:.0f} N at the start, off at "
+            + (f"{off:.4f} s" if off is not None else "-")
+            + f", work {s['heel_work_J']:.3f} J"
+        )
     return "\n".join(lines)
+
+
+def print_error(command: str, message: str) -> None:
+    """One line on stderr: ``drake-jump COMMAND: MESSAGE``."""
+    print(f"drake-jump {command}: {message}", file=sys.stderr)

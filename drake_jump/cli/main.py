@@ -2,33 +2,35 @@
 
 Each sub-command lives in :mod:`drake_jump.cli` as a module with
 ``register(subparsers)``; its handler returns the exit status. Every
-:class:`~drake_jump.util.errors.DrakeJumpError` becomes one line on stderr and exit status 2.
+:class:`~drake_jump.util.errors.DrakeJumpError`, and every malformed argument, becomes one
+line on stderr and exit status 2.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
 import sys
 from collections.abc import Sequence
 
+from drake_jump.cli import countermovement, optimize, report, simulate, study
+from drake_jump.cli.common import EXIT_INTERRUPTED, EXIT_USAGE, OneLineParser
 from drake_jump.util.errors import DrakeJumpError
 from drake_jump.util.version import __version__
 
-COMMANDS: tuple[str, ...] = ("simulate", "optimize", "study", "report", "countermovement")
+COMMANDS = (simulate, optimize, study, report, countermovement)
 """Modules of drake_jump.cli, in the order shown by --help."""
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="drake-jump",
-        description="Simulate, optimise and analyse squat jumps of a musculoskeletal model "
-        "(Bobbert 2009) on Drake.",
+        description="Simulate, optimise and analyse squat and countermovement jumps of a "
+        "musculoskeletal model (Bobbert 2009) on Drake.",
     )
     parser.add_argument("--version", action="version", version=f"drake_jump {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for name in COMMANDS:
-        importlib.import_module(f"drake_jump.cli.{name}").register(sub)
+    for module in COMMANDS:
+        module.register(sub)
     return parser
 
 
@@ -39,10 +41,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(args.handler(args) or 0)
     except DrakeJumpError as err:
         print(f"drake-jump {args.command}: error: {err}", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
     except KeyboardInterrupt:
         print(f"drake-jump {args.command}: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

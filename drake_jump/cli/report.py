@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from drake_jump.analysis.report import FIGURES, load_result, write_report
 from drake_jump.util.errors import InputError
 
 
@@ -14,10 +15,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="write figures, work and energy tables and an index page for result files",
         description=(
             "Analyse one or more result files (from 'drake-jump simulate --json' or "
-            "'drake-jump optimize') side by side: stick diagrams, per-MTC curves against CE "
-            "length, time series aligned at take-off, work per MTC, energies and efficacy, an "
-            "animation and a 3-D replay. A simulation is re-run from the file's inputs when "
-            "its time series are not stored. The folder is written complete or not at all."
+            "'drake-jump optimize', of any stimulation family) side by side: stick diagrams, "
+            "per-MTC curves against CE length, time series aligned at take-off, work per "
+            "MTC, energies and efficacy, an animation and a 3-D replay. A simulation is "
+            "re-run from the file's inputs when its time series are not stored. The folder "
+            "is written complete or not at all."
         ),
     )
     p.add_argument(
@@ -68,8 +70,6 @@ def condition_names(items: list[str]) -> list[tuple[str, str]]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from drake_jump.analysis.report import FIGURES, load_result, write_report
-
     if args.interval is not None and not args.interval > 0:
         raise InputError(f"--interval: must be > 0 s, got {args.interval}")
     formats = [f.strip() for f in args.formats.split(",") if f.strip()]

@@ -1,57 +1,70 @@
-"""``drake-jump simulate``: one squat jump to take-off, summarised."""
+"""``drake-jump simulate``: one jump of any stimulation family to take-off, summarised."""
 
 from __future__ import annotations
 
 import argparse
+from collections.abc import Iterable
 
 from drake_jump.cli.common import (
-    PUBLISHED_RUN_A_SWITCH_TIMES,
     add_json_argument,
-    add_manipulation_argument,
     add_model_arguments,
-    emit_json,
     format_summary,
+    jump_model,
     load_initial_state,
-    manipulated_model,
-    parse_switch_times,
 )
+from drake_jump.cli.families import (
+    SIMULATE,
+    add_control_argument,
+    add_family_arguments,
+    command_line,
+    describe_control,
+)
+from drake_jump.control.base import Control
+from drake_jump.control.registry import FAMILIES
+from drake_jump.sim.simulation import simulate
+from drake_jump.util.files import emit_json
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "simulate",
-        help="simulate one squat jump to take-off and print its summary",
-        description="Simulate one squat jump from rest to take-off on the Drake Diagram.",
+        help="simulate one jump to take-off and print its summary",
+        description="Simulate one jump from rest to take-off on the Drake Diagram: a squat "
+        "jump (--control switch_time, the default) or a jump of another stimulation family.",
     )
-    add_model_arguments(p)
-    add_manipulation_argument(p)
-    p.add_argument(
-        "--switch-times",
-        type=parse_switch_times,
-        default=list(PUBLISHED_RUN_A_SWITCH_TIMES),
-        metavar="T_SOL,T_GAS,T_VAS,T_RF,T_GLU,T_HAM",
-        help="switch time of each MTC, s (default: those of the published run A)",
+    add_control_argument(p)
+    add_arguments(p, FAMILIES.values())
+
+
+def add_arguments(parser: argparse.ArgumentParser, families: Iterable[type[Control]]) -> None:
+    """The options of ``simulate`` for jumps of ``families`` (and its handler)."""
+    add_model_arguments(parser)
+    parser.add_argument(
+        "--max-time",
+        type=float,
+        default=None,
+        metavar="S",
+        help="give up after this many s (default: the family's; "
+        + ", ".join(f"{cls.family} {cls.max_time_s:g} s" for cls in families)
+        + ")",
     )
-    p.add_argument("--max-time", type=float, default=1.0, help="give up after this many s")
-    add_json_argument(p)
-    p.set_defaults(handler=run)
+    add_json_argument(parser)
+    add_family_arguments(parser, SIMULATE, families)
+    parser.set_defaults(handler=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from drake_jump.sim.simulation import simulate
-
+    line = command_line(args.control)
     initial_state = load_initial_state(args.initial_state)
-    model, posture, ramp_rate = manipulated_model(args)
+    model, posture, ramp_rate = jump_model(args, line.family)
+    control = line.control(args, ramp_rate)
     result = simulate(
-        model,
-        args.switch_times,
-        initial_state=initial_state,
-        ramp_rate=ramp_rate,
-        posture=posture,
-        max_time=args.max_time,
+        model, control, initial_state=initial_state, posture=posture, max_time=args.max_time
     )
     if args.json is not None:
         emit_json(result.record(), args.json)
     if args.json != "-":
         print(format_summary(result.summary))
+        for text in describe_control(result.summary["control"]):
+            print(text)
     return 0
