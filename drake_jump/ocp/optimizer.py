@@ -588,7 +588,7 @@ def optimize(
     problem: OptimalControlProblem,
     settings: OptimizerSettings | None = None,
     *,
-    workers: int = 1,
+    workers: int | None = None,
     scheduler: Any = None,
     checkpoint: str | Path | None = None,
     resume: bool = False,
@@ -598,16 +598,16 @@ def optimize(
 ) -> OptimizationResult:
     """Find the decision vector of maximal objective (the apex height) of ``problem``.
 
-    ``workers`` processes on this machine, or ``scheduler`` (a ``distributed.Client``
-    or a scheduler address such as ``tcp://host:8786``), evaluate CMA-ES's populations
-    in chunks. ``checkpoint`` is written atomically after every generation; with
-    ``resume`` the run continues from it (it must exist and belong to the same problem
-    and settings; the budget may differ). Without ``resume`` an existing checkpoint is
-    an error, so no run is overwritten. ``progress`` shows a tqdm bar on stderr;
-    ``callback`` gets each history entry once it is checkpointed. A scheduler that does
-    not answer within ``connect_timeout_s`` is an error before any work. Ctrl-C
-    (KeyboardInterrupt) ends the run with status ``interrupted`` and the best result so
-    far; the checkpoint keeps the last finished generation.
+    ``workers`` processes on this machine (None or 1: this process), or ``scheduler``
+    (a ``distributed.Client`` or a scheduler address such as ``tcp://host:8786``),
+    evaluate CMA-ES's populations in chunks. ``checkpoint`` is written atomically after
+    every generation; with ``resume`` the run continues from it (it must exist and belong
+    to the same problem and settings; the budget may differ). Without ``resume`` an
+    existing checkpoint is an error, so no run is overwritten. ``progress`` shows a tqdm
+    bar on stderr; ``callback`` gets each history entry once it is checkpointed. A
+    scheduler that does not answer within ``connect_timeout_s`` is an error before any
+    work. Ctrl-C (KeyboardInterrupt) ends the run with status ``interrupted`` and the
+    best result so far; the checkpoint keeps the last finished generation.
     """
     settings = settings if settings is not None else OptimizerSettings()
     if not isinstance(problem, OptimalControlProblem):
@@ -628,6 +628,7 @@ def optimize(
         raise InputError("resume: needs a checkpoint file")
 
     spec = problem.spec()
+    workers = 1 if workers is None else workers
     backend = ["in-process"]
 
     def factory() -> PopulationEvaluator:

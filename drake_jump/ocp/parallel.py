@@ -1,8 +1,8 @@
 """Evaluating a population of candidates in parallel: in-process, on a process pool on
 one machine, or on a Dask cluster.
 
-pydrake Diagrams, contexts and simulators do not pickle (docs/speed.md), so only plain
-data crosses a process boundary: an :class:`EvaluationSpec` (the parameter set as the
+pydrake Diagrams, contexts and simulators do not pickle (docs/speed.md section 5), so
+only plain data crosses a process boundary: an :class:`EvaluationSpec` (the parameter set as the
 plain mapping of :meth:`ModelParameters.to_dict`, the initial state, the engine and its
 options, the decision variables, a frozen dataclass of numbers) and lists of decision
 vectors. Each worker process rebuilds the model and its evaluator from the spec once,
