@@ -9,52 +9,106 @@ the condition)::
       VAS and RF strengthened by 20 %.
     model: revised                      # optional; a parameter-set name or a YAML path
                                         # (relative to the study file); default revised
+    heel_contact: false                 # optional; true: every condition stands on toe
+                                        # and heel (a countermovement condition always does)
     manipulations: []                   # optional; applied to every condition, first
+    optimizer:                          # optional; settings of every optimisation
+      max_evaluations: 5000             #   budget of jumps (default: the optimiser's)
+      popsize: 24                       #   CMA-ES population
+      seed: 0
+      method: cmaes                     #   cmaes, nlopt or cmaes+nlopt
+    fast:                               # optional; the same keys, used in fast mode
+      max_evaluations: 160              #   (default 160 jumps, popsize 8)
+      popsize: 8
     conditions:                         # required, at least one
       - name: reference                 # required, unique; letters, digits, _ . + -
-        control: optimise               # optional, default optimise (also: optimize)
+        control: optimise               # optional, default optimise (also: optimize):
+                                        # the switch times of a squat jump
       - name: stronger_not_reoptimised
         description: old control        # optional
         manipulations:                  # optional; strings of drake_jump.model.manipulations
           - "strengthen:VAS,RF:1.2"
         control:
-          reuse: reference              # the optimal switch times of another condition
+          reuse: reference              # the optimal control of another condition
       - name: explicit_times
         control:
           switch_times: [0.111, 0.109, 0.098, 0.101, 0.096, 0.088]  # s, SOL..HAM
           # (or a mapping SOL: 0.111, ..., or the bare list as the control)
+      - name: cmj
+        control:
+          optimise:                     # a family and its options
+            family: countermovement     #   a name of drake_jump.control.registry
+            drop_rate: 5                #   options of the family's decision variables
+            minimum_cm_height: squat    #   the depth limit: m, a posture, null (none);
+                                        #   default: the family's
+            initial: other_cmj          #   start from another condition's optimum
+      - name: sj
+        start:
+          lowest_posture_of: cmj        # start at rest in the posture of the lowest CM
+                                        # of another condition's jump
+        control:
+          optimise: {family: switch_time, ramp_rate: 5}
+      - name: given_control
+        control:                        # a control as in a result file (Control.to_dict)
+          family: switch_time
+          switch_times_s: {SOL: 0.111, GAS: 0.109, VAS: 0.098, RF: 0.101, GLU: 0.096,
+                           HAM: 0.088}
+          ramp_rate_per_s: inf
     comparisons:                        # optional; default: all conditions, in file order
       - [reference, stronger_not_reoptimised]           # a list: the first is the baseline
       - {conditions: [a, b, c], baseline: b}            # or a mapping with a baseline
+      - name: countermovement           # a named comparison of pairs: a table, figures
+        description: CMJ minus SJ       # optional
+        keys: [apex_height_m, propulsion_work_J, active_state_at_start_of_shortening]
+        axis: "dSTIM/dt (1/s)"          # optional: each pair's x in the figures
+        explain: true                   # optional: where an apex difference comes from
+        report: true                    # optional: a report of each pair's two jumps
+        pairs:
+          - {baseline: sj, condition: cmj, label: "5", x: 5}
 
-Quote manipulation strings in YAML flow lists (``["strengthen:VAS,RF:1.2"]``): an
-unquoted comma there splits the string.
+Plain ``optimise`` is the switch-time family with its defaults, so ``control:
+optimise`` means what it always did. A family name resolves through
+:func:`drake_jump.control.registry.family`; the options of a family are the keyword
+arguments of its decision variables' ``create`` (:mod:`drake_jump.studies.families`).
+A ``ramp-rate:R`` manipulation sets the switch-time family's ``ramp_rate`` (of an
+optimised condition and of explicit switch times). The ``keys`` of a comparison are
+keys of a jump's summary or of the propulsion numbers
+(:data:`drake_jump.studies.numbers.COMPARABLE`); the default keys (apex, total MTC
+work, efficacy) serve a comparison that gives a ``name`` but no ``keys``. Quote
+manipulation strings in YAML flow lists (``["strengthen:VAS,RF:1.2"]``): an unquoted
+comma there splits the string.
 
 The loader rejects, before any simulation: unknown keys, an unknown manipulation,
-muscle, posture or parameter path, a bad number, a ``reuse`` of a missing condition,
-a cycle among ``reuse``s, bad switch times, duplicate or malformed names and
-comparisons of unknown conditions. A condition whose manipulations make the model
-invalid (a non-physical value, no equilibrium in its posture) is *not* a file error:
-:meth:`Study.model` raises a :class:`~drake_jump.util.errors.DrakeJumpError` for it, which a
-runner reports for that condition before going on (with :meth:`Study.dependents`
-also skipping the conditions that reuse its switch times).
+muscle, posture, parameter path or control family, a bad number or family option, a
+``reuse``/``initial``/``start`` of a missing condition, a cycle among them, bad switch
+times, duplicate or malformed names and comparisons of unknown conditions. A condition
+whose manipulations make the model invalid (a non-physical value, no equilibrium in
+its posture) is *not* a file error: :meth:`Study.model` raises a
+:class:`~drake_jump.util.errors.DrakeJumpError` for it, which a runner reports for that
+condition before going on (with :meth:`Study.dependents` also skipping the conditions
+that need it).
 
-A runner iterates :meth:`Study.order` (every ``reuse`` after its source) or
+A runner iterates :meth:`Study.order` (every condition after those it needs) or
 :meth:`Study.stages` (groups that can run in parallel), and for each condition builds
-``model, settings = study.model(name)``: a :class:`~drake_jump.sim.simulation.Model` that
-records the condition's manipulation strings, and the start posture and ramp rate to
-simulate with (``settings.simulate_options()``). A ``reuse`` condition starts from its
-own model's equilibrium, with the source's switch times.
+``model, settings = study.model(name)``: a :class:`~drake_jump.sim.model.Model` that
+records the condition's manipulations, with the heel contact its family needs, and the
+start posture and ramp rate of its manipulations (``settings.simulate_options()``).
+A ``reuse`` condition starts from its own model's equilibrium, with the source's
+control.
 """
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
+from drake_jump.control.base import Control
+from drake_jump.control.registry import control_from_dict, family
+from drake_jump.control.switch_time import SwitchTimeControl
 from drake_jump.model.manipulations import (
     AppliedManipulations,
     ConditionSettings,
@@ -69,53 +123,111 @@ from drake_jump.model.params import (
     read_yaml,
 )
 from drake_jump.model.resources import model_directory
-from drake_jump.util.errors import DrakeJumpError, InputError
+from drake_jump.ocp.optimizer import CmaesSettings, OptimizerSettings
+from drake_jump.ocp.problem import DEFAULT as DEFAULT_LIMIT
+from drake_jump.sim.model import Model, manipulated_model
+from drake_jump.studies.families import optimisation
+from drake_jump.studies.numbers import COMPARABLE, DEFAULT_KEYS
+from drake_jump.util.checks import by_muscle, number
+from drake_jump.util.errors import DrakeJumpError, EquilibriumError, InputError
 
-if TYPE_CHECKING:
-    from drake_jump.sim.simulation import Model
-
-BUILTIN_STUDIES: tuple[str, ...] = ("strengthening", "gastrocnemius", "compliance", "squat-depth")
+BUILTIN_STUDIES: tuple[str, ...] = (
+    "strengthening",
+    "gastrocnemius",
+    "compliance",
+    "squat-depth",
+    "countermovement",
+)
 """Studies shipped with the package (``sdf/study_NAME.yaml``), runnable by name."""
 
 OPTIMISE, REUSE, EXPLICIT = "optimise", "reuse", "explicit"
-"""The three kinds of control of a condition."""
+"""Where a condition's control comes from: optimised, another condition's, or given."""
+
+FAST_OPTIMIZER: dict[str, Any] = {"max_evaluations": 160, "popsize": 8}
+"""The optimiser settings of fast mode when a study file gives none (key ``fast``)."""
 
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+-]*$")
 _STUDY_KEYS = (
     "name",
     "description",
     "model",
+    "heel_contact",
     "manipulations",
+    "optimizer",
+    "fast",
     "conditions",
     "comparisons",
     "published",
 )
+_OPTIMIZER_KEYS = ("method", "seed", "max_evaluations", "popsize")
 _PUBLISHED_KEYS = ("source", "conditions")
 _PUBLISHED_VALUE_KEYS = ("mtc_work_J", "total_J", "efficacy_ratio")
-_CONDITION_KEYS = ("name", "description", "manipulations", "control")
+_CONDITION_KEYS = ("name", "description", "manipulations", "start", "control")
+_START_KEYS = ("lowest_posture_of",)
+_CONTROL_KEYS = ("optimise", "optimize", "reuse", "switch_times")
+_OPTIMISE_KEYS = ("family", "minimum_cm_height", "initial")
+"""Keys of an ``optimise`` mapping besides the family's own options."""
+_COMPARISON_KEYS = (
+    "name",
+    "description",
+    "conditions",
+    "baseline",
+    "pairs",
+    "keys",
+    "axis",
+    "explain",
+    "report",
+)
+_PAIR_KEYS = ("baseline", "condition", "label", "x")
 
 
 # ============================================================================ data
 
 
 @dataclass(frozen=True)
-class Control:
-    """How a condition's switch times are found."""
+class ConditionControl:
+    """Where a condition's control comes from."""
 
     kind: str
     """:data:`OPTIMISE`, :data:`REUSE` or :data:`EXPLICIT`."""
     source: str | None = None
-    """For REUSE: the condition whose (optimal) switch times are applied."""
+    """For REUSE: the condition whose (optimal) control is applied."""
     switch_times: tuple[float, ...] | None = None
-    """For EXPLICIT: switch time per MTC (SOL..HAM), s."""
+    """For EXPLICIT switch times: switch time per MTC (SOL..HAM), s."""
+    control: Control | None = None
+    """For an EXPLICIT control mapping: the control."""
+    family: type[Control] | None = None
+    """For OPTIMISE: the family optimised (EXPLICIT: the given control's family)."""
+    options: dict[str, Any] = field(default_factory=dict)
+    """For OPTIMISE: keyword arguments of the family's decision variables' ``create``."""
+    minimum_cm_height: float | str | None = DEFAULT_LIMIT
+    """For OPTIMISE: how low the CM may go (m, a posture name, None: no limit;
+    ``"default"``: the family's default)."""
+    initial: str | None = None
+    """For OPTIMISE: the condition whose optimal control is the initial guess."""
+
+    @property
+    def needs(self) -> tuple[str, ...]:
+        """The conditions whose control this one needs."""
+        return tuple(n for n in (self.source, self.initial) if n is not None)
 
     def to_yaml(self) -> Any:
         """The control as written in a study file."""
         if self.kind == REUSE:
             return {"reuse": self.source}
         if self.kind == EXPLICIT:
+            if self.control is not None:
+                return self.control.to_dict()
             return {"switch_times": list(self.switch_times)}
-        return OPTIMISE
+        out: dict[str, Any] = {}
+        if self.family is not SwitchTimeControl:
+            out["family"] = self.family.family
+        out.update(self.options)
+        if self.minimum_cm_height != DEFAULT_LIMIT:
+            out["minimum_cm_height"] = self.minimum_cm_height
+        if self.initial is not None:
+            out["initial"] = self.initial
+        return {"optimise": out} if out else OPTIMISE
 
 
 @dataclass(frozen=True)
@@ -125,8 +237,22 @@ class Condition:
     name: str
     manipulations: tuple[str, ...]
     """Normalised manipulation strings: the study's common ones, then the condition's."""
-    control: Control
+    control: ConditionControl
     description: str = ""
+    start_from: str | None = None
+    """The condition whose jump's lowest-CM posture is this one's start (key ``start``)."""
+    posture_given: bool = False
+    """Whether a ``posture:`` manipulation sets the start posture."""
+    ramp_rate: float = math.inf
+    """1/s: the ramp rate of a ``ramp-rate:`` manipulation (inf: none)."""
+
+    @property
+    def needs(self) -> tuple[str, ...]:
+        """The conditions this one needs before it can run (control and start)."""
+        out = list(self.control.needs)
+        if self.start_from is not None and self.start_from not in out:
+            out.append(self.start_from)
+        return tuple(out)
 
     def apply(self, parameters: ModelParameters) -> AppliedManipulations:
         """The manipulated copy of ``parameters``, the settings and the applied strings."""
@@ -139,21 +265,77 @@ class Condition:
         if self.description:
             out["description"] = self.description
         out["manipulations"] = list(own)
+        if self.start_from is not None:
+            out["start"] = {"lowest_posture_of": self.start_from}
         out["control"] = self.control.to_yaml()
         return out
 
 
 @dataclass(frozen=True)
-class Comparison:
-    """Conditions to report side by side, with differences from ``baseline``."""
+class Pair:
+    """Two conditions of a comparison: ``condition`` minus ``baseline``."""
 
-    conditions: tuple[str, ...]
     baseline: str
+    condition: str
+    label: str
+    """Names the pair in tables and figures (default: the condition's name)."""
+    x: float | None = None
+    """The pair's position on the comparison's axis (None: none)."""
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """Conditions reported side by side: each pair's differences of summary keys.
+
+    A list of conditions (``[a, b, c]``, or ``{conditions, baseline}``) compares every
+    other condition with the baseline; ``pairs`` names the two conditions of each row.
+    A comparison with ``keys`` (or a ``name``) gets a table and figures of those keys."""
+
+    pairs: tuple[Pair, ...]
+    conditions: tuple[str, ...]
+    """Every condition of the comparison (for a list: as listed)."""
+    baseline: str | None = None
+    """The baseline of a list of conditions (None for explicit pairs)."""
+    name: str | None = None
+    """Names its files (tables, figures, reports); None: no table of its own."""
+    description: str = ""
+    keys: tuple[str, ...] = ()
+    """Keys (:data:`~drake_jump.studies.numbers.COMPARABLE`) whose differences it reports."""
+    axis: str | None = None
+    """Label of the x axis of the pairs' ``x`` (None: the pairs side by side)."""
+    explain: bool = False
+    """Explain each pair's apex difference by the work and efficacy of the propulsion."""
+    report: bool = False
+    """Write a report (figures of both jumps) of each pair."""
+    explicit_pairs: bool = field(default=False, repr=False)
 
     def to_yaml(self) -> Any:
-        if self.baseline == self.conditions[0]:
+        extras: dict[str, Any] = {}
+        if self.name is not None:
+            extras["name"] = self.name
+        if self.description:
+            extras["description"] = self.description
+        if self.keys and self.keys != DEFAULT_KEYS:
+            extras["keys"] = list(self.keys)
+        if self.axis is not None:
+            extras["axis"] = self.axis
+        if self.explain:
+            extras["explain"] = True
+        if self.report:
+            extras["report"] = True
+        if self.explicit_pairs:
+            pairs = []
+            for p in self.pairs:
+                entry: dict[str, Any] = {"baseline": p.baseline, "condition": p.condition}
+                if p.label != p.condition:
+                    entry["label"] = p.label
+                if p.x is not None:
+                    entry["x"] = p.x
+                pairs.append(entry)
+            return {**extras, "pairs": pairs}
+        if self.baseline == self.conditions[0] and not extras:
             return list(self.conditions)
-        return {"conditions": list(self.conditions), "baseline": self.baseline}
+        return {**extras, "conditions": list(self.conditions), "baseline": self.baseline}
 
 
 @dataclass(frozen=True)
@@ -177,6 +359,12 @@ class Study:
     """Published figures to put beside the study's (key ``published``): ``source`` (a
     citation) and ``conditions``, per condition name ``mtc_work_J`` (6, J, SOL..HAM),
     ``total_J`` and optionally ``efficacy_ratio``."""
+    heel_contact: bool = False
+    """Every condition stands on toe and heel (key ``heel_contact``)."""
+    optimizer: dict[str, Any] = field(default_factory=dict)
+    """Optimiser settings of the study (key ``optimizer``; :data:`_OPTIMIZER_KEYS`)."""
+    fast: dict[str, Any] = field(default_factory=dict)
+    """Optimiser settings in fast mode (key ``fast``; default :data:`FAST_OPTIMIZER`)."""
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -192,16 +380,26 @@ class Study:
             f"study {self.name!r}: no condition {name!r} (has {', '.join(self.names)})"
         )
 
-    def order(self) -> tuple[Condition, ...]:
-        """All conditions, each ``reuse`` after its source, otherwise in file order.
+    def family(self, name: str) -> type[Control]:
+        """The stimulation family of condition ``name``'s control (a ``reuse`` has its
+        source's)."""
+        control = self.condition(name).control
+        while control.kind == REUSE:
+            control = self.condition(control.source).control
+        if control.kind == EXPLICIT and control.control is None:
+            return SwitchTimeControl
+        return control.family
 
-        (Repeatedly the first condition in file order whose source is done.)
+    def order(self) -> tuple[Condition, ...]:
+        """All conditions, each after the conditions it needs, otherwise in file order.
+
+        (Repeatedly the first condition in file order whose needs are done.)
         """
         done: list[Condition] = []
         names: set[str] = set()
         pending = list(self.conditions)
         while pending:
-            ready = next(c for c in pending if c.control.kind != REUSE or c.control.source in names)
+            ready = next(c for c in pending if set(c.needs) <= names)
             pending.remove(ready)
             done.append(ready)
             names.add(ready.name)
@@ -210,31 +408,26 @@ class Study:
     def stages(self) -> tuple[tuple[Condition, ...], ...]:
         """Conditions grouped so that each group needs only earlier groups (parallel-ready).
 
-        Stage 0 holds the optimised and explicit conditions; stage k the ``reuse``s of
-        stage k-1 conditions; file order within a stage.
+        Stage 0 holds the conditions that need none; stage k those whose needs lie in
+        stages up to k-1, one of them in k-1; file order within a stage.
         """
         level: dict[str, int] = {}
-        for c in self.conditions:
-            chain, node = [], c
-            while node.name not in level and node.control.kind == REUSE:
-                chain.append(node)
-                node = self.condition(node.control.source)
-            base = level.setdefault(node.name, 0)
-            for k, n in enumerate(reversed(chain), start=1):
-                level[n.name] = base + k
+        for c in self.order():
+            level[c.name] = 1 + max((level[n] for n in c.needs), default=-1)
         depth = max(level.values()) + 1
         return tuple(tuple(c for c in self.conditions if level[c.name] == k) for k in range(depth))
 
     def dependents(self, name: str) -> tuple[str, ...]:
-        """Conditions that reuse ``name``'s switch times, directly or through others."""
+        """Conditions that need ``name`` (its control or its jump), directly or through
+        others, in file order."""
         self.condition(name)
-        out: list[str] = []
+        out: set[str] = set()
         frontier = [name]
         while frontier:
             current = frontier.pop(0)
             for c in self.conditions:
-                if c.control.kind == REUSE and c.control.source == current:
-                    out.append(c.name)
+                if current in c.needs and c.name not in out:
+                    out.add(c.name)
                     frontier.append(c.name)
         return tuple(c for c in self.names if c in out)
 
@@ -247,17 +440,42 @@ class Study:
         return self.condition(name).apply(self.parameters)
 
     def model(self, name: str, check_equilibrium: bool = True) -> tuple[Model, ConditionSettings]:
-        """The Model of condition ``name`` (recording its manipulations) and its settings.
+        """The Model of condition ``name`` (recording its manipulations, with the heel
+        contact on when the study or the condition's family needs it) and its settings.
 
-        With ``check_equilibrium`` the start posture's static equilibrium is solved now
-        (and cached in the Model), so an invalid condition fails here with a
-        DrakeJumpError naming the condition, before any simulation.
+        With ``check_equilibrium`` the static equilibrium of the condition's start
+        posture is solved now (and cached in the Model), so an invalid condition fails
+        here with a DrakeJumpError naming the condition, before any simulation.
         """
+        fam = self.family(name)
         try:
             applied = self.apply(name)
-            return applied.model(check_equilibrium=check_equilibrium), applied.settings
+            model = manipulated_model(applied)
+            if self.heel_contact:
+                model = model.with_heel_contact()
+            model = model.for_control(fam)
+            if check_equilibrium:
+                posture = self.start_posture(name, applied.settings)
+                try:
+                    model.initial_state(posture=posture, control=fam)
+                except EquilibriumError as err:
+                    label = ", ".join(applied.manipulations) or "no manipulation"
+                    raise EquilibriumError(f"[{label}] {err}") from None
+            return model, applied.settings
         except DrakeJumpError as err:
             raise type(err)(f"condition {name!r}: {err}") from None
+
+    def start_posture(self, name: str, settings: ConditionSettings) -> str | None:
+        """The posture condition ``name`` starts from: its ``posture:`` manipulation's,
+        else None (its family's start posture, :meth:`Model.start_posture`)."""
+        if self.condition(name).posture_given:
+            return settings.posture_name
+        return None
+
+    def optimizer_settings(self, fast: bool = False) -> OptimizerSettings:
+        """The optimiser settings of the study's ``optimizer`` (``fast``: its ``fast``
+        settings, default :data:`FAST_OPTIMIZER`)."""
+        return optimizer_settings((self.fast or FAST_OPTIMIZER) if fast else self.optimizer)
 
     def to_dict(self) -> dict[str, Any]:
         """The study in the file format (normalised strings; reads back as an equal Study)."""
@@ -265,10 +483,28 @@ class Study:
         if self.description:
             out["description"] = self.description
         out["model"] = self.base_model
+        if self.heel_contact:
+            out["heel_contact"] = True
         out["manipulations"] = list(self.manipulations)
+        if self.optimizer:
+            out["optimizer"] = dict(self.optimizer)
+        if self.fast:
+            out["fast"] = dict(self.fast)
         out["conditions"] = [c.to_dict(self.manipulations) for c in self.conditions]
         out["comparisons"] = [c.to_yaml() for c in self.comparisons]
         return out
+
+
+def optimizer_settings(values: Mapping[str, Any]) -> OptimizerSettings:
+    """OptimizerSettings of a study file's ``optimizer`` mapping (InputError if bad)."""
+    values = _keys(values, "optimizer", _OPTIMIZER_KEYS, ())
+    kwargs = {k: values[k] for k in ("method", "seed", "max_evaluations") if k in values}
+    if "popsize" in values:
+        kwargs["cmaes"] = CmaesSettings(popsize=values["popsize"])
+    try:
+        return OptimizerSettings(**kwargs)
+    except InputError as err:
+        raise InputError(f"optimizer: {err}") from None
 
 
 # ============================================================================ loading
@@ -284,8 +520,7 @@ def builtin_study_path(name: str) -> Path:
 
 
 def builtin_study(name: str) -> Study:
-    """A built-in study by name: ``strengthening``, ``gastrocnemius``, ``compliance``,
-    ``squat-depth``."""
+    """A built-in study by name (:data:`BUILTIN_STUDIES`)."""
     return load_study_file(builtin_study_path(name))
 
 
@@ -325,7 +560,7 @@ def study_from_dict(
     try:
         return _study_from_dict(data, source, base_dir, default_name)
     except DrakeJumpError as err:
-        message = str(err)
+        message = " ".join(str(err).split("\n"))
         if not message.startswith(source):
             message = f"{source}: {message}"
         raise InputError(message) from None
@@ -360,6 +595,12 @@ def _string_list(value: Any, where: str) -> list[str]:
     return value
 
 
+def _flag(value: Any, where: str) -> bool:
+    if not isinstance(value, bool):
+        raise InputError(f"{where}: expected true or false, got {value!r}")
+    return value
+
+
 def _study_from_dict(data, source, base_dir, default_name) -> Study:
     data = _keys(data, "top level", _STUDY_KEYS, ("conditions",))
     name = _name(data.get("name", default_name or "study"), "top level")
@@ -370,11 +611,19 @@ def _study_from_dict(data, source, base_dir, default_name) -> Study:
     if not isinstance(model, str) or not model:
         raise InputError(f"model: expected a parameter-set name or a YAML path, got {model!r}")
     parameters = _load_model(model, base_dir)
+    heel_contact = _flag(data.get("heel_contact", False), "heel_contact")
     common = _string_list(data.get("manipulations"), "manipulations")
     try:
         common = [m.text for m in check_manipulations(parameters, common)]
     except InputError as err:
         raise InputError(f"manipulations: {err}") from None
+    optimizer = dict(data.get("optimizer") or {})
+    optimizer_settings(optimizer)
+    fast = dict(data.get("fast") or {})
+    try:
+        optimizer_settings(fast)
+    except InputError as err:
+        raise InputError(f"fast: {err}") from None
 
     raw_conditions = data["conditions"]
     if not isinstance(raw_conditions, list) or not raw_conditions:
@@ -395,15 +644,19 @@ def _study_from_dict(data, source, base_dir, default_name) -> Study:
         cdesc = raw.get("description", "") or ""
         if not isinstance(cdesc, str):
             raise InputError(f"{where}: description: expected a string")
+        ramp = [getattr(m, "rate", math.inf) for m in parsed if m.kind == "ramp-rate"]
         conditions.append(
             Condition(
                 name=cname,
                 manipulations=tuple(m.text for m in parsed),
                 control=_control(raw.get("control", OPTIMISE), where),
                 description=cdesc.strip(),
+                start_from=_start(raw.get("start"), where),
+                posture_given=any(m.kind == "posture" for m in parsed),
+                ramp_rate=ramp[0] if ramp else math.inf,
             )
         )
-    _check_reuse(conditions)
+    conditions = _check_needs(conditions)
     names = [c.name for c in conditions]
     comparisons = _comparisons(data.get("comparisons"), names)
     published = _published(data.get("published"), names)
@@ -417,6 +670,9 @@ def _study_from_dict(data, source, base_dir, default_name) -> Study:
         conditions=tuple(conditions),
         comparisons=comparisons,
         source=source,
+        heel_contact=heel_contact,
+        optimizer=optimizer,
+        fast=fast,
     )
 
 
@@ -439,19 +695,13 @@ def _published(value: Any, names: list[str]) -> dict[str, Any]:
         if not isinstance(work, list) or len(work) != len(MUSCLE_NAMES):
             raise InputError(f"{where}.mtc_work_J: expected 6 numbers (J, SOL..HAM)")
         entry = {
-            "mtc_work_J": [_number(w, f"{where}.mtc_work_J") for w in work],
-            "total_J": _number(figures["total_J"], f"{where}.total_J"),
+            "mtc_work_J": [number(w, f"{where}.mtc_work_J") for w in work],
+            "total_J": number(figures["total_J"], f"{where}.total_J"),
         }
         if "efficacy_ratio" in figures:
-            entry["efficacy_ratio"] = _number(figures["efficacy_ratio"], f"{where}.efficacy_ratio")
+            entry["efficacy_ratio"] = number(figures["efficacy_ratio"], f"{where}.efficacy_ratio")
         out[str(cname)] = entry
     return {"source": value["source"], "conditions": out}
-
-
-def _number(value: Any, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise InputError(f"{where}: expected a number, got {value!r}")
-    return float(value)
 
 
 def _load_model(model: str, base_dir: Path | None) -> ModelParameters:
@@ -468,88 +718,285 @@ def _load_model(model: str, base_dir: Path | None) -> ModelParameters:
     return load_parameters(path)
 
 
-def _control(value: Any, where: str) -> Control:
+def _start(value: Any, where: str) -> str | None:
+    if value is None:
+        return None
+    value = _keys(value, f"{where}: start", _START_KEYS, _START_KEYS)
+    source = value["lowest_posture_of"]
+    if not isinstance(source, str):
+        raise InputError(
+            f"{where}: start: lowest_posture_of needs a condition name, got {source!r}"
+        )
+    return source
+
+
+def _control(value: Any, where: str) -> ConditionControl:
     where = f"{where}: control"
     if isinstance(value, str):
         if value.strip() in ("optimise", "optimize"):
-            return Control(OPTIMISE)
+            return _optimise(None, where)
         raise InputError(
-            f"{where}: {value!r} is not a control (optimise, {{reuse: CONDITION}} or "
-            "{switch_times: [6 numbers]})"
+            f"{where}: {value!r} is not a control (optimise, {{optimise: {{family: NAME}}}}, "
+            "{reuse: CONDITION}, {switch_times: [6 numbers]} or a control mapping with 'family')"
         )
     if isinstance(value, list):
-        return Control(EXPLICIT, switch_times=_switch_times(value, where))
-    value = _keys(value, where, ("reuse", "switch_times"), ())
+        return ConditionControl(EXPLICIT, switch_times=_switch_times(value, where))
+    if isinstance(value, Mapping) and "family" in value:
+        control = control_from_dict(value, where)
+        return ConditionControl(EXPLICIT, control=control, family=type(control))
+    value = _keys(value, where, _CONTROL_KEYS, ())
     if len(value) != 1:
-        raise InputError(f"{where}: give exactly one of reuse, switch_times")
+        raise InputError(f"{where}: give exactly one of optimise, reuse, switch_times")
     if "reuse" in value:
         source = value["reuse"]
         if not isinstance(source, str):
             raise InputError(f"{where}: reuse needs a condition name, got {source!r}")
-        return Control(REUSE, source=source)
-    return Control(EXPLICIT, switch_times=_switch_times(value["switch_times"], where))
+        return ConditionControl(REUSE, source=source)
+    if "switch_times" in value:
+        return ConditionControl(EXPLICIT, switch_times=_switch_times(value["switch_times"], where))
+    return _optimise(value.get("optimise", value.get("optimize")), f"{where}: optimise")
+
+
+def _optimise(value: Any, where: str) -> ConditionControl:
+    """An OPTIMISE control: None (the switch-time family's defaults), a family name, or a
+    mapping with ``family``, the family's options, ``minimum_cm_height``, ``initial``."""
+    if value is None:
+        value = {}
+    elif isinstance(value, str):
+        value = {"family": value}
+    if not isinstance(value, Mapping):
+        raise InputError(f"{where}: expected a mapping (family, options), got {value!r}")
+    options = {k: v for k, v in value.items() if k not in _OPTIMISE_KEYS}
+    try:
+        fam = family(value.get("family", SwitchTimeControl.family))
+        entry = optimisation(fam)
+    except InputError as err:
+        raise InputError(f"{where}: {err}") from None
+    entry.create(options, where)
+    limit = value.get("minimum_cm_height", DEFAULT_LIMIT)
+    if limit is not None and not isinstance(limit, str):
+        limit = number(limit, f"{where}: minimum_cm_height")
+        if limit <= 0:
+            raise InputError(f"{where}: minimum_cm_height: must be > 0 m, got {limit:g}")
+    initial = value.get("initial")
+    if initial is not None and not isinstance(initial, str):
+        raise InputError(f"{where}: initial needs a condition name, got {initial!r}")
+    return ConditionControl(
+        OPTIMISE, family=fam, options=dict(options), minimum_cm_height=limit, initial=initial
+    )
 
 
 def _switch_times(value: Any, where: str) -> tuple[float, ...]:
-    from drake_jump.sim.simulation import check_switch_times
-
     if isinstance(value, Mapping):
         value = _keys(value, f"{where}: switch_times", MUSCLE_NAMES, MUSCLE_NAMES)
         value = [value[m] for m in MUSCLE_NAMES]
     try:
-        times = check_switch_times(value)
+        times = by_muscle(value, "switch time", low=0.0)
     except InputError as err:
         raise InputError(f"{where}: {err}") from None
     return tuple(float(t) for t in times)
 
 
-def _check_reuse(conditions: list[Condition]) -> None:
+def _check_needs(conditions: list[Condition]) -> list[Condition]:
+    """Check what each condition needs of others (missing ones, cycles, the family a
+    warm start comes from) and that its ``ramp-rate`` manipulation fits its control."""
     by_name = {c.name: c for c in conditions}
     for c in conditions:
-        if c.control.kind != REUSE:
-            continue
-        if c.control.source not in by_name:
-            raise InputError(
-                f"condition {c.name!r}: reuse of a missing condition {c.control.source!r} "
-                f"(conditions: {', '.join(by_name)})"
-            )
+        where = f"condition {c.name!r}"
+        for what, source in (
+            ("reuse", c.control.source),
+            ("initial", c.control.initial),
+            ("start", c.start_from),
+        ):
+            if source is not None and source not in by_name:
+                raise InputError(
+                    f"{where}: {what} of a missing condition {source!r} "
+                    f"(conditions: {', '.join(by_name)})"
+                )
     for c in conditions:
-        chain, node = [c.name], c
-        while node.control.kind == REUSE:
-            node = by_name[node.control.source]
-            if node.name in chain:
-                cycle = chain[chain.index(node.name) :] + [node.name]
-                raise InputError(f"condition {c.name!r}: reuse cycle {' -> '.join(cycle)}")
-            chain.append(node.name)
+        _check_cycle(c, by_name)
+
+    def family_of(c: Condition) -> type[Control]:
+        while c.control.kind == REUSE:
+            c = by_name[c.control.source]
+        if c.control.kind == EXPLICIT and c.control.control is None:
+            return SwitchTimeControl
+        return c.control.family
+
+    out = []
+    for c in conditions:
+        where = f"condition {c.name!r}"
+        control = c.control
+        if control.kind == REUSE:
+            source = by_name[control.source]
+            if c.ramp_rate != source.ramp_rate:
+                raise InputError(
+                    f"{where}: a ramp-rate manipulation other than that of {source.name!r}, "
+                    "whose control it reuses unchanged (give the times as switch_times)"
+                )
+        elif control.kind == EXPLICIT and control.control is not None:
+            if math.isfinite(c.ramp_rate) and control.control.rise_rate != c.ramp_rate:
+                raise InputError(
+                    f"{where}: a ramp-rate manipulation and a control of another rise rate"
+                )
+        elif control.kind == OPTIMISE:
+            entry = optimisation(control.family)
+            if control.initial is not None:
+                start = family_of(by_name[control.initial])
+                if not entry.accepts_start(start):
+                    raise InputError(
+                        f"{where}: control: optimise: initial {control.initial!r} is a "
+                        f"{start.family} control; the {control.family.family} family starts "
+                        "from one of its own"
+                    )
+            if math.isfinite(c.ramp_rate):
+                key = entry.rate_option
+                if key is None:
+                    raise InputError(
+                        f"{where}: ramp-rate applies to the switch-time family, not to "
+                        f"{control.family.family} (give the family's rates as options)"
+                    )
+                given = control.options.get(key)
+                if given is not None and float(given) != c.ramp_rate:
+                    raise InputError(
+                        f"{where}: ramp-rate:{c.ramp_rate:g} and {key}: {given} disagree"
+                    )
+        out.append(c)
+    return out
+
+
+def _check_cycle(c: Condition, by_name: Mapping[str, Condition]) -> None:
+    """InputError naming a cycle of needs (reuse, initial, start) through ``c``."""
+
+    def visit(node: Condition, chain: list[str]) -> None:
+        for source in node.needs:
+            if source in chain:
+                cycle = chain[chain.index(source) :] + [source]
+                kind = (
+                    "reuse"
+                    if all(
+                        by_name[n].control.source == m
+                        for n, m in zip(cycle, cycle[1:], strict=False)
+                    )
+                    else "dependency"
+                )
+                raise InputError(f"condition {c.name!r}: {kind} cycle {' -> '.join(cycle)}")
+            visit(by_name[source], [*chain, source])
+
+    visit(c, [c.name])
 
 
 def _comparisons(value: Any, names: list[str]) -> tuple[Comparison, ...]:
     if value is None:
-        return (Comparison(tuple(names), names[0]),) if len(names) > 1 else ()
+        if len(names) < 2:
+            return ()
+        return (_group(tuple(names), names[0]),)
     if not isinstance(value, list):
         raise InputError("comparisons: expected a list of comparisons (lists of condition names)")
     if value and all(isinstance(v, str) for v in value):
         value = [value]  # a single list of names: one comparison
-    out = []
+    out: list[Comparison] = []
     for i, entry in enumerate(value):
         where = f"comparisons[{i}]"
-        baseline = None
-        if isinstance(entry, Mapping):
-            entry = _keys(entry, where, ("conditions", "baseline"), ("conditions",))
-            baseline = entry.get("baseline")
-            entry = entry["conditions"]
-        if not isinstance(entry, list) or not all(isinstance(n, str) for n in entry):
-            raise InputError(f"{where}: expected a list of condition names, got {entry!r}")
-        if len(entry) < 2 or len(set(entry)) != len(entry):
-            raise InputError(f"{where}: needs at least two different conditions, got {entry}")
-        for n in entry:
-            if n not in names:
-                raise InputError(
-                    f"{where}: unknown condition {n!r} (conditions: {', '.join(names)})"
-                )
-        if baseline is None:
-            baseline = entry[0]
-        elif baseline not in entry:
-            raise InputError(f"{where}: baseline {baseline!r} is not one of {entry}")
-        out.append(Comparison(tuple(entry), baseline))
+        out.append(_comparison(entry, where, names))
+    taken = [c.name for c in out if c.name is not None]
+    for n in taken:
+        if taken.count(n) > 1:
+            raise InputError(f"comparisons: two comparisons named {n!r}")
     return tuple(out)
+
+
+def _check_condition_names(entry: Any, where: str, names: list[str]) -> None:
+    for n in entry:
+        if n not in names:
+            raise InputError(f"{where}: unknown condition {n!r} (conditions: {', '.join(names)})")
+
+
+def _group(conditions: tuple[str, ...], baseline: str) -> Comparison:
+    pairs = tuple(Pair(baseline, c, c) for c in conditions if c != baseline)
+    return Comparison(pairs=pairs, conditions=conditions, baseline=baseline)
+
+
+def _comparison(entry: Any, where: str, names: list[str]) -> Comparison:
+    if not isinstance(entry, Mapping):
+        entry = {"conditions": entry}
+    entry = _keys(entry, where, _COMPARISON_KEYS, ())
+    if ("conditions" in entry) == ("pairs" in entry):
+        raise InputError(f"{where}: give either conditions (a list) or pairs")
+    if "pairs" in entry:
+        if "baseline" in entry:
+            raise InputError(f"{where}: baseline belongs to each pair")
+        raw = entry["pairs"]
+        if not isinstance(raw, list) or not raw:
+            raise InputError(f"{where}: pairs: expected a non-empty list of pairs")
+        pairs = []
+        for k, p in enumerate(raw):
+            w = f"{where}.pairs[{k}]"
+            p = _keys(p, w, _PAIR_KEYS, ("baseline", "condition"))
+            _check_condition_names([p["baseline"], p["condition"]], w, names)
+            if p["baseline"] == p["condition"]:
+                raise InputError(f"{w}: needs two different conditions")
+            label = str(p.get("label", p["condition"]))
+            x = p.get("x")
+            if x is not None:
+                try:
+                    x = float(x)
+                except (TypeError, ValueError):
+                    raise InputError(f"{w}: x: expected a number or inf, got {x!r}") from None
+                if math.isnan(x):
+                    raise InputError(f"{w}: x: expected a number or inf, got {x!r}")
+            pairs.append(Pair(p["baseline"], p["condition"], label, x))
+        seen: list[str] = []
+        for p in pairs:
+            for n in (p.baseline, p.condition):
+                if n not in seen:
+                    seen.append(n)
+        comparison = Comparison(tuple(pairs), tuple(seen), explicit_pairs=True)
+    else:
+        conditions = entry["conditions"]
+        if not isinstance(conditions, list) or not all(isinstance(n, str) for n in conditions):
+            raise InputError(f"{where}: expected a list of condition names, got {conditions!r}")
+        if len(conditions) < 2 or len(set(conditions)) != len(conditions):
+            raise InputError(f"{where}: needs at least two different conditions, got {conditions}")
+        _check_condition_names(conditions, where, names)
+        baseline = entry.get("baseline", conditions[0])
+        if baseline not in conditions:
+            raise InputError(f"{where}: baseline {baseline!r} is not one of {conditions}")
+        comparison = _group(tuple(conditions), baseline)
+    name = entry.get("name")
+    if name is not None:
+        name = _name(name, where)
+    keys = entry.get("keys")
+    if keys is None:
+        keys = DEFAULT_KEYS if name is not None else ()
+    if isinstance(keys, str) or not isinstance(keys, list | tuple):
+        raise InputError(f"{where}: keys: expected a list of summary keys, got {keys!r}")
+    for key in keys:
+        if key not in COMPARABLE:
+            raise InputError(
+                f"{where}: keys: {key!r} is not a comparable key (use: {', '.join(COMPARABLE)})"
+            )
+    if keys and name is None:
+        raise InputError(f"{where}: a comparison with keys needs a name (it names its files)")
+    description = entry.get("description", "") or ""
+    if not isinstance(description, str):
+        raise InputError(f"{where}: description: expected a string")
+    axis = entry.get("axis")
+    if axis is not None:
+        if not isinstance(axis, str):
+            raise InputError(f"{where}: axis: expected a label (a string), got {axis!r}")
+        if any(p.x is None for p in comparison.pairs):
+            raise InputError(f"{where}: axis: every pair needs its x")
+    explain = _flag(entry.get("explain", False), f"{where}: explain")
+    report = _flag(entry.get("report", False), f"{where}: report")
+    if (explain or report) and name is None:
+        raise InputError(f"{where}: explain and report need a name for the comparison")
+    return replace(
+        comparison,
+        name=name,
+        description=description.strip(),
+        keys=tuple(keys),
+        axis=axis,
+        explain=explain,
+        report=report,
+    )

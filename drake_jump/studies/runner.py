@@ -1,97 +1,169 @@
-"""Running a study: optimise (or reuse) each condition's control, simulate, report.
+"""Running a study: optimise (or reuse, or take) each condition's control, simulate, report.
 
-:func:`run_study` takes a validated :class:`~drake_jump.studies.format.Study` and writes one
-folder::
+One runner for every study file (:mod:`drake_jump.studies.format`), whatever the
+families of its conditions. :func:`run_study` takes a validated
+:class:`~drake_jump.studies.format.Study` and writes one folder::
 
     OUT/
       index.md, index.html   what is where, the summary table and the key findings
-      study.json             every condition's summary + switch times + provenance
+      study.json             every condition's summary (+ its control) + provenance
       summary.md/.csv        apex height, rise, take-off time, total work, efficacy
-      switch_times.md        switch times relative to the first, and their changes
-      sensitivity.md/.csv    height lost per 5 ms shift of each switch time
+      switch_times.md        switch(-on) times relative to the first, and their changes
+      sensitivity.md/.csv    height lost per 5 ms shift of each time of an optimum
       published.md/.csv      published figures beside ours (studies that give them)
+      comparisons.csv        every named comparison's values and differences
+      comparisons/NAME.md    a named comparison's tables; NAME.png, NAME_KEY.png its
+                             figures; NAME/PAIR/ the report of each pair (``report``)
       conditions/NAME.json   the result file of each condition (drake-jump report reads it)
       report/                the analysis report of all conditions (drake_jump.analysis.report)
 
-Conditions whose control is optimised run first, in parallel across ``workers``
-processes (or on a Dask cluster): whole optimisations are distributed when there are
-several, and a single one uses the workers for its population. ``reuse`` conditions
-then take their source's optimal switch times. A condition whose manipulations make
-the model invalid (no equilibrium, a non-physical value) is reported as such, and the
-conditions that reuse it are skipped; the others go on. The folder is written under
-a temporary name beside OUT and renamed at the end, so it is never half-written.
+The conditions run in the stages of :meth:`Study.stages` (a condition after those whose
+control or jump it needs). In each stage the optimised conditions run first, in
+parallel across ``workers`` processes (or on a Dask cluster): whole optimisations are
+distributed when there are several, and a single one uses the workers for its
+population; then every condition of the stage is simulated on the Diagram. A
+condition's optimisation is ``OptimalControlProblem.create(model, variables)`` over the
+decision variables of its family (:mod:`drake_jump.studies.families`), started from its
+own model's equilibrium (or a posture of another condition's jump, key ``start``). A
+condition whose manipulations make the model invalid (no equilibrium, a non-physical
+value) is reported as such, and the conditions that need it are skipped; the others go
+on. The folder is built under a temporary name beside OUT and swapped in at the end
+(:func:`drake_jump.util.files.build_folder`), so it is never half-written.
+
+Fast mode (:func:`fast_mode`: ``DRAKE_JUMP_FAST`` set to ``1``, ``true`` or ``yes``;
+``0``, ``false``, ``no`` or empty is off) runs every optimisation with the study's
+``fast`` settings (small budgets) and writes no animation or 3-D replay: for the test
+suite, executed notebooks and quick looks.
 """
 
 from __future__ import annotations
 
-import json
+import html
 import math
 import multiprocessing
 import os
-import shutil
+import re
 import sys
-import tempfile
 import time
 from collections.abc import Mapping, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, TextIO
 
 import numpy as np
+from tqdm import tqdm
 
-from drake_jump.cli.common import to_jsonable
-from drake_jump.model.params import MUSCLE_NAMES, parameters_from_dict
-from drake_jump.ocp.optimize import (
-    CmaesSettings,
-    OptimizerSettings,
-    SwitchTimeProblem,
-    optimize,
+from drake_jump.analysis.figures import FIGURE_FORMATS
+from drake_jump.analysis.report import write_report
+from drake_jump.control.base import Control, DecisionVariables
+from drake_jump.control.registry import control_from_dict
+from drake_jump.control.switch_time import SwitchTimeControl
+from drake_jump.model.manipulations import ConditionSettings
+from drake_jump.model.params import parameters_from_dict
+from drake_jump.ocp.engines import make_evaluator
+from drake_jump.ocp.optimizer import OptimizerSettings, optimize
+from drake_jump.ocp.parallel import connect_dask
+from drake_jump.ocp.problem import OptimalControlProblem
+from drake_jump.sim.model import Model
+from drake_jump.sim.simulation import SimulationResult, simulate
+from drake_jump.sim.summary import lowest_cm
+from drake_jump.studies.comparisons import (
+    compare,
+    comparison_figures,
+    comparison_markdown,
+    comparisons_csv,
 )
-from drake_jump.sim.simulation import Model, SimulationResult, provenance, simulate
-from drake_jump.studies.format import EXPLICIT, OPTIMISE, REUSE, Study
-from drake_jump.util.errors import DrakeJumpError, InputError
+from drake_jump.studies.families import control_times, optimisation, with_times
+from drake_jump.studies.format import OPTIMISE, REUSE, Condition, Study, load_study
+from drake_jump.studies.numbers import COMPARABLE, propulsion_numbers
+from drake_jump.util.checks import MUSCLES
+from drake_jump.util.errors import DrakeJumpError, EquilibriumError, InputError
+from drake_jump.util.files import (
+    atomic_write_text,
+    build_folder,
+    check_folder_destination,
+    emit_json,
+    json_text,
+)
+from drake_jump.util.records import provenance
+from drake_jump.util.tables import csv_table, markdown_table
 from drake_jump.util.version import __version__
 
 FAST_ENV = "DRAKE_JUMP_FAST"
-"""Environment variable: when set to 1, studies run with small optimiser budgets (for
-notebooks executed by the test suite and quick looks)."""
+"""Environment variable of fast mode: ``1``, ``true`` or ``yes`` (any case) switch it on;
+``0``, ``false``, ``no`` or empty (or unset) leave it off; anything else is an error."""
+_ON, _OFF = ("1", "true", "yes"), ("", "0", "false", "no")
 SENSITIVITY_SHIFT_S = 0.005
-"""s: the shift of one switch time whose loss of height the sensitivity table reports."""
+"""s: the shift of one time whose loss of height the sensitivity table reports."""
 STUDY_MARKER = "study.json"
 """File that marks a folder as a study folder (so it may be replaced by a new run)."""
 
 
 def fast_mode() -> bool:
-    """True when :data:`FAST_ENV` asks for small budgets."""
-    return os.environ.get(FAST_ENV, "") not in ("", "0")
+    """Whether :data:`FAST_ENV` switches fast mode on (see there); InputError for a value
+    that is neither on nor off."""
+    value = os.environ.get(FAST_ENV, "").strip().lower()
+    if value in _ON:
+        return True
+    if value in _OFF:
+        return False
+    raise InputError(
+        f"{FAST_ENV}={os.environ[FAST_ENV]!r}: use 1, true or yes (fast mode) or 0, false, "
+        "no or nothing (off)"
+    )
+
+
+def _default_workers() -> int:
+    return os.cpu_count() or 1
 
 
 @dataclass(frozen=True)
 class StudyOptions:
     """How to run a study (not what it is: that is the study file)."""
 
-    workers: int = field(default_factory=lambda: os.cpu_count() or 1)
-    """Processes on this machine."""
+    workers: int = field(default_factory=_default_workers)
+    """Processes on this machine (default: all cores)."""
     scheduler: Any = None
     """A Dask ``distributed.Client`` or scheduler address instead of local processes."""
-    optimizer: OptimizerSettings = field(default_factory=OptimizerSettings)
-    """Settings of every optimisation (seed, budget, back end)."""
+    optimizer: OptimizerSettings | None = None
+    """Settings of every optimisation; None: the study file's (``optimizer``, or ``fast``
+    with :attr:`fast_budget`), else the optimiser's defaults."""
+    seed: int | None = None
+    """Seed of every optimisation (None: the settings')."""
+    max_evaluations: int | None = None
+    """Budget of every optimisation, jumps (None: the settings')."""
+    fast_budget: bool = False
+    """Use the study's fast-mode optimiser settings (``fast``)."""
     animation: bool = True
     replay: bool = True
     progress: bool = True
+    formats: tuple[str, ...] = FIGURE_FORMATS
+    """Formats of the comparison figures."""
     command: str | None = None
     """The command line that ran the study (provenance); default ``sys.argv``."""
 
     @classmethod
     def fast(cls, **changes: Any) -> StudyOptions:
-        """Small budgets, no animation or 3-D replay: for tests and fast notebooks."""
-        opt = OptimizerSettings(max_evaluations=160, cmaes=CmaesSettings(popsize=8))
-        return replace(cls(optimizer=opt, animation=False, replay=False), **changes)
+        """Small budgets (the study's ``fast`` settings), no animation or 3-D replay: for
+        tests and fast notebooks."""
+        return replace(cls(fast_budget=True, animation=False, replay=False), **changes)
 
     def __post_init__(self) -> None:
         if isinstance(self.workers, bool) or not isinstance(self.workers, int) or self.workers < 1:
             raise InputError(f"workers: must be a whole number >= 1, got {self.workers!r}")
+
+    def settings_for(self, study: Study) -> OptimizerSettings:
+        """The optimiser settings of every optimisation of ``study``."""
+        settings = self.optimizer
+        if settings is None:
+            settings = study.optimizer_settings(fast=self.fast_budget)
+        changes: dict[str, Any] = {}
+        if self.seed is not None:
+            changes["seed"] = self.seed
+        if self.max_evaluations is not None:
+            changes["max_evaluations"] = self.max_evaluations
+        return replace(settings, **changes) if changes else settings
 
 
 @dataclass
@@ -101,29 +173,49 @@ class ConditionOutcome:
     name: str
     status: str
     """``ok``, ``invalid`` (its model could not be built or simulated) or ``skipped``
-    (it reuses the switch times of a condition that failed)."""
+    (it needs a condition that failed)."""
     manipulations: tuple[str, ...] = ()
-    control: str = OPTIMISE
+    source: str = OPTIMISE
+    """Where its control came from: ``optimise``, ``reuse`` or ``explicit``."""
     error: str | None = None
-    switch_times_s: np.ndarray | None = None
+    control: Control | None = None
+    """The control it was simulated with."""
+    start: str = ""
+    """Where it started (the posture of its equilibrium)."""
+    posture: str | tuple[float, ...] | None = None
+    """The start posture given to the problem and the simulation (None: the family's)."""
     result: SimulationResult | None = None
     model: Model | None = None
     optimization: dict[str, Any] | None = None
     sensitivity: dict[str, dict[str, float]] | None = None
-    """Per MTC: ``earlier_mm`` and ``later_mm``, the apex lost when its switch time alone
-    moves 5 ms earlier or later (negative: the jump got higher)."""
+    """Per time of the control (SOL..HAM for switch times): ``earlier_mm`` and
+    ``later_mm``, the apex lost when that time alone moves 5 ms earlier or later
+    (negative: the jump got higher)."""
+
+    @property
+    def switch_times_s(self) -> np.ndarray | None:
+        """s (6,): when each MTC's STIM starts its rise to maximal (None without a control)."""
+        return None if self.control is None else np.asarray(self.control.switch_on_times)
+
+    def numbers(self) -> dict[str, Any] | None:
+        """The jump's summary plus its propulsion numbers (None without a jump)."""
+        if self.result is None:
+            return None
+        return {**self.result.summary, **propulsion_numbers(self.result)}
 
     def summary(self) -> dict[str, Any]:
-        """The simulate summary keys plus switch_times_s (the JSON of ``study --json``)."""
+        """The simulate summary keys, the propulsion numbers, and where the control came
+        from (the JSON of ``study --json``)."""
         if self.result is None:
             return {
                 "status": self.status,
                 "error": self.error,
                 "manipulations": list(self.manipulations),
             }
-        out = dict(self.result.summary)
+        out = self.numbers()
         out["status"] = self.status
-        out["control"] = self.control
+        out["control_source"] = self.source
+        out["start"] = self.start
         if self.optimization is not None:
             out["evaluations"] = self.optimization["evaluations"]
             out["wall_time_s"] = self.optimization["wall_time_s"]
@@ -135,8 +227,10 @@ class ConditionOutcome:
         """The condition's result file (readable by ``drake-jump report``)."""
         assert self.result is not None
         out = self.result.record(command)
+        out.update(propulsion_numbers(self.result))
         out["condition"] = self.name
-        out["control"] = self.control
+        out["control_source"] = self.source
+        out["start"] = self.start
         if self.optimization is not None:
             out["evaluations"] = self.optimization["evaluations"]
             out["wall_time_s"] = self.optimization["wall_time_s"]
@@ -154,9 +248,21 @@ class StudyOutcome:
     conditions: dict[str, ConditionOutcome]
     out_dir: Path | None
     wall_time_s: float
+    optimizer: OptimizerSettings | None = None
+    """The settings of every optimisation."""
 
     def summaries(self) -> dict[str, dict[str, Any]]:
         return {name: c.summary() for name, c in self.conditions.items()}
+
+    def comparisons(self) -> list[dict[str, Any]]:
+        """Each named comparison (those with keys): its name and the rows of
+        :func:`~drake_jump.studies.comparisons.compare`."""
+        numbers = {name: c.numbers() for name, c in self.conditions.items()}
+        return [
+            {"name": c.name, "description": c.description, "pairs": compare(c, numbers)}
+            for c in self.study.comparisons
+            if c.keys
+        ]
 
 
 # ----------------------------------------------------------------------------- tasks
@@ -165,20 +271,28 @@ class StudyOutcome:
 def optimise_task(task: Mapping[str, Any]) -> dict[str, Any]:
     """Optimise one condition from plain data (runs in a worker process or in-process).
 
-    ``task``: ``parameters`` (the YAML-schema mapping), ``manipulations``, ``posture``,
-    ``ramp_rate``, ``settings`` (an OptimizerSettings) and ``workers``.
+    ``task``: ``parameters`` (the YAML-schema mapping) and ``parameter_source``,
+    ``manipulations``, ``variables`` (a DecisionVariables), ``posture`` (None, a name or
+    four angles), ``minimum_cm_height`` (of :meth:`OptimalControlProblem.create`),
+    ``settings`` (an OptimizerSettings) and ``workers`` (for the population).
     """
     model = Model(
-        parameters_from_dict(task["parameters"], source="study condition"),
+        parameters_from_dict(task["parameters"], source=task["parameter_source"]),
         manipulations=task["manipulations"],
     )
-    problem = SwitchTimeProblem.create(model, posture=task["posture"], ramp_rate=task["ramp_rate"])
+    problem = OptimalControlProblem.create(
+        model,
+        task["variables"],
+        posture=task["posture"],
+        minimum_cm_height=task["minimum_cm_height"],
+    )
     result = optimize(problem, task["settings"], workers=task["workers"])
     return {
-        "switch_times_s": [float(t) for t in result.switch_times_s],
+        "control": result.control.to_dict(),
         "apex_height_m": result.apex_height_m,
         "evaluations": result.evaluations,
         "wall_time_s": result.wall_time_s,
+        "status": result.status,
         "describe": result.describe(),
     }
 
@@ -192,12 +306,10 @@ def _safe_optimise_task(task: Mapping[str, Any]) -> dict[str, Any]:
 
 def _executor(options: StudyOptions, n_tasks: int) -> tuple[Executor | None, Any]:
     if options.scheduler is not None:
-        from drake_jump.ocp.parallel import connect_dask
-
         client = (
             connect_dask(options.scheduler)
             if isinstance(options.scheduler, str)
-            else (options.scheduler)
+            else options.scheduler
         )
         return client.get_executor(), client
     if options.workers > 1 and n_tasks > 1:
@@ -212,6 +324,196 @@ def _executor(options: StudyOptions, n_tasks: int) -> tuple[Executor | None, Any
 # ----------------------------------------------------------------------------- the run
 
 
+class _Run:
+    """One run of a study: the outcomes so far and the steps of :func:`run_study`."""
+
+    def __init__(self, study: Study, options: StudyOptions) -> None:
+        self.study = study
+        self.options = options
+        self.settings = options.settings_for(study)
+        self.outcomes: dict[str, ConditionOutcome] = {}
+        self.models: dict[str, Model] = {}
+        self.condition_settings: dict[str, ConditionSettings] = {}
+        self.found: dict[str, dict[str, Any]] = {}
+        self.bar = None
+
+    def fail(self, name: str, status: str, error: str) -> None:
+        """Mark ``name`` failed and skip every condition that needs it."""
+        outcome = self.outcomes[name]
+        outcome.status, outcome.error = status, error
+        for dependent in self.study.dependents(name):
+            if self.outcomes[dependent].status == "ok":
+                self.outcomes[dependent].status = "skipped"
+                self.outcomes[dependent].error = f"needs condition {name!r}, which failed"
+
+    def build_models(self) -> None:
+        for condition in self.study.conditions:
+            self.outcomes[condition.name] = ConditionOutcome(
+                condition.name, "ok", condition.manipulations, condition.control.kind
+            )
+        for condition in self.study.conditions:
+            try:
+                model, settings = self.study.model(condition.name)
+                self.models[condition.name] = model
+                self.condition_settings[condition.name] = settings
+            except DrakeJumpError as err:
+                self.fail(condition.name, "invalid", str(err))
+
+    def run(self) -> None:
+        if self.options.progress:
+            self.bar = tqdm(
+                total=len(self.study.conditions),
+                desc=f"study {self.study.name}",
+                unit="condition",
+                file=sys.stderr,
+                dynamic_ncols=True,
+                disable=None,
+            )
+        try:
+            for stage in self.study.stages():
+                ready = [c for c in stage if self.outcomes[c.name].status == "ok"]
+                for condition in ready:
+                    self.choose_start(condition)
+                self.optimise(
+                    [
+                        c
+                        for c in ready
+                        if c.control.kind == OPTIMISE and self.outcomes[c.name].status == "ok"
+                    ]
+                )
+                for condition in ready:
+                    if self.outcomes[condition.name].status == "ok":
+                        self.simulate(condition)
+        finally:
+            if self.bar is not None:
+                self.bar.close()
+
+    def note(self, text: str) -> None:
+        if self.bar is not None:
+            self.bar.set_postfix_str(text)
+
+    def choose_start(self, condition: Condition) -> None:
+        """The start posture of ``condition``: the lowest-CM posture of the jump it
+        starts from (when that posture has a static equilibrium), else its own."""
+        outcome = self.outcomes[condition.name]
+        model = self.models[condition.name]
+        own = self.study.start_posture(condition.name, self.condition_settings[condition.name])
+        default = model.start_posture(self.study.family(condition.name))
+        name = own or default or model.parameters.default_posture
+        outcome.posture, outcome.start = own, f"equilibrium in the posture {name!r}"
+        source = condition.start_from
+        if source is None:
+            return
+        jump = self.outcomes[source].result
+        if jump is None:
+            self.fail(condition.name, "skipped", f"needs condition {source!r}, which failed")
+            return
+        k, _, _ = lowest_cm(jump)
+        posture = tuple(float(v) for v in jump.segment_angles[k])
+        try:
+            model.equilibrium(posture)
+        except EquilibriumError as err:
+            outcome.start += (
+                f" (no static equilibrium in the lowest-CM posture of {source!r}: {err})"
+            )
+            return
+        outcome.posture = posture
+        outcome.start = f"equilibrium in the lowest-CM posture of {source!r}"
+
+    def variables(self, condition: Condition) -> DecisionVariables:
+        """The decision variables of an optimised condition (warm-started from the
+        optimum of its ``initial`` condition)."""
+        control = condition.control
+        entry = optimisation(control.family)
+        options = dict(control.options)
+        if entry.rate_option is not None and math.isfinite(condition.ramp_rate):
+            options.setdefault(entry.rate_option, condition.ramp_rate)
+        where = f"condition {condition.name!r}: control: optimise"
+        if control.initial is not None:
+            start = self.outcomes[control.initial].control
+            options = entry.warm_start(options, start)
+        return entry.create(options, where)
+
+    def optimise(self, conditions: Sequence[Condition]) -> None:
+        if not conditions:
+            return
+        names = [c.name for c in conditions]
+        executor, owner = _executor(self.options, len(names))
+        inner_workers = 1 if executor is not None else self.options.workers
+        tasks, todo = [], []
+        for condition in conditions:
+            outcome = self.outcomes[condition.name]
+            try:
+                variables = self.variables(condition)
+            except DrakeJumpError as err:
+                self.fail(condition.name, "invalid", str(err))
+                continue
+            model = self.models[condition.name]
+            tasks.append(
+                {
+                    "parameters": model.parameters.to_dict(),
+                    "parameter_source": model.parameters.source,
+                    "manipulations": list(model.manipulations),
+                    "variables": variables,
+                    "posture": outcome.posture,
+                    "minimum_cm_height": condition.control.minimum_cm_height,
+                    "settings": self.settings,
+                    "workers": inner_workers,
+                }
+            )
+            todo.append(condition.name)
+        if executor is not None and tasks:
+            # compile the fast path here first: numba's on-disk cache then serves the
+            # workers, instead of every worker compiling the same code at the same time
+            _warm_up(self.models[todo[0]], tasks[0])
+        try:
+            if executor is None:
+                results = map(_safe_optimise_task, tasks)
+            else:
+                results = executor.map(_safe_optimise_task, tasks)
+            for name, found in zip(todo, results, strict=True):
+                if "error" in found:
+                    self.fail(name, "invalid", found["error"])
+                    self.note(f"{name}: invalid")
+                    continue
+                if found["status"] == "interrupted":
+                    raise KeyboardInterrupt
+                self.found[name] = found
+                self.outcomes[name].optimization = found
+                self.note(f"{name}: optimised, apex {found['apex_height_m']:.4f} m")
+        finally:
+            if isinstance(owner, ProcessPoolExecutor):
+                owner.shutdown(cancel_futures=True)
+
+    def control_of(self, condition: Condition) -> Control:
+        control = condition.control
+        if control.kind == OPTIMISE:
+            return control_from_dict(self.found[condition.name]["control"], "optimum")
+        if control.kind == REUSE:
+            return self.outcomes[control.source].control
+        if control.control is not None:
+            return control.control
+        return SwitchTimeControl.create(control.switch_times, condition.ramp_rate)
+
+    def simulate(self, condition: Condition) -> None:
+        outcome = self.outcomes[condition.name]
+        model = self.models[condition.name]
+        try:
+            outcome.control = self.control_of(condition)
+            outcome.result = simulate(model, outcome.control, posture=outcome.posture)
+            outcome.model = model
+            if condition.control.kind == OPTIMISE:
+                outcome.sensitivity = sensitivity(model, outcome.result)
+        except DrakeJumpError as err:
+            self.fail(condition.name, "invalid", str(err))
+        if self.bar is not None:
+            self.bar.update(1)
+            if outcome.result is not None:
+                self.note(f"{outcome.name}: apex {outcome.result.summary['apex_height_m']:.4f} m")
+            else:
+                self.note(f"{outcome.name}: {outcome.status}")
+
+
 def run_study(
     study: Study, out_dir: str | Path | None, options: StudyOptions | None = None
 ) -> StudyOutcome:
@@ -221,142 +523,23 @@ def run_study(
     start = time.perf_counter()
     out = Path(out_dir).resolve() if out_dir is not None else None
     if out is not None:
-        _check_destination(out)
-    outcomes: dict[str, ConditionOutcome] = {}
-    models: dict[str, tuple[Model, Any]] = {}
-    for condition in study.conditions:
-        outcome = ConditionOutcome(
-            condition.name, "ok", condition.manipulations, condition.control.kind
-        )
-        outcomes[condition.name] = outcome
-        try:
-            models[condition.name] = study.model(condition.name)
-        except DrakeJumpError as err:
-            outcome.status, outcome.error = "invalid", str(err)
-    for name, outcome in outcomes.items():
-        if outcome.status == "invalid":
-            for dependent in study.dependents(name):
-                if outcomes[dependent].status == "ok":
-                    outcomes[dependent].status = "skipped"
-                    outcomes[dependent].error = f"reuses condition {name!r}, which failed"
-
-    bar = _progress(options, len(study.conditions), study.name)
-    _optimise_all(study, options, outcomes, models, bar)
-    for condition in study.order():
-        outcome = outcomes[condition.name]
-        if outcome.status != "ok":
-            continue
-        control = condition.control
-        if control.kind == REUSE:
-            source = outcomes[control.source]
-            if source.switch_times_s is None:
-                outcome.status = "skipped"
-                outcome.error = f"reuses condition {control.source!r}, which failed"
-                continue
-            outcome.switch_times_s = np.array(source.switch_times_s)
-        elif control.kind == EXPLICIT:
-            outcome.switch_times_s = np.asarray(control.switch_times, float)
-        model, settings = models[condition.name]
-        try:
-            outcome.result = simulate(model, outcome.switch_times_s, **settings.simulate_options())
-            outcome.model = model
-            if control.kind == OPTIMISE:
-                outcome.sensitivity = sensitivity(model, outcome.result)
-        except DrakeJumpError as err:
-            outcome.status, outcome.error = "invalid", str(err)
-        if control.kind != OPTIMISE and bar is not None:
-            bar.update(1)
-            _note(bar, outcome)
-    if bar is not None:
-        bar.close()
+        check_folder_destination(out, STUDY_MARKER, "study folder")
+    run = _Run(study, options)
+    run.build_models()
+    run.run()
     wall = time.perf_counter() - start
-    result = StudyOutcome(study, outcomes, out, wall)
+    result = StudyOutcome(study, run.outcomes, out, wall, run.settings)
     if out is not None:
         write_study_folder(result, out, options)
     return result
 
 
-def _progress(options: StudyOptions, total: int, name: str):
-    if not options.progress:
-        return None
-    from tqdm import tqdm
-
-    return tqdm(
-        total=total,
-        desc=f"study {name}",
-        unit="condition",
-        file=sys.stderr,
-        dynamic_ncols=True,
-        disable=None,
-    )
-
-
-def _note(bar, outcome: ConditionOutcome) -> None:
-    if outcome.result is not None:
-        bar.set_postfix_str(f"{outcome.name}: apex {outcome.result.summary['apex_height_m']:.4f} m")
-    else:
-        bar.set_postfix_str(f"{outcome.name}: {outcome.status}")
-
-
-def _optimise_all(study, options, outcomes, models, bar) -> None:
-    names = [
-        c.name
-        for c in study.conditions
-        if c.control.kind == OPTIMISE and outcomes[c.name].status == "ok"
-    ]
-    if not names:
-        return
-    executor, owner = _executor(options, len(names))
-    inner_workers = 1 if executor is not None else options.workers
-    if executor is not None:
-        # compile the fast path here first: numba's on-disk cache then serves the
-        # workers, instead of every worker compiling the same code at the same time
-        _warm_up(*models[names[0]])
-    tasks = []
-    for name in names:
-        model, settings = models[name]
-        opts = settings.simulate_options()
-        tasks.append(
-            {
-                "parameters": model.parameters.to_dict(),
-                "manipulations": list(model.manipulations),
-                "posture": opts["posture"],
-                "ramp_rate": opts["ramp_rate"],
-                "settings": options.optimizer,
-                "workers": inner_workers,
-            }
-        )
-    try:
-        if executor is None:
-            results = map(_safe_optimise_task, tasks)
-        else:
-            results = executor.map(_safe_optimise_task, tasks)
-        for name, found in zip(names, results, strict=True):
-            outcome = outcomes[name]
-            if "error" in found:
-                outcome.status, outcome.error = "invalid", found["error"]
-                for dependent in study.dependents(name):
-                    outcomes[dependent].status = "skipped"
-                    outcomes[dependent].error = f"reuses condition {name!r}, which failed"
-            else:
-                outcome.switch_times_s = np.array(found["switch_times_s"])
-                outcome.optimization = found
-            if bar is not None:
-                bar.update(1)
-                bar.set_postfix_str(
-                    f"{name}: optimised, apex {found.get('apex_height_m', float('nan')):.4f} m"
-                )
-    finally:
-        if owner is not None and isinstance(owner, ProcessPoolExecutor):
-            owner.shutdown(cancel_futures=True)
-
-
-def _warm_up(model: Model, settings) -> None:
-    from drake_jump.sim.evaluator import make_evaluator
-
+def _warm_up(model: Model, task: Mapping[str, Any]) -> None:
+    variables = task["variables"]
     try:
         evaluator = make_evaluator(model, "compiled")
-        evaluator(np.zeros(len(MUSCLE_NAMES)), model.equilibrium(settings.posture_name))
+        init = model.initial_state(posture=task["posture"], control=variables.family)
+        evaluator(variables.control(variables.initial), init)
     except (DrakeJumpError, ImportError):
         pass  # the optimisation itself will report what is wrong
 
@@ -364,51 +547,49 @@ def _warm_up(model: Model, settings) -> None:
 def sensitivity(
     model: Model, result: SimulationResult, shift_s: float = SENSITIVITY_SHIFT_S
 ) -> dict[str, dict[str, float]]:
-    """Apex height lost (mm) when one switch time alone moves ``shift_s`` earlier or
-    later, per MTC (compiled engine, from the result's initial state and ramp rate).
-    Optima of this kind are flat in some directions: this says which."""
-    from drake_jump.sim.evaluator import make_evaluator
-
+    """Apex height lost (mm) when one time of the control alone moves ``shift_s`` earlier
+    or later, per time (compiled engine, from the result's initial state; the times of
+    :func:`~drake_jump.studies.families.control_times`: SOL..HAM for switch times).
+    Optima of this kind are flat in some directions: this says which. A moved control
+    that is not valid (a switch-on before its switch-off) scores NaN."""
     evaluator = make_evaluator(model, "compiled")
-    base = evaluator(result.switch_times, result.initial_state, result.ramp_rate)
+    names, times = control_times(result.control)
+    base = evaluator(result.control, result.initial_state)
     out: dict[str, dict[str, float]] = {}
-    for i, name in enumerate(MUSCLE_NAMES):
+    for i, name in enumerate(names):
         losses = {}
         for label, sign in (("earlier_mm", -1.0), ("later_mm", 1.0)):
-            ts = np.array(result.switch_times, float)
+            ts = np.array(times, float)
             ts[i] += sign * shift_s
-            if ts[i] < 0:  # every switch earlier by the same amount: the same jump
-                ts -= ts[i]
-            moved = evaluator(ts, result.initial_state, result.ramp_rate)
+            if ts.min() < 0:  # every time earlier by the same amount: the same jump
+                ts -= ts.min()
+            try:
+                moved = evaluator(with_times(result.control, ts), result.initial_state)
+            except InputError:
+                losses[label] = math.nan
+                continue
             losses[label] = (base.apex_height_m - moved.apex_height_m) * 1000.0
         out[name] = losses
     return out
 
 
-# ----------------------------------------------------------------------------- writing
-
-
-def _check_destination(out: Path) -> None:
-    if out.exists() and not out.is_dir():
-        raise InputError(f"{out}: exists and is not a folder")
-    if out.is_dir() and any(out.iterdir()) and not (out / STUDY_MARKER).is_file():
-        raise InputError(f"{out}: folder exists and is not a study folder; choose another")
-    if not out.parent.is_dir():
-        raise InputError(f"{out.parent}: folder does not exist")
+# ----------------------------------------------------------------------------- tables
 
 
 def _fmt(value: float | None, spec: str) -> str:
     return "—" if value is None or not math.isfinite(value) else format(value, spec)
 
 
-def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(row) + " |" for row in rows]
-    return "\n".join(lines) + "\n"
-
-
-def _csv(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
-    return "\n".join(",".join(str(v) for v in row) for row in [header, *rows]) + "\n"
+SUMMARY_HEADER: tuple[str, ...] = (
+    "condition",
+    "status",
+    "apex (m)",
+    "rise (m)",
+    "take-off (s)",
+    "total MTC work (J)",
+    "efficacy",
+    "evaluations",
+)
 
 
 def summary_rows(outcome: StudyOutcome) -> list[list[Any]]:
@@ -435,17 +616,8 @@ def summary_rows(outcome: StudyOutcome) -> list[list[Any]]:
     return rows
 
 
-def _summary_tables(outcome: StudyOutcome) -> tuple[str, str]:
-    header = [
-        "condition",
-        "status",
-        "apex (m)",
-        "rise (m)",
-        "take-off (s)",
-        "total MTC work (J)",
-        "efficacy",
-        "evaluations",
-    ]
+def summary_tables(outcome: StudyOutcome) -> tuple[str, str]:
+    """The summary table as Markdown (with the errors of failed conditions) and CSV."""
     rows = summary_rows(outcome)
     md_rows = [
         [
@@ -463,13 +635,10 @@ def _summary_tables(outcome: StudyOutcome) -> tuple[str, str]:
     errors = [
         f"- **{n}** ({c.status}): {c.error}" for n, c in outcome.conditions.items() if c.error
     ]
-    md = _table(header, md_rows) + ("\n" + "\n".join(errors) + "\n" if errors else "")
-    csv = _csv(header, [["" if v is None else v for v in r] for r in rows])
-    return md, csv
-
-
-def _relative(ts: np.ndarray) -> np.ndarray:
-    return ts - ts.min()
+    md = markdown_table(SUMMARY_HEADER, md_rows) + (
+        "\n" + "\n".join(errors) + "\n" if errors else ""
+    )
+    return md, csv_table(SUMMARY_HEADER, rows)
 
 
 def timing_change(before: np.ndarray, after: np.ndarray) -> np.ndarray:
@@ -487,53 +656,66 @@ def timing_change(before: np.ndarray, after: np.ndarray) -> np.ndarray:
 
 
 def switch_time_table(outcome: StudyOutcome) -> str:
-    """Switch times relative to the first switch (ms), the order of switching, and for
+    """Switch(-on) times relative to the first (ms), the order of switching, and for
     each comparison the change from its baseline (ms)."""
-    header = ["condition", *MUSCLE_NAMES, "order"]
+    header = ["condition", *MUSCLES, "order"]
     rows = []
     for name, c in outcome.conditions.items():
         if c.switch_times_s is None:
             continue
-        rel = _relative(c.switch_times_s) * 1000
-        order = " → ".join(MUSCLE_NAMES[i] for i in np.argsort(c.switch_times_s, kind="stable"))
+        rel = (c.switch_times_s - c.switch_times_s.min()) * 1000
+        order = " → ".join(MUSCLES[i] for i in np.argsort(c.switch_times_s, kind="stable"))
         rows.append([name, *[f"{v:.1f}" for v in rel], order])
-    text = "Switch times relative to the first switch (ms):\n\n" + _table(header, rows)
+    text = "Switch times relative to the first switch (ms):\n\n" + markdown_table(header, rows)
     for comparison in outcome.study.comparisons:
-        base = outcome.conditions[comparison.baseline]
-        if base.switch_times_s is None:
-            continue
-        diff_rows = []
-        for name in comparison.conditions:
-            c = outcome.conditions[name]
-            if name == comparison.baseline or c.switch_times_s is None:
+        by_baseline: dict[str, list[list[str]]] = {}
+        for pair in comparison.pairs:
+            base = outcome.conditions[pair.baseline]
+            c = outcome.conditions[pair.condition]
+            if base.switch_times_s is None or c.switch_times_s is None:
                 continue
             d = timing_change(base.switch_times_s, c.switch_times_s) * 1000
-            diff_rows.append([name, *[f"{v:+.1f}" for v in d], ""])
-        if diff_rows:
+            by_baseline.setdefault(pair.baseline, []).append(
+                [pair.condition, *[f"{v:+.1f}" for v in d], ""]
+            )
+        for baseline, diff_rows in by_baseline.items():
             text += (
-                f"\nChange from {comparison.baseline} of each switch time relative to "
+                f"\nChange from {baseline} of each switch time relative to "
                 "the mean switch time of the other five MTCs (ms; + = later):\n\n"
-                + _table(header, diff_rows)
+                + markdown_table(header, diff_rows)
             )
     return text
 
 
-def _sensitivity_tables(outcome: StudyOutcome) -> tuple[str, str]:
-    header = ["condition", "shift", *MUSCLE_NAMES]
-    rows, csv_rows = [], []
+def sensitivity_tables(outcome: StudyOutcome) -> tuple[str, str]:
+    """The sensitivity of each optimum: Markdown (one table per set of times, e.g. the
+    six switch times of squat jumps) and CSV (a column per time of any condition)."""
+    groups: dict[tuple[str, ...], list[str]] = {}
     for name, c in outcome.conditions.items():
-        if c.sensitivity is None:
-            continue
-        for label, key in (("5 ms earlier", "earlier_mm"), ("5 ms later", "later_mm")):
-            values = [c.sensitivity[m][key] for m in MUSCLE_NAMES]
-            rows.append([name, label, *[f"{v:.2f}" for v in values]])
-            csv_rows.append([name, key, *values])
+        if c.sensitivity is not None:
+            groups.setdefault(tuple(c.sensitivity), []).append(name)
+    columns = list(dict.fromkeys(t for key in groups for t in key))
+    labels = (("5 ms earlier", "earlier_mm"), ("5 ms later", "later_mm"))
+    tables = []
+    for times, names in groups.items():
+        rows = [
+            [name, label, *[f"{outcome.conditions[name].sensitivity[t][key]:.2f}" for t in times]]
+            for name in names
+            for label, key in labels
+        ]
+        tables.append(markdown_table(["condition", "shift", *times], rows))
+    csv_rows = [
+        [name, key, *[c.sensitivity.get(t, {}).get(key) for t in columns]]
+        for name, c in outcome.conditions.items()
+        if c.sensitivity is not None
+        for _, key in labels
+    ]
     md = (
         "Apex height lost (mm) when one switch time alone moves by 5 ms (the others "
         "fixed); small numbers mark directions in which the optimum is flat.\n\n"
-        + _table(header, rows)
+        + "\n".join(tables or [markdown_table(["condition", "shift", *MUSCLES], [])])
     )
-    return md, _csv(["condition", "shift", *MUSCLE_NAMES], csv_rows)
+    return md, csv_table(["condition", "shift", *(columns or MUSCLES)], csv_rows)
 
 
 def published_tables(outcome: StudyOutcome) -> tuple[str, str] | None:
@@ -541,7 +723,7 @@ def published_tables(outcome: StudyOutcome) -> tuple[str, str] | None:
     published = outcome.study.published
     if not published:
         return None
-    header = ["condition", "figures", *MUSCLE_NAMES, "total", "efficacy"]
+    header = ["condition", "figures", *MUSCLES, "total", "efficacy"]
     rows, csv_rows = [], []
     for name, pub in published["conditions"].items():
         c = outcome.conditions[name]
@@ -555,19 +737,11 @@ def published_tables(outcome: StudyOutcome) -> tuple[str, str] | None:
                 _fmt(pub_eff, ".2f"),
             ]
         )
-        csv_rows.append(
-            [
-                name,
-                "published",
-                *pub["mtc_work_J"],
-                pub["total_J"],
-                "" if pub_eff is None else pub_eff,
-            ]
-        )
+        csv_rows.append([name, "published", *pub["mtc_work_J"], pub["total_J"], pub_eff])
         if c.result is None:
             continue
         s = c.result.summary
-        ours = [s["mtc_work_J"][m] for m in MUSCLE_NAMES]
+        ours = [s["mtc_work_J"][m] for m in MUSCLES]
         total, eff = s["total_mtc_work_J"], s["efficacy_ratio"]
         rows.append([name, "drake_jump", *[f"{w:.0f}" for w in ours], f"{total:.0f}", f"{eff:.3f}"])
         diff = [o - p for o, p in zip(ours, pub["mtc_work_J"], strict=True)]
@@ -582,77 +756,126 @@ def published_tables(outcome: StudyOutcome) -> tuple[str, str] | None:
             ]
         )
         csv_rows.append([name, "drake_jump", *ours, total, eff])
-        csv_rows.append(
-            [name, "difference", *diff, total - pub["total_J"], "" if d_eff is None else d_eff]
-        )
-    md = f"MTC work (J) beside {published['source']}:\n\n" + _table(header, rows)
-    return md, _csv(header, csv_rows)
+        csv_rows.append([name, "difference", *diff, total - pub["total_J"], d_eff])
+    md = f"MTC work (J) beside {published['source']}:\n\n" + markdown_table(header, rows)
+    return md, csv_table(header, csv_rows)
 
 
 def findings(outcome: StudyOutcome) -> list[str]:
-    """Plain sentences on each comparison: height, work and efficacy against its
-    baseline, and the largest change of relative switch timing."""
+    """Plain sentences on each comparison: for each pair the height, work and efficacy
+    against its baseline and the largest change of relative switch timing; for a
+    comparison with ``explain`` also where the apex difference comes from."""
     lines = []
+    explained = {c["name"]: c["pairs"] for c in outcome.comparisons()}
     for comparison in outcome.study.comparisons:
-        base = outcome.conditions[comparison.baseline]
-        if base.result is None:
-            continue
-        b = base.result.summary
-        for name in comparison.conditions:
-            c = outcome.conditions[name]
-            if name == comparison.baseline or c.result is None:
+        for pair in comparison.pairs:
+            base = outcome.conditions[pair.baseline]
+            c = outcome.conditions[pair.condition]
+            if base.result is None or c.result is None:
                 continue
-            s = c.result.summary
+            b, s = base.result.summary, c.result.summary
             dh = (s["apex_height_m"] - b["apex_height_m"]) * 1000
             dw = s["total_mtc_work_J"] - b["total_mtc_work_J"]
             text = (
-                f"**{name}** jumps {abs(dh):.1f} mm {'higher' if dh > 0 else 'lower'} than "
-                f"**{comparison.baseline}** (apex {s['apex_height_m']:.4f} vs "
+                f"**{pair.condition}** jumps {abs(dh):.1f} mm {'higher' if dh > 0 else 'lower'} "
+                f"than **{pair.baseline}** (apex {s['apex_height_m']:.4f} vs "
                 f"{b['apex_height_m']:.4f} m): total MTC work {dw:+.1f} J, efficacy "
                 f"{b['efficacy_ratio']:.3f} → {s['efficacy_ratio']:.3f}"
             )
-            if c.switch_times_s is not None and base.switch_times_s is not None:
-                d = timing_change(base.switch_times_s, c.switch_times_s) * 1000
-                if np.max(np.abs(d)) > 0.05:
-                    parts = [f"{m} {v:+.1f} ms" for m, v in zip(MUSCLE_NAMES, d, strict=True)]
-                    text += (
-                        "; each MTC's switch moved, relative to the mean switch time of "
-                        "the other five, by " + ", ".join(parts)
-                    )
-                else:
-                    text += "; same switch times"
+            d = timing_change(base.switch_times_s, c.switch_times_s) * 1000
+            if np.max(np.abs(d)) > 0.05:
+                parts = [f"{m} {v:+.1f} ms" for m, v in zip(MUSCLES, d, strict=True)]
+                text += (
+                    "; each MTC's switch moved, relative to the mean switch time of "
+                    "the other five, by " + ", ".join(parts)
+                )
+            else:
+                text += "; same switch times"
             lines.append(text + ".")
+        if comparison.explain:
+            for row in explained.get(comparison.name, []):
+                if "explanation" in row:
+                    lines.append(row["explanation"])
     return lines
 
 
-def write_study_folder(outcome: StudyOutcome, out: Path, options: StudyOptions) -> None:
-    """Write the study folder atomically (temporary sibling, then rename)."""
-    from drake_jump.analysis.report import write_report
+# ----------------------------------------------------------------------------- writing
 
-    _check_destination(out)
-    tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.tmp-"))
-    try:
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o777 & ~umask)
-        command = options.command if options.command is not None else " ".join(sys.argv)
+
+def _slug(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.+-]+", "_", text).strip("._") or "pair"
+
+
+def write_comparisons(outcome: StudyOutcome, folder: Path, options: StudyOptions) -> list[str]:
+    """Write ``comparisons.csv`` and, per named comparison, ``comparisons/NAME.md``, its
+    figures and (``report``) a report per pair; the files written, relative to
+    ``folder``."""
+    results = [
+        (c, row["pairs"])
+        for c, row in zip(
+            [c for c in outcome.study.comparisons if c.keys], outcome.comparisons(), strict=True
+        )
+    ]
+    if not results:
+        return []
+    files = ["comparisons.csv"]
+    atomic_write_text(folder / "comparisons.csv", comparisons_csv(results))
+    sub = folder / "comparisons"
+    sub.mkdir()
+    for comparison, rows in results:
+        figures = comparison_figures(comparison, rows, sub, options.formats)
+        text = [f"# Comparison {comparison.name}\n"]
+        if comparison.description:
+            text.append(comparison.description + "\n")
+        text.append(comparison_markdown(comparison, rows))
+        text += [f"\n![{f}]({f})\n" for f in figures if f.endswith(".png")]
+        if comparison.explain:
+            text.append("\n## Where the differences come from\n")
+            text += [f"- {r['explanation']}\n" for r in rows if "explanation" in r]
+        if comparison.report:
+            text.append("\n## Reports of each pair\n")
+            for r, pair in zip(rows, comparison.pairs, strict=True):
+                b, c = outcome.conditions[pair.baseline], outcome.conditions[pair.condition]
+                if b.result is None or c.result is None:
+                    continue
+                target = sub / comparison.name / _slug(pair.label)
+                target.parent.mkdir(exist_ok=True)
+                report = write_report(
+                    {pair.baseline: b.result, pair.condition: c.result},
+                    target,
+                    models={pair.baseline: b.model, pair.condition: c.model},
+                    title=f"{comparison.name}: {pair.condition} vs {pair.baseline}",
+                    animation=False,
+                    replay=False,
+                )
+                rel = f"{comparison.name}/{_slug(pair.label)}"
+                files += [f"comparisons/{rel}/{f}" for f in report.files]
+                text.append(f"- [{r['label']}]({rel}/index.md) ([HTML]({rel}/index.html))\n")
+        atomic_write_text(sub / f"{comparison.name}.md", "".join(text))
+        files += [f"comparisons/{comparison.name}.md", *(f"comparisons/{f}" for f in figures)]
+    return files
+
+
+def write_study_folder(outcome: StudyOutcome, out: Path, options: StudyOptions) -> None:
+    """Write the study folder atomically (built beside ``out``, then swapped in)."""
+    check_folder_destination(out, STUDY_MARKER, "study folder")
+    command = options.command if options.command is not None else " ".join(sys.argv)
+    with build_folder(out) as tmp:
         (tmp / "conditions").mkdir()
         for name, c in outcome.conditions.items():
             if c.result is not None:
-                (tmp / "conditions" / f"{name}.json").write_text(
-                    json.dumps(to_jsonable(c.record(command)), indent=2) + "\n"
-                )
-        md, csv = _summary_tables(outcome)
-        (tmp / "summary.md").write_text(md)
-        (tmp / "summary.csv").write_text(csv)
-        (tmp / "switch_times.md").write_text(switch_time_table(outcome))
-        md, csv = _sensitivity_tables(outcome)
-        (tmp / "sensitivity.md").write_text(md)
-        (tmp / "sensitivity.csv").write_text(csv)
+                atomic_write_text(tmp / "conditions" / f"{name}.json", json_text(c.record(command)))
+        md, csv = summary_tables(outcome)
+        atomic_write_text(tmp / "summary.md", md)
+        atomic_write_text(tmp / "summary.csv", csv)
+        atomic_write_text(tmp / "switch_times.md", switch_time_table(outcome))
+        md, csv = sensitivity_tables(outcome)
+        atomic_write_text(tmp / "sensitivity.md", md)
+        atomic_write_text(tmp / "sensitivity.csv", csv)
         published = published_tables(outcome)
         if published is not None:
-            (tmp / "published.md").write_text(published[0])
-            (tmp / "published.csv").write_text(published[1])
+            atomic_write_text(tmp / "published.md", published[0])
+            atomic_write_text(tmp / "published.csv", published[1])
         valid = {n: c.result for n, c in outcome.conditions.items() if c.result is not None}
         if valid:
             write_report(
@@ -663,34 +886,29 @@ def write_study_folder(outcome: StudyOutcome, out: Path, options: StudyOptions) 
                 animation=options.animation,
                 replay=options.replay,
             )
+        compared = write_comparisons(outcome, tmp, options)
+        settings = outcome.optimizer
         study_json = {
             "study": outcome.study.name,
             "source": outcome.study.source,
             "description": outcome.study.description,
             "conditions": outcome.summaries(),
+            "comparisons": outcome.comparisons(),
             "wall_time_s": outcome.wall_time_s,
-            "optimizer": options.optimizer.describe()
-            | {"max_evaluations": options.optimizer.max_evaluations},
+            "optimizer": None
+            if settings is None
+            else settings.describe() | {"max_evaluations": settings.max_evaluations},
             "provenance": provenance(
                 outcome.study.base_model, outcome.study.manipulations, command
             ),
         }
-        (tmp / STUDY_MARKER).write_text(json.dumps(to_jsonable(study_json), indent=2) + "\n")
-        _write_index(outcome, tmp, published is not None, bool(valid))
-        if out.exists():
-            old = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.old-"))
-            os.rmdir(old)
-            os.replace(out, old)
-            os.replace(tmp, out)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+        atomic_write_text(tmp / STUDY_MARKER, json_text(study_json))
+        _write_index(outcome, tmp, published is not None, bool(valid), compared)
 
 
-def _write_index(outcome: StudyOutcome, folder: Path, published: bool, report: bool) -> None:
+def _write_index(
+    outcome: StudyOutcome, folder: Path, published: bool, report: bool, compared: list[str]
+) -> None:
     study = outcome.study
     parts = [
         f"# Study {study.name}\n",
@@ -702,6 +920,27 @@ def _write_index(outcome: StudyOutcome, folder: Path, published: bool, report: b
         "## Findings\n",
     ]
     parts += [f"- {line}\n" for line in findings(outcome)] or ["(no comparisons)\n"]
+    named = [c for c in study.comparisons if c.keys]
+    if compared:
+        parts.append("\n## Comparisons\n")
+        rows = {c["name"]: c["pairs"] for c in outcome.comparisons()}
+        for comparison in named:
+            parts.append(f"\n### {comparison.name}\n\n")
+            if comparison.description:
+                parts.append(comparison.description + "\n\n")
+            parts.append(comparison_markdown(comparison, rows[comparison.name]))
+            stems = (
+                [comparison.name]
+                if any(not COMPARABLE[k].per_muscle for k in comparison.keys)
+                else []
+            )
+            stems += [f"{comparison.name}_{k}" for k in comparison.keys if COMPARABLE[k].per_muscle]
+            parts += [f"\n![{stem}](comparisons/{stem}.png)\n" for stem in stems]
+            parts.append(
+                f"\nMore in [comparisons/{comparison.name}.md](comparisons/{comparison.name}.md)"
+                + (": the report of each pair's two jumps." if comparison.report else ".")
+                + "\n"
+            )
     if published:
         parts += ["\n## Published figures\n", (folder / "published.md").read_text()]
     parts += [
@@ -722,20 +961,20 @@ def _write_index(outcome: StudyOutcome, folder: Path, published: bool, report: b
         "\n## Files\n",
         "- `study.json`, `summary.csv`, `sensitivity.csv`"
         + (", `published.csv`" if published else "")
+        + (", `comparisons.csv`" if compared else "")
         + "\n",
         "- `conditions/NAME.json`: each condition's result (`drake-jump report` reads it)\n",
     ]
+    if compared:
+        parts.append("- `comparisons/`: each named comparison's tables, figures and reports\n")
     text = "".join(parts)
-    (folder / "index.md").write_text(text)
-    (folder / "index.html").write_text(_markdown_page(f"Study {study.name}", text))
+    atomic_write_text(folder / "index.md", text)
+    atomic_write_text(folder / "index.html", _markdown_page(f"Study {study.name}", text))
 
 
 def _markdown_page(title: str, markdown: str) -> str:
     """A self-contained HTML page that shows the Markdown as preformatted text with
     the figures inline (no converter dependency)."""
-    import html
-    import re
-
     body = []
     for line in markdown.splitlines():
         image = re.match(r"!\[(.*)\]\((.*)\)", line)
@@ -755,3 +994,62 @@ def _markdown_page(title: str, markdown: str) -> str:
         + "\n".join(body)
         + "</body></html>\n"
     )
+
+
+# ----------------------------------------------------------------------------- the command
+
+
+def study_command(
+    study: str | Path | Study,
+    out: str | Path | None = None,
+    *,
+    workers: int | None = None,
+    scheduler: Any = None,
+    seed: int | None = None,
+    max_evaluations: int | None = None,
+    fast: bool | None = None,
+    animation: bool = True,
+    replay: bool = True,
+    progress: bool = True,
+    json: str | Path | None = None,
+    command: str | None = None,
+    stream: TextIO | None = None,
+) -> StudyOutcome:
+    """``drake-jump study``: run a study (a built-in name, a file, or a Study) and write
+    its folder ``out`` (default ``results/NAME``), then print its summary table, the
+    findings and where the folder is (to ``stream``, default stdout), and write the
+    conditions' summaries as JSON to ``json`` (a path, or ``-`` for stdout instead of
+    the table).
+
+    ``workers`` processes (default: all cores) or a Dask ``scheduler``; ``seed`` and
+    ``max_evaluations`` override the study's optimiser settings; ``fast`` (default
+    :func:`fast_mode`) uses the study's fast settings and writes no animation or
+    replay. InputError for bad options, before anything runs."""
+    if workers is not None and scheduler is not None:
+        raise InputError("give either --workers or --scheduler, not both")
+    if not isinstance(study, Study):
+        study = load_study(study)
+    fast = fast_mode() if fast is None else bool(fast)
+    options = StudyOptions(
+        workers=workers if workers is not None else _default_workers(),
+        scheduler=scheduler,
+        seed=seed,
+        max_evaluations=max_evaluations,
+        fast_budget=fast,
+        animation=animation and not fast,
+        replay=replay and not fast,
+        progress=progress,
+        command=command,
+    )
+    options.settings_for(study)  # bad settings fail here, before anything runs
+    folder = Path(out) if out is not None else Path("results") / study.name
+    outcome = run_study(study, folder, options)
+    if json is not None:
+        emit_json(outcome.summaries(), json)
+    if str(json) != "-":
+        stream = stream if stream is not None else sys.stdout
+        stream.write((folder / "summary.md").read_text() + "\n")
+        for line in findings(outcome):
+            stream.write("- " + line.replace("**", "") + "\n")
+        stream.write(f"\nstudy folder: {folder}  (open {folder / 'index.html'})\n")
+    return outcome
