@@ -33,7 +33,7 @@ FUNCTION = "skeleton_terms"
 """Name of the generated function (see :func:`generate_skeleton_source`)."""
 
 
-def generate_skeleton_source(plant: MultibodyPlant) -> str:
+def generate_skeleton_source(plant: MultibodyPlant, heel: bool = True) -> str:
     """Python/numba source of ``skeleton_terms(q, v, heel_point, M, h, cm, jac, bias,
     heel)`` for ``plant``.
 
@@ -43,7 +43,9 @@ def generate_skeleton_source(plant: MultibodyPlant) -> str:
     (``heel_point``: x, z in the foot frame, m) its height above the floor (``heel[0]``,
     m) and the vertical row of its translational Jacobian (``heel[1:]``, m/rad), from
     the symbolic plant's CalcPointsPositions and CalcJacobianTranslationalVelocity at a
-    symbolic point.
+    symbolic point. Without ``heel`` (a model without heel contact) the function has the
+    same signature but leaves ``heel`` unwritten: its other expressions, and so their
+    rounding, are then those of the skeleton alone.
     """
     nq = plant.num_positions()
     sp = plant.ToSymbolic()
@@ -70,21 +72,22 @@ def generate_skeleton_source(plant: MultibodyPlant) -> str:
             memo[var.get_id()] = s
             memo[s] = var
     heel_targets: list[tuple[str, object]] = []
-    foot = sp.GetBodyByName("foot").body_frame()
-    point = sym.MakeVectorVariable(2, "heel")
-    p_foot = np.array(
-        [[sym.Expression(point[0])], [sym.Expression(0.0)], [sym.Expression(point[1])]]
-    )
-    p_world = sp.CalcPointsPositions(ctx, foot, p_foot, world)
-    jac_heel = sp.CalcJacobianTranslationalVelocity(
-        ctx, JacobianWrtVariable.kV, foot, p_foot, world, world
-    )
-    heel_targets.append(("heel[0]", p_world[2, 0]))
-    heel_targets += [(f"heel[{1 + i}]", jac_heel[2, i]) for i in range(nq)]
-    for i, name in enumerate(("hx", "hz")):
-        s = sympy.Symbol(name, real=True)
-        memo[point[i].get_id()] = s
-        memo[s] = point[i]
+    if heel:
+        foot = sp.GetBodyByName("foot").body_frame()
+        point = sym.MakeVectorVariable(2, "heel")
+        p_foot = np.array(
+            [[sym.Expression(point[0])], [sym.Expression(0.0)], [sym.Expression(point[1])]]
+        )
+        p_world = sp.CalcPointsPositions(ctx, foot, p_foot, world)
+        jac_heel = sp.CalcJacobianTranslationalVelocity(
+            ctx, JacobianWrtVariable.kV, foot, p_foot, world, world
+        )
+        heel_targets.append(("heel[0]", p_world[2, 0]))
+        heel_targets += [(f"heel[{1 + i}]", jac_heel[2, i]) for i in range(nq)]
+        for i, name in enumerate(("hx", "hz")):
+            s = sympy.Symbol(name, real=True)
+            memo[point[i].get_id()] = s
+            memo[s] = point[i]
     targets: list[tuple[str, object]] = []
     for i in range(nq):
         for j in range(nq):
@@ -116,7 +119,8 @@ def generate_skeleton_source(plant: MultibodyPlant) -> str:
     ]
     lines += [f"    q{i} = q[{i}]" for i in range(nq)]
     lines += [f"    v{i} = v[{i}]" for i in range(nq)]
-    lines += ["    hx = heel_point[0]", "    hz = heel_point[1]"]
+    if heel:
+        lines += ["    hx = heel_point[0]", "    hz = heel_point[1]"]
     lines += [f"    {s} = {printer.doprint(e)}" for s, e in replacements]
     lines += [
         f"    {name} = {printer.doprint(e)}" for (name, _), e in zip(targets, reduced, strict=True)
@@ -135,9 +139,10 @@ def cache_directory() -> Path:
 _LOADED: dict[str, object] = {}
 
 
-def load_skeleton_terms(plant: MultibodyPlant):
-    """The compiled ``skeleton_terms`` of ``plant`` (generated, written, imported once)."""
-    source = generate_skeleton_source(plant)
+def load_skeleton_terms(plant: MultibodyPlant, heel: bool = True):
+    """The compiled ``skeleton_terms`` of ``plant`` (generated, written, imported once);
+    see :func:`generate_skeleton_source` for ``heel``."""
+    source = generate_skeleton_source(plant, heel=heel)
     digest = hashlib.sha256(source.encode()).hexdigest()[:16]
     if digest in _LOADED:
         return _LOADED[digest]

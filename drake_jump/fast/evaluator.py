@@ -63,10 +63,10 @@ class CompiledEvaluator:
     ) -> None:
         self.model = model
         plant = model.plant
-        self.terms = load_skeleton_terms(plant)
+        heel = model.parameters.heel_contact
+        self.terms = load_skeleton_terms(plant, heel=heel.enabled)
         self.table, self.const = physics.pack(model.parameters)
         self.mass = total_mass(plant)
-        heel = model.parameters.heel_contact
         self.heel_point = np.array(heel.heel_in_foot, dtype=float)
         self.heel = (float(heel.stiffness), float(heel.dissipation), bool(heel.enabled))
         self.rtol, self.atol = rtol, atol
