@@ -7,14 +7,19 @@ import math
 import tomllib
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
+import drake_jump.sim.model
 import drake_jump.sim.simulation
+from drake_jump.control.countermovement import CountermovementControl, CountermovementVariables
+from drake_jump.control.switch_time import SwitchTimeControl, SwitchTimeVariables
 from drake_jump.model.manipulations import apply_manipulations
 from drake_jump.model.params import MUSCLE_NAMES, load_parameters
 from drake_jump.model.resources import model_directory
 from drake_jump.model.skeleton import posture_to_positions
+from drake_jump.studies.families import OPTIMISATION, control_times, optimisation, with_times
 from drake_jump.studies.format import (
     BUILTIN_STUDIES,
     EXPLICIT,
@@ -62,9 +67,9 @@ def no_simulation(monkeypatch):
     def forbidden(*args, **kwargs):
         raise AssertionError("the study loader must not build models or simulate")
 
-    monkeypatch.setattr(drake_jump.sim.simulation.Model, "__init__", forbidden)
+    monkeypatch.setattr(drake_jump.sim.model.Model, "__init__", forbidden)
     monkeypatch.setattr(drake_jump.sim.simulation, "simulate", forbidden)
-    monkeypatch.setattr(drake_jump.sim.simulation, "build_jumper_diagram", forbidden)
+    monkeypatch.setattr(drake_jump.sim.model, "build_jumper_diagram", forbidden)
     monkeypatch.setattr("drake_jump.model.skeleton.add_skeleton", forbidden)
 
 
@@ -459,3 +464,354 @@ def test_condition_settings_feed_simulate_options():
     applied = apply_manipulations(study.parameters, condition.manipulations)
     assert settings == applied.settings
     assert settings.simulate_options() == {"posture": settings.posture_name, "ramp_rate": math.inf}
+
+
+# ------------------------------------------------------------------ control families
+
+
+def family_study(*conditions, **extra):
+    return {"conditions": list(conditions), **extra}
+
+
+@pytest.mark.parametrize(
+    ("control", "family", "options"),
+    [
+        ("optimise", SwitchTimeControl, {}),
+        ({"optimise": None}, SwitchTimeControl, {}),
+        (
+            {"optimize": {"family": "switch_time", "ramp_rate": 5}},
+            SwitchTimeControl,
+            {"ramp_rate": 5},
+        ),
+        ({"optimise": "countermovement"}, CountermovementControl, {}),
+        (
+            {"optimise": {"family": "countermovement", "drop_rate": 5, "rise_rate": 10}},
+            CountermovementControl,
+            {"drop_rate": 5, "rise_rate": 10},
+        ),
+    ],
+)
+def test_a_condition_names_the_family_it_optimises(control, family, options, no_simulation):
+    study = study_from_dict(family_study({"name": "a", "control": control}))
+    (condition,) = study.conditions
+    assert condition.control.kind == OPTIMISE
+    assert condition.control.family is family
+    assert condition.control.options == options
+    assert study.family("a") is family
+    # the options are those of the family's decision variables
+    variables = optimisation(family).create(options, "here")
+    assert isinstance(variables, OPTIMISATION[family].variables)
+    assert variables.family is family
+
+
+def test_plain_optimise_writes_back_as_plain_optimise(no_simulation):
+    data = family_study(
+        {"name": "a", "control": "optimise"},
+        {"name": "b", "control": {"optimise": {"family": "countermovement", "drop_rate": 5}}},
+    )
+    study = study_from_dict(data)
+    a, b = study.to_dict()["conditions"]
+    assert a["control"] == "optimise"
+    assert b["control"] == {"optimise": {"family": "countermovement", "drop_rate": 5}}
+
+
+def test_an_explicit_control_mapping_is_read_through_the_registry(no_simulation):
+    control = CountermovementControl.create([0.0] * 6, [0.25] * 6, drop_rate=5.0)
+    data = family_study({"name": "a", "control": control.to_dict()})
+    condition = study_from_dict(data).conditions[0]
+    assert condition.control.kind == EXPLICIT
+    assert condition.control.control == control
+    assert study_from_dict(data).family("a") is CountermovementControl
+    again = study_from_dict(yaml.safe_load(yaml.safe_dump(study_from_dict(data).to_dict())))
+    assert again.conditions[0].control.control == control
+
+
+def test_a_reuse_has_its_source_family(no_simulation):
+    data = family_study(
+        {"name": "cmj", "control": {"optimise": {"family": "countermovement"}}},
+        {"name": "copy", "control": {"reuse": "cmj"}},
+        {"name": "copy2", "control": {"reuse": "copy"}},
+    )
+    study = study_from_dict(data)
+    assert study.family("copy2") is CountermovementControl
+
+
+def test_warm_starts_and_lowest_posture_starts_order_the_conditions(no_simulation):
+    data = family_study(
+        {
+            "name": "sj2",
+            "start": {"lowest_posture_of": "cmj2"},
+            "control": {"optimise": {"initial": "sj1"}},
+        },
+        {"name": "cmj2", "control": {"optimise": {"family": "countermovement", "initial": "cmj1"}}},
+        {
+            "name": "sj1",
+            "start": {"lowest_posture_of": "cmj1"},
+            "control": {"optimise": {"initial": "cmj1"}},
+        },
+        {"name": "cmj1", "control": {"optimise": "countermovement"}},
+    )
+    study = study_from_dict(data)
+    assert [[c.name for c in stage] for stage in study.stages()] == [
+        ["cmj1"],
+        ["cmj2", "sj1"],
+        ["sj2"],
+    ]
+    assert [c.name for c in study.order()] == ["cmj1", "cmj2", "sj1", "sj2"]
+    assert study.dependents("cmj1") == ("sj2", "cmj2", "sj1")
+    assert study.condition("sj2").needs == ("sj1", "cmj2")
+    assert study_from_dict(yaml.safe_load(yaml.safe_dump(study.to_dict()))) == study
+
+
+FAMILY_BAD = {
+    "unknown family": (
+        {"optimise": {"family": "squat"}},
+        "condition 'b': control: optimise: unknown control family 'squat': use one of "
+        "switch_time, countermovement",
+    ),
+    "unknown family (short form)": ({"optimise": "free_form"}, "unknown control family"),
+    "option of another family": (
+        {"optimise": {"family": "countermovement", "ramp_rate": 5}},
+        "unknown option 'ramp_rate' of the countermovement family (allowed: initial_off_s",
+    ),
+    "bad option value": (
+        {"optimise": {"family": "switch_time", "ramp_rate": -1}},
+        "ramp rate: must be > 0 (1/s) or inf",
+    ),
+    "bad depth limit": (
+        {"optimise": {"family": "countermovement", "minimum_cm_height": -0.3}},
+        "minimum_cm_height: must be > 0 m",
+    ),
+    "warm start of a missing condition": (
+        {"optimise": {"initial": "nowhere"}},
+        "initial of a missing condition 'nowhere'",
+    ),
+    "warm start from another family": (
+        {"optimise": {"family": "countermovement", "initial": "a"}},
+        "initial 'a' is a switch_time control; the countermovement family starts from one of",
+    ),
+    "bad control mapping": (
+        {"family": "countermovement", "off_times_s": [0] * 6},
+        "condition 'b': control: expected a mapping with the keys",
+    ),
+    "unknown family of a control mapping": (
+        {"family": "squat", "switch_times_s": TIMES},
+        "unknown control family 'squat'",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", sorted(FAMILY_BAD))
+def test_bad_families_fail_in_one_line(tmp_path, no_simulation, case):
+    control, expected = FAMILY_BAD[case]
+    data = family_study({"name": "a"}, {"name": "b", "control": control})
+    path = write(tmp_path, data)
+    with pytest.raises(InputError) as info:
+        load_study_file(path)
+    message = str(info.value)
+    assert "\n" not in message and message.startswith(f"{path}: ")
+    assert expected in message
+
+
+@pytest.mark.parametrize(
+    ("conditions", "expected"),
+    [
+        (
+            [{"name": "a", "start": {"lowest_posture_of": "z"}}],
+            "start of a missing condition 'z'",
+        ),
+        ([{"name": "a", "start": {"lowest_posture_of": "a"}}], "dependency cycle a -> a"),
+        ([{"name": "a", "start": {"posture": "squat"}}], "unknown key 'posture'"),
+        (
+            [
+                {"name": "a", "control": {"optimise": {"initial": "b"}}},
+                {"name": "b", "start": {"lowest_posture_of": "a"}},
+            ],
+            "dependency cycle a -> b -> a",
+        ),
+        (
+            [
+                {
+                    "name": "a",
+                    "manipulations": ["ramp-rate:5"],
+                    "control": {"optimise": "countermovement"},
+                }
+            ],
+            "ramp-rate applies to the switch-time family, not to countermovement",
+        ),
+        (
+            [
+                {
+                    "name": "a",
+                    "manipulations": ["ramp-rate:5"],
+                    "control": {"optimise": {"ramp_rate": 10}},
+                }
+            ],
+            "ramp-rate:5 and ramp_rate: 10 disagree",
+        ),
+        (
+            [
+                {"name": "a"},
+                {"name": "b", "manipulations": ["ramp-rate:5"], "control": {"reuse": "a"}},
+            ],
+            "a ramp-rate manipulation other than that of 'a'",
+        ),
+        ([{"name": "a"}], None),
+    ],
+)
+def test_bad_needs_fail_in_one_line(conditions, expected, no_simulation):
+    data = family_study(*conditions)
+    if expected is None:
+        study_from_dict(data)
+        return
+    with pytest.raises(InputError) as info:
+        study_from_dict(data)
+    assert "\n" not in str(info.value) and expected in str(info.value)
+
+
+@pytest.mark.parametrize(
+    ("comparisons", "expected"),
+    [
+        (
+            [{"pairs": [{"baseline": "a", "condition": "b"}], "keys": ["apex_height_m"]}],
+            "needs a name",
+        ),
+        (
+            [{"name": "x", "pairs": [{"baseline": "a", "condition": "b"}], "keys": ["apex"]}],
+            "'apex' is not a comparable key",
+        ),
+        (
+            [{"name": "x", "pairs": [{"baseline": "a", "condition": "a"}]}],
+            "two different conditions",
+        ),
+        ([{"name": "x", "pairs": [{"baseline": "a", "condition": "c"}]}], "unknown condition 'c'"),
+        (
+            [{"name": "x", "axis": "rate", "pairs": [{"baseline": "a", "condition": "b"}]}],
+            "every pair needs its x",
+        ),
+        ([{"name": "x", "conditions": ["a", "b"], "pairs": []}], "either conditions"),
+        (
+            [{"name": "x", "conditions": ["a", "b"]}, {"name": "x", "conditions": ["b", "a"]}],
+            "two comparisons named 'x'",
+        ),
+        ([{"conditions": ["a", "b"], "explain": True}], "need a name"),
+    ],
+)
+def test_bad_comparisons_fail_in_one_line(comparisons, expected, no_simulation):
+    data = family_study({"name": "a"}, {"name": "b"}, comparisons=comparisons)
+    with pytest.raises(InputError) as info:
+        study_from_dict(data)
+    assert "\n" not in str(info.value) and expected in str(info.value)
+
+
+def test_named_comparisons_of_pairs(no_simulation):
+    data = family_study(
+        {"name": "a"},
+        {"name": "b"},
+        {"name": "c"},
+        comparisons=[
+            ["a", "b", "c"],
+            {"name": "named", "conditions": ["a", "b", "c"], "baseline": "b"},
+            {
+                "name": "pairs",
+                "keys": ["apex_height_m", "propulsion_mtc_work_J"],
+                "axis": "rate (1/s)",
+                "explain": True,
+                "pairs": [
+                    {"baseline": "a", "condition": "b", "label": "inf", "x": "inf"},
+                    {"baseline": "c", "condition": "b", "x": 5},
+                ],
+            },
+        ],
+    )
+    plain, named, pairs = study_from_dict(data).comparisons
+    assert plain.name is None and plain.keys == ()
+    assert [(p.baseline, p.condition) for p in plain.pairs] == [("a", "b"), ("a", "c")]
+    assert named.keys == ("apex_height_m", "total_mtc_work_J", "efficacy_ratio")
+    assert [(p.baseline, p.condition) for p in named.pairs] == [("b", "a"), ("b", "c")]
+    assert pairs.conditions == ("a", "b", "c") and pairs.baseline is None
+    assert [(p.label, p.x) for p in pairs.pairs] == [("inf", math.inf), ("b", 5.0)]
+    assert pairs.explain and not pairs.report
+    again = study_from_dict(yaml.safe_load(yaml.safe_dump(study_from_dict(data).to_dict())))
+    assert again.comparisons == study_from_dict(data).comparisons
+
+
+def test_optimizer_settings_of_a_study(no_simulation):
+    study = study_from_dict(
+        family_study({"name": "a"}, optimizer={"max_evaluations": 300, "popsize": 12, "seed": 3})
+    )
+    settings = study.optimizer_settings()
+    assert (settings.max_evaluations, settings.cmaes.popsize, settings.seed) == (300, 12, 3)
+    fast = study.optimizer_settings(fast=True)
+    assert (fast.max_evaluations, fast.cmaes.popsize) == (160, 8)
+    with pytest.raises(InputError, match="optimizer: unknown key 'budget'"):
+        study_from_dict(family_study({"name": "a"}, optimizer={"budget": 3}))
+    with pytest.raises(InputError, match="fast: optimizer: budget of 4 evaluations is less"):
+        study_from_dict(family_study({"name": "a"}, fast={"max_evaluations": 4}))
+
+
+def test_the_countermovement_study_file(no_simulation):
+    study = builtin_study("countermovement")
+    rates = ["inf", "10", "5", "2.5"]
+    assert study.names == tuple(f"{jump}_{r}" for r in rates for jump in ("CMJ", "SJ"))
+    assert study.heel_contact
+    assert study.optimizer_settings().max_evaluations == 6000
+    assert study.optimizer_settings().cmaes.popsize == 24  # the optimiser's default
+    assert study.optimizer_settings(fast=True).max_evaluations == 16
+    for i, r in enumerate(rates):
+        rate = math.inf if r == "inf" else float(r)
+        cmj, sj = study.condition(f"CMJ_{r}"), study.condition(f"SJ_{r}")
+        assert cmj.control.family is CountermovementControl
+        assert cmj.control.options == {"drop_rate": rate}  # the rise rate follows
+        assert sj.control.family is SwitchTimeControl
+        assert sj.control.options == {"ramp_rate": rate}
+        assert sj.start_from == cmj.name  # the SJ starts where its CMJ was lowest
+        # each rate starts from the previous rate's optima
+        assert cmj.control.initial == (None if i == 0 else f"CMJ_{rates[i - 1]}")
+        assert sj.control.initial == (cmj.name if i == 0 else f"SJ_{rates[i - 1]}")
+        assert cmj.control.minimum_cm_height == "default"  # the family's: the squat CM
+    assert CountermovementVariables.default_minimum_cm_height == "squat"
+    (comparison,) = study.comparisons
+    assert [(p.baseline, p.condition) for p in comparison.pairs] == [
+        (f"SJ_{r}", f"CMJ_{r}") for r in rates
+    ]
+    assert [p.x for p in comparison.pairs] == [math.inf, 10.0, 5.0, 2.5]
+    assert comparison.explain and comparison.report
+    assert {"apex_height_m", "lowest_cm_height_m", "propulsion_work_J"} <= set(comparison.keys)
+
+
+def test_the_countermovement_study_models_stand_on_toe_and_heel():
+    study = builtin_study("countermovement")
+    for name in ("CMJ_inf", "SJ_inf"):
+        model, _ = study.model(name)
+        assert model.parameters.heel_contact.enabled
+    model, _ = study.model("CMJ_inf")
+    assert model.start_posture(study.family("CMJ_inf")) == "standing"
+
+
+def test_family_times_for_the_sensitivity():
+    st = SwitchTimeControl.create(TIMES, 5.0)
+    names, times = control_times(st)
+    assert names == tuple(MUSCLE_NAMES) and list(times) == TIMES
+    assert with_times(st, times + 0.01) == SwitchTimeControl.create([t + 0.01 for t in TIMES], 5.0)
+    cm = CountermovementControl.create([0.0] * 6, [0.25] * 6, drop_rate=5.0, rise_rate=10.0)
+    names, times = control_times(cm)
+    assert names[0] == "SOL.off" and names[-1] == "HAM.on" and len(times) == 12
+    assert with_times(cm, times) == cm
+    with pytest.raises(InputError, match="before its switch-off"):
+        with_times(cm, np.concatenate([times[:6] + 0.3, times[6:]]))
+
+
+def test_warm_starts_take_the_initial_values_of_a_control():
+    cm = CountermovementControl.create(
+        [0.0, 0.01, 0.0, 0.02, 0.0, 0.0], [0.25, 0.26, 0.24, 0.3, 0.2, 0.21]
+    )
+    entry = OPTIMISATION[CountermovementControl]
+    variables = entry.create(entry.warm_start({"drop_rate": 5}, cm), "here")
+    assert variables.drop_rate == variables.rise_rate == 5.0
+    np.testing.assert_allclose(variables.initial, variables.decision_vector(cm))
+    entry = OPTIMISATION[SwitchTimeControl]
+    variables = entry.create(entry.warm_start({}, cm), "here")
+    assert isinstance(variables, SwitchTimeVariables)
+    on = np.array(cm.on_times)
+    np.testing.assert_allclose(variables.switch_times(variables.initial), on - on.min())
