@@ -29,11 +29,8 @@ import numpy as np
 
 import drake_jump
 from drake_jump.model.params import MUSCLE_NAMES
-from drake_jump.ocp.optimize import (
-    OptimizerSettings,
-    SwitchTimeProblem,
-    optimize,
-)
+from drake_jump.ocp.optimizer import OptimizerSettings, optimize
+from drake_jump.ocp.problem import OptimalControlProblem
 from drake_jump.ocp.parallel import PopulationEvaluator
 
 PUBLISHED_RUN_A_APEX_M = 1.4330
@@ -85,16 +82,14 @@ def main() -> None:
     )
 
     model = drake_jump.load_model("revised")
-    problem = SwitchTimeProblem.create(model)
+    problem = OptimalControlProblem.create(model)
     t0 = time.perf_counter()
     evaluator = PopulationEvaluator(problem.spec())
-    start = evaluator(problem.variables.simulated_switch_times(problem.variables.initial))[0]
+    start = evaluator(problem.variables.initial[None, :])[0]
     warm_s = time.perf_counter() - t0
     t0 = time.perf_counter()
     n_timing = 200
-    evaluator(
-        np.tile(problem.variables.simulated_switch_times(problem.variables.initial), (n_timing, 1))
-    )
+    evaluator(np.tile(problem.variables.initial, (n_timing, 1)))
     per_jump = (time.perf_counter() - t0) / n_timing
     print(
         f"engine {problem.engine}: build + first jump {warm_s:.1f} s, then "
@@ -139,7 +134,7 @@ def main() -> None:
                 )
             )
     if args.diagram:
-        diagram = SwitchTimeProblem.create(model, engine="diagram")
+        diagram = OptimalControlProblem.create(model, engine="diagram")
         runs.append(
             (
                 "cmaes seed 0, Diagram engine, process pool x2",
