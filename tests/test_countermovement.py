@@ -383,55 +383,88 @@ def test_countermovement_study_runs_from_the_cli_in_fast_mode(tmp_path, monkeypa
     import json
 
     from drake_jump.cli import main
+    from drake_jump.model.skeleton import GRAVITY
+    from drake_jump.studies.format import builtin_study
 
     monkeypatch.setenv("DRAKE_JUMP_FAST", "1")
     out = tmp_path / "study"  # the built-in study of drake-jump study
     assert main(["study", "countermovement", "--out", str(out), "--workers", "1"]) == 0
+    effect = "comparisons/countermovement_effect"
     for name in (
         "index.md",
-        "summary.json",
+        "study.json",
         "summary.csv",
-        "height_difference.png",
-        "propulsion_work.png",
-        "active_state_at_shortening.png",
-        "rate_inf/index.md",
-        "rate_5/muscles.png",
-        "results/cmj_rate_inf.json",
+        f"{effect}.png",
+        f"{effect}_propulsion_mtc_work_J.png",
+        f"{effect}_active_state_at_start_of_shortening.png",
+        f"{effect}/inf/index.md",
+        f"{effect}/5/muscles.png",
+        "conditions/CMJ_inf.json",
     ):
         assert (out / name).is_file(), name
-    summary = json.loads((out / "summary.json").read_text())
-    assert summary["settings"]["fast"] is True
-    assert [c["rate_per_s"] for c in summary["comparisons"]] == ["inf", 5.0]
-    for c in summary["comparisons"]:
-        cmj, sj = c["countermovement"], c["squat"]
-        assert c["height_difference_m"] == pytest.approx(cmj["apex_height_m"] - sj["apex_height_m"])
-        d = c["decomposition_J"]
-        assert d["from_work_J"] + d["from_efficacy_J"] == pytest.approx(
-            d["effective_energy_difference_J"], abs=1e-9
+    summary = json.loads((out / "study.json").read_text())
+    fast = builtin_study("countermovement").optimizer_settings(fast=True)
+    assert summary["optimizer"]["max_evaluations"] == fast.max_evaluations
+    (comparison,) = summary["comparisons"]
+    assert [c["x"] for c in comparison["pairs"]] == ["inf", 10.0, 5.0, 2.5]
+    rested = 0
+    for c in comparison["pairs"]:
+        cmj, sj = (summary["conditions"][c[k]] for k in ("condition", "baseline"))
+        assert c["values"]["apex_height_m"]["difference"] == pytest.approx(
+            cmj["apex_height_m"] - sj["apex_height_m"]
         )
+        # the effective energy gained in propulsion, from the energies, is M g times the
+        # rise of the CM from its lowest point to the apex (at both the CM is at rest
+        # vertically)
+        for jump in (cmj, sj):
+            rise = jump["apex_height_m"] - jump["lowest_cm_height_m"]
+            assert jump["propulsion_effective_energy_gain_J"] == pytest.approx(
+                jump["total_mass_kg"] * GRAVITY * rise, abs=0.05
+            )
         # the energy flows add up to the extra effective energy (the energy balance)
         flows = c["energy_flows_J"]
         assert abs(flows["residual_J"]) < 0.005 * cmj["propulsion_work_J"]
         # the SJ starts where the CMJ was lowest, at rest
         assert sj["initial_cm_height_m"] == pytest.approx(cmj["lowest_cm_height_m"], abs=2e-3)
-        assert sj["other_energy_at_start_J"] < 1e-3  # J: its lowest CM is at (or just after) rest
+        # an SJ that does not sink has its lowest CM at (or just after) its start at rest
+        # (with the tiny fast budgets an SJ at a slow rise may sink first)
+        if sj["lowest_cm_height_m"] > sj["initial_cm_height_m"] - 1e-4:
+            assert sj["other_kinetic_energy_at_lowest_cm_J"] < 1e-3  # J
+            rested += 1
         assert cmj["lowest_cm_height_m"] < cmj["initial_cm_height_m"] - 0.05
         assert abs(cmj["energy_balance_residual_J"]) < 0.005 * cmj["propulsion_work_J"]
+    assert rested >= 2
     text = capsys.readouterr().out
     assert "come from the extra work" in text and "active state at the start of shortening" in text
 
 
 def test_countermovement_study_options_are_checked_before_running(tmp_path, capsys):
+    """``countermovement study`` is ``study countermovement``: the same options, each
+    checked before anything runs (the study's figure formats are the study's own)."""
     from drake_jump.cli import main
 
-    assert main(["countermovement", "study", "--out", str(tmp_path / "s"), "--formats", "gif"]) == 2
-    assert "--formats: choose from png, svg, pdf" in capsys.readouterr().err
+    def status(argv):
+        try:
+            return main(argv)
+        except SystemExit as exit:
+            return exit.code
+
+    assert (
+        status(["countermovement", "study", "--out", str(tmp_path / "s"), "--formats", "gif"]) == 2
+    )
+    assert "unrecognized arguments: --formats gif" in capsys.readouterr().err
+    assert main(["countermovement", "study", "--out", str(tmp_path / "s"), "--budget", "0"]) == 2
+    assert "budget (max evaluations): must be >= 1" in capsys.readouterr().err
     (tmp_path / "other").mkdir()
     (tmp_path / "other" / "notes.txt").write_text("mine")
     assert main(["countermovement", "study", "--out", str(tmp_path / "other")]) == 2
-    assert "is not a countermovement study" in capsys.readouterr().err
-    assert main(["study", "countermovement", "--scheduler", "tcp://x:1", "--fast"]) == 2
-    assert "--scheduler is not supported" in capsys.readouterr().err
+    assert "is not a study folder" in capsys.readouterr().err
+    argv = ["--scheduler", "tcp://127.0.0.1:9", "--fast", "--out", str(tmp_path / "t")]
+    assert main(["study", "countermovement", *argv]) == 2
+    assert "cannot reach the Dask scheduler" in capsys.readouterr().err
+    assert main(["countermovement", "study", "--workers", "2", *argv]) == 2
+    assert "give either --workers or --scheduler, not both" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["other"]
 
 
 def test_a_countermovement_result_file_is_rerun_as_a_countermovement(cmj):
