@@ -1,4 +1,5 @@
-"""Running studies: the strengthening experiment, the study folder, invalid conditions."""
+"""Running studies: the strengthening experiment, the study folder, invalid conditions,
+a study of two families in fast mode, and fast mode itself."""
 
 from __future__ import annotations
 
@@ -11,8 +12,18 @@ import pytest
 from drake_jump.analysis.report import load_result
 from drake_jump.cli import main
 from drake_jump.model.params import MUSCLE_NAMES
+from drake_jump.ocp.problem import constrained_apex
 from drake_jump.studies.format import builtin_study, study_from_dict
-from drake_jump.studies.runner import StudyOptions, run_study, timing_change
+from drake_jump.studies.runner import (
+    FAST_ENV,
+    StudyOptions,
+    fast_mode,
+    findings,
+    run_study,
+    study_command,
+    timing_change,
+)
+from drake_jump.util.errors import InputError
 
 from .test_simulate_api import SUMMARY_KEYS
 
@@ -198,3 +209,164 @@ def test_cli_bad_study(capsys, tmp_path):
     assert main(["study", "strengthening", "--fast", "--out", str(tmp_path / "taken")]) == 2
     assert "not a study folder" in capsys.readouterr().err
     assert (tmp_path / "taken" / "notes.txt").read_text() == "mine"
+
+
+# ------------------------------------------------------------------ fast mode
+
+
+@pytest.mark.parametrize(
+    ("value", "on"),
+    [("1", True), ("true", True), ("Yes", True), (" TRUE ", True)]
+    + [("0", False), ("false", False), ("no", False), ("", False), ("False", False)],
+)
+def test_fast_mode_reads_the_environment(monkeypatch, value, on):
+    monkeypatch.setenv(FAST_ENV, value)
+    assert fast_mode() is on
+
+
+def test_fast_mode_is_off_without_the_variable_and_rejects_other_values(monkeypatch):
+    monkeypatch.delenv(FAST_ENV, raising=False)
+    assert fast_mode() is False
+    monkeypatch.setenv(FAST_ENV, "maybe")
+    with pytest.raises(InputError, match="DRAKE_JUMP_FAST='maybe': use 1, true or yes"):
+        fast_mode()
+
+
+def test_study_options_choose_the_settings():
+    study = builtin_study("countermovement")
+    assert StudyOptions().settings_for(study).max_evaluations == 6000
+    fast = StudyOptions.fast().settings_for(study)
+    assert (fast.max_evaluations, fast.cmaes.popsize) == (16, 8)
+    chosen = StudyOptions.fast(seed=4, max_evaluations=40).settings_for(study)
+    assert (chosen.max_evaluations, chosen.seed, chosen.cmaes.popsize) == (40, 4, 8)
+    assert StudyOptions().settings_for(builtin_study("strengthening")).max_evaluations == 5000
+    with pytest.raises(InputError, match="workers"):
+        StudyOptions(workers=0)
+
+
+# ------------------------------------------------------------------ two families
+
+
+TINY = {
+    "name": "tiny",
+    "heel_contact": True,
+    "fast": {"max_evaluations": 16, "popsize": 8},
+    "conditions": [
+        {"name": "cmj", "control": {"optimise": {"family": "countermovement", "drop_rate": 5}}},
+        {
+            "name": "sj",
+            "start": {"lowest_posture_of": "cmj"},
+            "control": {"optimise": {"ramp_rate": 5, "initial": "cmj"}},
+        },
+        {"name": "copy", "control": {"reuse": "cmj"}},
+        {"name": "given", "control": {"switch_times": [0.111, 0.109, 0.098, 0.101, 0.096, 0.088]}},
+    ],
+    "comparisons": [
+        {
+            "name": "effect",
+            "keys": [
+                "apex_height_m",
+                "lowest_cm_height_m",
+                "propulsion_work_J",
+                "active_state_at_start_of_shortening",
+            ],
+            "axis": "dSTIM/dt (1/s)",
+            "explain": True,
+            "report": True,
+            "pairs": [{"baseline": "sj", "condition": "cmj", "label": "5", "x": 5}],
+        }
+    ],
+}
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("tiny") / "tiny"
+    outcome = run_study(
+        study_from_dict(TINY), out, StudyOptions.fast(workers=2, progress=False, command="test")
+    )
+    return outcome, out
+
+
+def test_a_study_of_two_families_in_fast_mode(tiny_run):
+    outcome, out = tiny_run
+    c = outcome.conditions
+    assert all(x.status == "ok" for x in c.values()), {n: x.error for n, x in c.items()}
+    assert c["cmj"].control.family == "countermovement"
+    assert c["sj"].control.family == "switch_time" and c["sj"].control.ramp_rate == 5.0
+    assert c["cmj"].control.drop_rate == c["cmj"].control.rise_rate == 5.0
+    assert c["copy"].control == c["cmj"].control and c["copy"].optimization is None
+    for name in ("cmj", "sj"):
+        assert c[name].optimization["evaluations"] == 16
+        assert c[name].model.parameters.heel_contact.enabled  # the study's heel contact
+        # the Diagram re-run of the optimum scores what the optimiser's compiled engine
+        # found (the objective: the apex less the depth penalty)
+        o, summary = c[name].optimization["describe"], c[name].result.summary
+        objective = constrained_apex(
+            summary["apex_height_m"], summary["lowest_cm_height_m"], o["minimum_cm_height_m"]
+        )
+        assert objective == pytest.approx(o["engine_apex_height_m"], abs=1e-4)
+    # the CMJ starts standing, the SJ where the CMJ was lowest, at rest
+    cmj, sj = c["cmj"].summary(), c["sj"].summary()
+    assert "standing" in c["cmj"].start and "lowest-CM posture of 'cmj'" in c["sj"].start
+    assert sj["initial_cm_height_m"] == pytest.approx(cmj["lowest_cm_height_m"], abs=2e-3)
+    assert sj["other_kinetic_energy_at_lowest_cm_J"] < 1e-3
+    assert cmj["lowest_cm_height_m"] < cmj["initial_cm_height_m"] - 0.05
+    assert abs(cmj["energy_balance_residual_J"]) < 0.005 * cmj["propulsion_work_J"]
+    # sensitivity by the times of each family
+    assert set(c["sj"].sensitivity) == set(MUSCLE_NAMES)
+    assert set(c["cmj"].sensitivity) == {f"{m}.{k}" for m in MUSCLE_NAMES for k in ("off", "on")}
+
+
+def test_the_comparison_of_two_families(tiny_run, capsys):
+    outcome, out = tiny_run
+    (comparison,) = json.loads((out / "study.json").read_text())["comparisons"]
+    (pair,) = comparison["pairs"]
+    cmj, sj = (outcome.conditions[n].summary() for n in ("cmj", "sj"))
+    apex = pair["values"]["apex_height_m"]
+    assert apex["difference"] == pytest.approx(cmj["apex_height_m"] - sj["apex_height_m"])
+    d = pair["decomposition_J"]
+    assert d["from_work_J"] + d["from_efficacy_J"] == pytest.approx(
+        d["effective_energy_difference_J"], abs=1e-9
+    )
+    # the energy flows add up to the extra effective energy (the energy balance)
+    assert abs(pair["energy_flows_J"]["residual_J"]) < 0.005 * cmj["propulsion_work_J"]
+    q = pair["values"]["active_state_at_start_of_shortening"]
+    assert set(q["difference"]) == set(MUSCLE_NAMES)
+    text = " ".join(findings(outcome))
+    assert "come from the extra work" in text and "active state at the start of shortening" in text
+    rows = list(csv.DictReader((out / "comparisons.csv").open()))
+    assert {r["key"] for r in rows} == set(TINY["comparisons"][0]["keys"])
+    assert len(rows) == 3 + 6
+    for name in (
+        "comparisons/effect.md",
+        "comparisons/effect.png",
+        "comparisons/effect_active_state_at_start_of_shortening.png",
+        "comparisons/effect/5/index.md",
+        "comparisons/effect/5/muscles.png",
+        "conditions/cmj.json",
+    ):
+        assert (out / name).is_file(), name
+    index = (out / "index.md").read_text()
+    assert "## Comparisons" in index and "comparisons/effect.png" in index
+    # a countermovement result file is re-run as a countermovement
+    loaded = load_result(out / "conditions" / "cmj.json")
+    assert loaded.result.control == outcome.conditions["cmj"].control
+
+
+def test_study_command_prints_the_summary_and_writes_json(tmp_path, capsys):
+    out = tmp_path / "results" / "given"  # the parent folder is made as needed
+    study = study_from_dict({"name": "given", "conditions": [TINY["conditions"][-1]]})
+    outcome = study_command(
+        study, out, workers=1, fast=True, progress=False, json=tmp_path / "s.json"
+    )
+    data = json.loads((tmp_path / "s.json").read_text())
+    assert list(data) == list(outcome.conditions) == ["given"]
+    assert SUMMARY_KEYS <= set(data["given"])
+    text = capsys.readouterr().out
+    assert text.startswith("| condition | status | apex (m)")
+    assert f"study folder: {out}" in text
+    study_command(study, out, workers=1, fast=True, progress=False, json="-")
+    assert list(json.loads(capsys.readouterr().out)) == ["given"]  # JSON only
+    with pytest.raises(InputError, match="either --workers or --scheduler"):
+        study_command("strengthening", tmp_path / "x", workers=2, scheduler="tcp://x:1")

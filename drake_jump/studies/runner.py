@@ -304,13 +304,10 @@ def _safe_optimise_task(task: Mapping[str, Any]) -> dict[str, Any]:
         return {"error": str(err)}
 
 
-def _executor(options: StudyOptions, n_tasks: int) -> tuple[Executor | None, Any]:
-    if options.scheduler is not None:
-        client = (
-            connect_dask(options.scheduler)
-            if isinstance(options.scheduler, str)
-            else options.scheduler
-        )
+def _executor(options: StudyOptions, client: Any, n_tasks: int) -> tuple[Executor | None, Any]:
+    """Where a stage's optimisations run: on the Dask ``client``, on a process pool (several
+    optimisations and workers), or None: in this process."""
+    if client is not None:
         return client.get_executor(), client
     if options.workers > 1 and n_tasks > 1:
         pool = ProcessPoolExecutor(
@@ -336,6 +333,9 @@ class _Run:
         self.condition_settings: dict[str, ConditionSettings] = {}
         self.found: dict[str, dict[str, Any]] = {}
         self.bar = None
+        scheduler = options.scheduler
+        # an unreachable scheduler fails here, before anything runs
+        self.client = connect_dask(scheduler) if isinstance(scheduler, str) else scheduler
 
     def fail(self, name: str, status: str, error: str) -> None:
         """Mark ``name`` failed and skip every condition that needs it."""
@@ -438,7 +438,7 @@ class _Run:
         if not conditions:
             return
         names = [c.name for c in conditions]
-        executor, owner = _executor(self.options, len(names))
+        executor, owner = _executor(self.options, self.client, len(names))
         inner_workers = 1 if executor is not None else self.options.workers
         tasks, todo = [], []
         for condition in conditions:
@@ -525,8 +525,12 @@ def run_study(
     if out is not None:
         check_folder_destination(out, STUDY_MARKER, "study folder")
     run = _Run(study, options)
-    run.build_models()
-    run.run()
+    try:
+        run.build_models()
+        run.run()
+    finally:
+        if isinstance(options.scheduler, str):  # the client is ours
+            run.client.close()
     wall = time.perf_counter() - start
     result = StudyOutcome(study, run.outcomes, out, wall, run.settings)
     if out is not None:
