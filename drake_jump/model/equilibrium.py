@@ -19,6 +19,7 @@ from scipy.optimize import minimize
 
 from drake_jump.model import physics
 from drake_jump.model.params import MUSCLE_NAMES, HeelContactParameters, ModelParameters
+from drake_jump.model.skeleton import geometry_angles, posture_to_positions
 from drake_jump.util.errors import EquilibriumError, InputError
 
 N = physics.N_MUSCLES
@@ -142,7 +143,6 @@ def solve_equilibrium(
     (toe, ankle, knee, hip); the MTC moments must cancel its last three entries.
     Raises EquilibriumError when no admissible state exists.
     """
-    from drake_jump.model.skeleton import geometry_angles, posture_to_positions
 
     table, const = physics.pack(params)
     angles = geometry_angles(posture_to_positions(posture_phi))

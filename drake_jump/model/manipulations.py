@@ -85,6 +85,13 @@ from drake_jump.model.params import (
     SegmentOverride,
     parameters_from_dict,
 )
+from drake_jump.model.skeleton import (
+    JOINTS,
+    SEGMENTS,
+    add_skeleton,
+    geometry_angles,
+    posture_to_positions,
+)
 from drake_jump.util import checks
 from drake_jump.util.errors import InputError, ParameterError
 
@@ -669,7 +676,6 @@ def freeze_joint_terms(
     angles phi1..phi4, rad): l_OI is unchanged there and no longer depends on that
     joint, so the MTC exerts no moment about it.
     """
-    from drake_jump.model.skeleton import geometry_angles, posture_to_positions
 
     x0 = float(geometry_angles(posture_to_positions(posture_phi))[JOINT_NAMES.index(joint)])
     old = parameters.muscle(muscle).mtc_length
@@ -741,14 +747,12 @@ class _Plant:
     """A MultibodyPlant of a parameter set with one context, for posture geometry."""
 
     def __init__(self, parameters: ModelParameters) -> None:
-        from drake_jump.model.skeleton import SEGMENTS
 
         self.plant = _plant(parameters)
         self.context = self.plant.CreateDefaultContext()
         self.bodies = [self.plant.GetBodyByName(s) for s in SEGMENTS]
 
     def set(self, phi: Sequence[float]) -> None:
-        from drake_jump.model.skeleton import posture_to_positions
 
         self.plant.SetPositions(self.context, posture_to_positions(phi))
 
@@ -763,8 +767,6 @@ class _Plant:
 
 def _plant(parameters: ModelParameters):
     from pydrake.systems.framework import DiagramBuilder
-
-    from drake_jump.model.skeleton import add_skeleton
 
     return add_skeleton(DiagramBuilder(), parameters).plant
 
@@ -803,7 +805,6 @@ def _balance(plant: _Plant, posture_phi: Sequence[float]) -> tuple[float, float,
     offset = plant.cm()[0] - joints[0][0]
     if abs(offset) > 1e-9:  # a rigid rotation is exact; this guards the toe-hinge assumption
         raise InputError(f"posture: could not balance the CM above the toe (offset {offset} m)")
-    from drake_jump.model.skeleton import JOINTS
 
     for name, point in zip(JOINTS[1:], joints[1:], strict=True):
         if point[2] <= joints[0][2]:

@@ -2,17 +2,15 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from drake_jump.model.params import JOINT_NAMES
 from drake_jump.model.skeleton import GRAVITY, apex_height, effective_energy
+from drake_jump.sim.result import SimulationResult
 from drake_jump.util.checks import MUSCLES, keyed, rate_to_json
 from drake_jump.util.version import __version__
-
-if TYPE_CHECKING:
-    from drake_jump.sim.simulation import SimulationResult
 
 N = len(MUSCLES)
 
