@@ -1,5 +1,5 @@
 # drake_jump study: a sweep of series-elastic (tendon) compliance.
-# Run it with `drake-jump study compliance`. Format: drake_jump/study.py.
+# Run it with `drake-jump study compliance`. Format: drake_jump/studies/format.py.
 name: compliance
 description: >
   The SE strain at Fmax of all six MTCs (4 % in the model) times 0.5, 0.75, 1, 1.5 and

@@ -1,5 +1,5 @@
 # drake_jump study: biarticular versus monoarticular gastrocnemius.
-# Run it with `drake-jump study gastrocnemius`. Format: drake_jump/study.py.
+# Run it with `drake-jump study gastrocnemius`. Format: drake_jump/studies/format.py.
 name: gastrocnemius
 description: >
   GAS as in the model (ankle and knee) versus a monoarticular GAS whose knee terms of

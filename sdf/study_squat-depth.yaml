@@ -1,5 +1,5 @@
 # drake_jump study: a sweep of initial squat depth.
-# Run it with `drake-jump study squat-depth`. Format: drake_jump/study.py.
+# Run it with `drake-jump study squat-depth`. Format: drake_jump/studies/format.py.
 name: squat-depth
 description: >
   Start postures from shallow to deep: the flexion of ankle, knee and hip of the squat

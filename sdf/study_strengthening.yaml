@@ -1,5 +1,5 @@
 # drake_jump study: the seed's thought experiment (Bobbert 2009; docs/model.md section 4).
-# Run it with `drake-jump study strengthening`. Format: drake_jump/study.py.
+# Run it with `drake-jump study strengthening`. Format: drake_jump/studies/format.py.
 name: strengthening
 description: >
   VAS and RF strengthened by 20 % (Fmax x 1.2). The stronger model with the reference's

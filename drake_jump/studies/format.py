@@ -656,7 +656,7 @@ def _study_from_dict(data, source, base_dir, default_name) -> Study:
                 ramp_rate=ramp[0] if ramp else math.inf,
             )
         )
-    conditions = _check_needs(conditions)
+    _check_needs(conditions)
     names = [c.name for c in conditions]
     comparisons = _comparisons(data.get("comparisons"), names)
     published = _published(data.get("published"), names)
@@ -797,7 +797,7 @@ def _switch_times(value: Any, where: str) -> tuple[float, ...]:
     return tuple(float(t) for t in times)
 
 
-def _check_needs(conditions: list[Condition]) -> list[Condition]:
+def _check_needs(conditions: list[Condition]) -> None:
     """Check what each condition needs of others (missing ones, cycles, the family a
     warm start comes from) and that its ``ramp-rate`` manipulation fits its control."""
     by_name = {c.name: c for c in conditions}
@@ -823,7 +823,6 @@ def _check_needs(conditions: list[Condition]) -> list[Condition]:
             return SwitchTimeControl
         return c.control.family
 
-    out = []
     for c in conditions:
         where = f"condition {c.name!r}"
         control = c.control
@@ -861,8 +860,6 @@ def _check_needs(conditions: list[Condition]) -> list[Condition]:
                     raise InputError(
                         f"{where}: ramp-rate:{c.ramp_rate:g} and {key}: {given} disagree"
                     )
-        out.append(c)
-    return out
 
 
 def _check_cycle(c: Condition, by_name: Mapping[str, Condition]) -> None:
