@@ -41,7 +41,7 @@ from drake_jump.model import physics
 from drake_jump.model.params import JOINT_NAMES, MUSCLE_NAMES, SEGMENT_NAMES, parameters_from_dict
 from drake_jump.model.skeleton import effective_energy, geometry_angles
 from drake_jump.sim.model import Model
-from drake_jump.sim.simulation import SimulationResult
+from drake_jump.sim.result import SimulationResult
 from drake_jump.sim.summary import summarize
 from drake_jump.util.errors import InputError
 

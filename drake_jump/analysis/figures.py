@@ -51,7 +51,7 @@ from drake_jump.model.params import JOINT_NAMES, MUSCLE_NAMES
 from drake_jump.model.skeleton import GRAVITY
 from drake_jump.sim.diagram import build_replay_diagram
 from drake_jump.sim.model import Model
-from drake_jump.sim.simulation import SimulationResult
+from drake_jump.sim.result import SimulationResult
 from drake_jump.util.errors import InputError
 
 FIGURE_FORMATS: tuple[str, ...] = ("png", "svg")

@@ -54,7 +54,8 @@ from drake_jump.control.switch_time import SwitchTimeControl
 from drake_jump.model.equilibrium import InitialState
 from drake_jump.model.params import JOINT_NAMES, MUSCLE_NAMES
 from drake_jump.sim.model import Model
-from drake_jump.sim.simulation import SimulationResult, simulate
+from drake_jump.sim.result import SimulationResult
+from drake_jump.sim.simulation import simulate
 from drake_jump.util.checks import keyed
 from drake_jump.util.errors import DrakeJumpError, InputError
 from drake_jump.util.files import (
