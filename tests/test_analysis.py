@@ -1,4 +1,4 @@
-"""The analysis framework (MODEL.md section 4): energies, work, efficacy.
+"""The analysis framework (docs/model.md section 4): energies, work, efficacy.
 
 Run A (published initial state and switch times, conftest) and a second condition with
 VAS and RF 20 % stronger (its own parameter set, from its own equilibrium) are each
