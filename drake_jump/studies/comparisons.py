@@ -325,7 +325,9 @@ def comparison_figures(
         ax.set_xticks(positions, MUSCLES)
         ax.set_ylabel(q.label)
         ax.set_title(f"{_title(comparison)} (solid: condition, hatched: baseline)", fontsize=9)
-        ax.legend(fontsize=7, ncol=max(1, len(rows)))
+        ax.legend(
+            fontsize=7, ncol=max(1, len(rows)), loc="upper center", bbox_to_anchor=(0.5, -0.08)
+        )
         files += [p.name for p in save_figure(fig, folder / f"{comparison.name}_{key}", formats)]
     return files
 
@@ -339,4 +341,4 @@ def _series(rows: Sequence[Mapping[str, Any]], key: str, what: str) -> np.ndarra
 
 
 def _title(comparison: Comparison) -> str:
-    return comparison.description or f"comparison {comparison.name}"
+    return comparison.description.rstrip(".") or f"comparison {comparison.name}"
