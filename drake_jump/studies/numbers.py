@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from drake_jump.model.skeleton import effective_energy
-from drake_jump.sim.simulation import SimulationResult
+from drake_jump.sim.result import SimulationResult
 from drake_jump.sim.summary import lowest_cm
 from drake_jump.util.checks import keyed
 

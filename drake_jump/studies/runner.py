@@ -66,7 +66,8 @@ from drake_jump.ocp.optimizer import OptimizerSettings, optimize
 from drake_jump.ocp.parallel import connect_dask
 from drake_jump.ocp.problem import OptimalControlProblem
 from drake_jump.sim.model import Model
-from drake_jump.sim.simulation import SimulationResult, simulate
+from drake_jump.sim.result import SimulationResult
+from drake_jump.sim.simulation import simulate
 from drake_jump.sim.summary import lowest_cm
 from drake_jump.studies.comparisons import (
     compare,
