@@ -326,8 +326,17 @@ def test_the_comparison_of_two_families(tiny_run, capsys):
     apex = pair["values"]["apex_height_m"]
     assert apex["difference"] == pytest.approx(cmj["apex_height_m"] - sj["apex_height_m"])
     d = pair["decomposition_J"]
-    assert d["from_work_J"] + d["from_efficacy_J"] == pytest.approx(
-        d["effective_energy_difference_J"], abs=1e-9
+    # The split into from_work_J + from_efficacy_J adds up to the difference by its
+    # definition (dW e_b + W_c de), so there is nothing to check in it. Its total, the
+    # extra effective energy of the propulsion (energies at the lowest CM and at
+    # take-off), is M g times the difference of the rises from the lowest CM to the apex
+    # (the apex from the take-off state; the CM is at rest vertically at both ends, to
+    # the sampling of the lowest point: 0.05 J a jump); and it is checked against the
+    # work done (the energy flows) below.
+    g = 9.81
+    rises = [s["apex_height_m"] - s["lowest_cm_height_m"] for s in (cmj, sj)]
+    assert d["effective_energy_difference_J"] == pytest.approx(
+        cmj["total_mass_kg"] * g * (rises[0] - rises[1]), abs=0.1
     )
     # the energy flows add up to the extra effective energy (the energy balance)
     assert abs(pair["energy_flows_J"]["residual_J"]) < 0.005 * cmj["propulsion_work_J"]
