@@ -14,8 +14,9 @@ one place that knows its module.
 The tolerances are those of deterministic arithmetic: the same code on the same inputs
 gives the same bits (Drake's error-controlled RK3 and the compiled Dormand-Prince
 integrator choose their steps from the numbers alone; CMA-ES draws from its seeded
-generator). 1e-9 (in m, s, m/s, J/1000) only allows for last-bit differences of
-another machine's libm. A failure here means the numbers changed: if a jump's numbers
+generator); the record was reproduced bit for bit by a second run. The tolerances
+(1e-9 m, s and m/s; 1e-6 J of work of up to 210 J) only allow for last-bit differences
+of another machine's libm. A failure here means the numbers changed: if a jump's numbers
 moved by ~1e-12 (operations reordered), a re-optimisation follows another path and its
 switch times move by ~1e-4 s; that is then a change of arithmetic, not of physics,
 and the record is renewed deliberately with ``bench_baseline.py --record``.
