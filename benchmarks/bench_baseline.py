@@ -34,6 +34,7 @@ import platform
 import subprocess
 import sys
 import tempfile
+import textwrap
 import time
 from pathlib import Path
 
@@ -375,6 +376,8 @@ def compare_countermovement(recorded: dict, tmp: Path, workers: int, cmp: Compar
     started = time.perf_counter()
     _, rows = run_countermovement(tmp, workers, Path.cwd())
     print(f"\ncountermovement study ({time.perf_counter() - started:.0f} s)")
+    if recorded.get("note"):
+        print(textwrap.fill(recorded["note"], 88, initial_indent="  ", subsequent_indent="  "))
     print(f"    {'':28s} {'recorded':>20s} {'now':>20s}")
     for rate, old in recorded["rates"].items():
         new = rows.get(rate)
