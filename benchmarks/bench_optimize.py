@@ -30,8 +30,8 @@ import numpy as np
 import drake_jump
 from drake_jump.model.params import MUSCLE_NAMES
 from drake_jump.ocp.optimizer import OptimizerSettings, optimize
-from drake_jump.ocp.problem import OptimalControlProblem
 from drake_jump.ocp.parallel import PopulationEvaluator
+from drake_jump.ocp.problem import OptimalControlProblem
 
 PUBLISHED_RUN_A_APEX_M = 1.4330
 """m: apex of stored_run_A (its own start, the original authors' optimisation)."""

@@ -4,22 +4,20 @@ standing at rest, and no change of the squat jump when it is off or idle."""
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
 import pytest
 
 import drake_jump
 from drake_jump.control.registry import FAMILIES
-from drake_jump.sim.model import load_countermovement_model
-from drake_jump.sim.simulation import simulate_standing
+from drake_jump.control.switch_time import SwitchTimeControl
 from drake_jump.model import physics
 from drake_jump.model.equilibrium import HEEL_PLACEMENT_TOLERANCE_M, place_heel
 from drake_jump.model.params import HeelContactParameters, load_parameters, parameters_from_dict
 from drake_jump.model.skeleton import GRAVITY
 from drake_jump.sim.diagram import build_jumper_diagram
-from drake_jump.control.switch_time import SwitchTimeControl
-from drake_jump.sim.simulation import set_initial_context
+from drake_jump.sim.model import load_countermovement_model
+from drake_jump.sim.simulation import set_initial_context, simulate_standing
 from drake_jump.util.errors import EquilibriumError, ParameterError
 
 REST_ANGLE_TOLERANCE_RAD = 1e-6

@@ -408,7 +408,8 @@ def test_squat_depth_series_keeps_the_cm_above_the_toe(base):
 
 def test_balance_on_toe_fixes_an_unbalanced_posture(base):
     original = base.posture("original")
-    assert abs(cm_x(base, original)) > 1e-3  # docs/model.md: the original posture needs heel support
+    # docs/model.md: the original posture needs heel support
+    assert abs(cm_x(base, original)) > 1e-3
     balanced = balance_on_toe(base, original)
     assert abs(cm_x(base, balanced)) < 1e-6
     np.testing.assert_allclose(np.diff(balanced), np.diff(original), rtol=0, atol=1e-12)
