@@ -33,7 +33,9 @@ and STIM ramp rate) and the normalised strings, which go into the Model's
                                        ``set:muscles.VAS.max_isometric_force=10000``,
                                        ``set:default_posture=original``; list entries
                                        by index (``...mtc_length.knee.1=0``); segment
-                                       mass/inertia as ``segments.hat.mass``.
+                                       mass/inertia as ``segments.hat.mass``; a
+                                       boolean as true/false, yes/no or 1/0
+                                       (``set:heel_contact.enabled=true``).
 ``scale:DOTTED.PATH=FACTOR``           a numeric field (or every number of a list)
                                        times FACTOR, e.g.
                                        ``scale:activation.rate_constant=0.5``.
@@ -378,7 +380,7 @@ class SetParameter(Manipulation):
         # the current value only gives the type, so a segment needs no plant
         data = _editable_dict(parameters, self.path, with_plant=False)
         container, key, old = _locate(data, self.path, self.label)
-        container[key] = _typed_like(old, self.value, self.label, self.path)
+        container[key] = _typed_like(old, self.value, self.label, self.path, self.value_text)
         return data
 
 
@@ -619,9 +621,25 @@ def _is_number(value: Any) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
-def _typed_like(old: Any, new: Any, manipulation: str, path: tuple[str, ...]) -> Any:
-    """``new`` checked to be of the kind of ``old`` (number, list of numbers, string)."""
+def _typed_like(
+    old: Any, new: Any, manipulation: str, path: tuple[str, ...], text: str = ""
+) -> Any:
+    """``new`` checked to be of the kind of ``old`` (boolean, number, list of numbers, string).
+
+    ``text`` is the value as written: a string field takes it when YAML read a word such
+    as ``yes`` as a boolean. A boolean field takes what YAML reads as one (true/false,
+    yes/no, on/off) and the numbers 1 and 0.
+    """
     dotted = ".".join(path)
+    if isinstance(old, bool):
+        if isinstance(new, bool):
+            return new
+        if _is_number(new) and new in (0, 1):
+            return bool(new)
+        raise InputError(
+            f"manipulation {manipulation!r}: {dotted} needs true or false (yes/no, 1/0), "
+            f"got {text or new!r}"
+        )
     if _is_number(old):
         if not _is_number(new):
             raise InputError(f"manipulation {manipulation!r}: {dotted} needs a number, got {new!r}")
@@ -635,10 +653,20 @@ def _typed_like(old: Any, new: Any, manipulation: str, path: tuple[str, ...]) ->
             )
         return [float(v) for v in new]
     if isinstance(old, str):
+        if isinstance(new, bool) and text:
+            return text
         if not isinstance(new, (str, int, float)) or isinstance(new, bool):
             raise InputError(f"manipulation {manipulation!r}: {dotted} needs a string, got {new!r}")
         return new if isinstance(new, str) else _format_number(new)
-    raise InputError(f"manipulation {manipulation!r}: {dotted} is a section; set one of its fields")
+    if isinstance(old, dict):
+        fields = ", ".join(str(k) for k in old)
+        raise InputError(
+            f"manipulation {manipulation!r}: {dotted} is a section; set one of its fields "
+            f"({dotted}.FIELD, FIELD one of {fields})"
+        )
+    raise InputError(
+        f"manipulation {manipulation!r}: {dotted} cannot be set (a {type(old).__name__})"
+    )
 
 
 def _scaled(old: Any, factor: float, manipulation: str, path: tuple[str, ...]) -> Any:
