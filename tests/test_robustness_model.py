@@ -7,12 +7,24 @@ command line, and no traceback.
 
 from __future__ import annotations
 
+import json
+import logging
+from pathlib import Path
+
 import pytest
+import yaml
+from pydrake.systems.framework import DiagramBuilder
 
 from drake_jump.cli import main
 from drake_jump.model.manipulations import apply_manipulations, check_manipulations
-from drake_jump.model.params import load_parameters
-from drake_jump.util.errors import InputError
+from drake_jump.model.params import load_parameters, parameters_from_dict
+from drake_jump.model.resources import model_directory
+from drake_jump.model.skeleton import JOINTS, add_skeleton
+from drake_jump.util.errors import InputError, ParameterError
+
+DATA = Path(__file__).parent / "data"
+
+SHIPPED_SDF = (model_directory() / "jumper_revised.sdf").read_text()
 
 
 def _one_line(err: BaseException | str) -> str:
@@ -20,6 +32,211 @@ def _one_line(err: BaseException | str) -> str:
     assert "\n" not in text.strip(), text
     assert "Traceback" not in text
     return text
+
+
+def _sdf_without(tag: str) -> str:
+    """The shipped SDF without the element starting with ``tag`` (up to its end tag)."""
+    start = SHIPPED_SDF.index(tag)
+    name = tag[1:].split()[0]
+    end = SHIPPED_SDF.index(f"</{name}>", start) + len(f"</{name}>")
+    return SHIPPED_SDF[:start] + SHIPPED_SDF[end:]
+
+
+# name -> (file content or None for a missing file or "DIR" for a folder, message part)
+BAD_SKELETONS = {
+    "missing": (None, "does not exist"),
+    "folder": ("DIR", "is a folder"),
+    "empty": ("", "not valid XML"),
+    "not_xml": ("hello <not xml", "not valid XML"),
+    "binary": (b"\x89PNG\r\n\x1a\n\x00\x00", "not valid XML"),
+    "urdf": ('<?xml version="1.0"?><robot name="r"><link name="foot"/></robot>', "not an SDF"),
+    "world": ('<sdf version="1.9"><world name="w"/></sdf>', "no <model>"),
+    "two_models": ('<sdf version="1.9"><model name="a"/><model name="b"/></sdf>', "2 <model>"),
+    "other_model": (
+        '<sdf version="1.7"><model name="m"><link name="a"><inertial><mass>1</mass>'
+        "</inertial></link></model></sdf>",
+        "has no link",
+    ),
+    "no_knee": (_sdf_without('<joint name="knee"'), "has no joint 'knee'"),
+    "no_hat": (_sdf_without('<link name="hat"'), "has no link 'hat'"),
+    "prismatic_hip": (
+        SHIPPED_SDF.replace(
+            '<joint name="hip" type="revolute">', '<joint name="hip" type="prismatic">'
+        ),
+        "joint 'hip' must be revolute",
+    ),
+    "swapped_chain": (
+        SHIPPED_SDF.replace("<parent>shank</parent>", "<parent>foot</parent>"),
+        "joint 'knee' must join shank to thigh",
+    ),
+    "tilted_axis": (
+        SHIPPED_SDF.replace("<xyz>0 -1 0</xyz>", "<xyz>1 0 0</xyz>", 1),
+        "joint 'toe': axis must be 0 -1 0",
+    ),
+}
+
+
+def _skeleton_file(tmp_path: Path, case: str) -> Path:
+    content, _ = BAD_SKELETONS[case]
+    path = tmp_path / f"{case}.sdf"
+    if content == "DIR":
+        path.mkdir()
+    elif isinstance(content, bytes):
+        path.write_bytes(content)
+    elif content is not None:
+        path.write_text(content)
+    return path
+
+
+def _yaml_with_skeleton(tmp_path: Path, skeleton: str, **changes) -> Path:
+    data = yaml.safe_load((model_directory() / "revised.yaml").read_text())
+    data["skeleton"] = skeleton
+    data.update(changes)
+    path = tmp_path / "model.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+# ------------------------------------------------------------------------ the skeleton file
+
+
+@pytest.mark.parametrize("case", sorted(BAD_SKELETONS))
+def test_bad_skeleton_in_parameter_file_is_found_at_load(tmp_path, case):
+    sdf = _skeleton_file(tmp_path, case)
+    model = _yaml_with_skeleton(tmp_path, sdf.name)  # relative to the YAML's folder
+    with pytest.raises(ParameterError) as info:
+        load_parameters(model)
+    message = _one_line(info.value)
+    assert str(sdf) in message
+    assert BAD_SKELETONS[case][1] in message
+    assert message.startswith(str(model))
+
+
+REORDERED_SDF = (
+    # the knee's joint written before the ankle's: Drake orders its coordinates along
+    # the chain, not in the file's order, so this is the same skeleton
+    _sdf_without('<joint name="ankle"').replace(
+        '<joint name="hip"',
+        SHIPPED_SDF[
+            SHIPPED_SDF.index('<joint name="ankle"') : SHIPPED_SDF.index('<joint name="knee"')
+        ]
+        + '<joint name="hip"',
+    )
+)
+
+
+def test_skeleton_with_joints_in_another_order(tmp_path):
+    sdf = tmp_path / "reordered.sdf"
+    sdf.write_text(REORDERED_SDF)
+    parameters = load_parameters(_yaml_with_skeleton(tmp_path, sdf.name))
+    plant = add_skeleton(DiagramBuilder(), parameters).plant
+    assert [plant.GetJointByName(j).position_start() for j in JOINTS] == [0, 1, 2, 3]
+
+
+def test_shipped_skeletons_pass_the_check():
+    for name in ("revised", "original"):
+        assert load_parameters(name).skeleton.endswith(".sdf")
+
+
+def test_unknown_package_uri_is_named(tmp_path):
+    model = _yaml_with_skeleton(tmp_path, "package://other_package/jumper.sdf")
+    with pytest.raises(ParameterError, match="package://other_package/jumper.sdf.*drake_jump"):
+        load_parameters(model)
+
+
+@pytest.mark.parametrize("case", ["missing", "not_xml", "other_model", "folder"])
+def test_bad_skeleton_in_parameter_file_cli(tmp_path, capsys, case):
+    sdf = _skeleton_file(tmp_path, case)
+    model = _yaml_with_skeleton(tmp_path, str(sdf))
+    assert main(["simulate", "--model", str(model)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1, err
+    assert str(sdf) in err and BAD_SKELETONS[case][1] in err
+
+
+@pytest.mark.parametrize("value", ["missing.sdf", "/nonexistent/folder/x.sdf"])
+def test_set_skeleton_to_a_missing_file(capsys, value):
+    parameters = load_parameters("revised")
+    text = f"set:skeleton={value}"
+    # (a study's loader checks only the path and the type: a bad value fails when the
+    # condition's model is built, as a negative force does)
+    check_manipulations(parameters, [text])
+    with pytest.raises(ParameterError) as info:
+        apply_manipulations(parameters, [text])
+    message = _one_line(info.value)
+    assert text in message and "does not exist" in message
+    assert value in message
+    assert main(["simulate", "--manipulation", text]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "does not exist" in err and value in err
+
+
+def test_set_skeleton_to_another_good_file():
+    parameters = load_parameters("revised")
+    # resolved relative to the set's file (the shipped sdf folder)
+    out = apply_manipulations(parameters, ["set:skeleton=jumper_original.sdf"]).parameters
+    assert out.skeleton == "jumper_original.sdf"
+
+
+@pytest.mark.parametrize("case", ["missing", "other_model", "not_xml"])
+def test_report_of_a_result_with_a_bad_skeleton(tmp_path, capsys, case):
+    sdf = _skeleton_file(tmp_path, case)
+    result = json.loads((DATA / "legacy_squat_result.json").read_text())
+    result["parameters"]["skeleton"] = str(sdf)
+    path = tmp_path / "result.json"
+    path.write_text(json.dumps(result))
+    out = tmp_path / "report"
+    assert main(["report", "--out", str(out), "--no-animation", "--no-replay", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1, err
+    assert str(sdf) in err and BAD_SKELETONS[case][1] in err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("segments", [False, True])
+def test_drake_parser_error_is_one_line(tmp_path, capfd, segments):
+    """An SDF that passes the structural check but that Drake's parser rejects."""
+    sdf = tmp_path / "heavy.sdf"
+    sdf.write_text(SHIPPED_SDF.replace("<mass>2.4675672</mass>", "<mass>heavy</mass>"))
+    changes = {"segments": {"hat": {"mass": 50.0}}} if segments else {}
+    model = _yaml_with_skeleton(tmp_path, sdf.name, **changes)
+    load_parameters(model)  # the structure is right
+    assert main(["simulate", "--model", str(model)]) == 2
+    err = capfd.readouterr().err  # what Drake logs too
+    assert err.count("\n") == 1, err
+    assert str(sdf) in err and "Drake cannot parse" in err
+    assert "Unable to set value [heavy] for key[mass]" in err  # SDFormat's message
+
+
+def test_drake_logger_is_restored_after_a_parser_error(tmp_path):
+    sdf = tmp_path / "heavy.sdf"
+    sdf.write_text(SHIPPED_SDF.replace("<mass>2.4675672</mass>", "<mass>heavy</mass>"))
+    parameters = load_parameters(_yaml_with_skeleton(tmp_path, sdf.name))
+    log = logging.getLogger("drake")
+    before = (list(log.handlers), log.propagate)
+    with pytest.raises(ParameterError, match="Drake cannot parse"):
+        add_skeleton(DiagramBuilder(), parameters)
+    assert (list(log.handlers), log.propagate) == before
+
+
+def test_skeleton_changed_after_loading(tmp_path):
+    """The file is checked again where Drake parses it (it may change after loading)."""
+    sdf = tmp_path / "jumper.sdf"
+    sdf.write_text(SHIPPED_SDF)
+    parameters = load_parameters(_yaml_with_skeleton(tmp_path, sdf.name))
+    sdf.unlink()
+    with pytest.raises(ParameterError) as info:
+        add_skeleton(DiagramBuilder(), parameters)
+    assert str(sdf) in _one_line(info.value)
+
+
+def test_skeleton_of_a_dict_resolves_against_its_source(tmp_path):
+    data = load_parameters("revised").to_dict()
+    data["skeleton"] = "nowhere.sdf"
+    with pytest.raises(
+        ParameterError, match=r"^<dict>: skeleton 'nowhere.sdf' \(/.*/nowhere.sdf\) does not exist"
+    ):
+        parameters_from_dict(data)
 
 
 # ------------------------------------------------------------------ set: of a boolean field

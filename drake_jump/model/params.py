@@ -5,7 +5,8 @@ domain and the symbol of docs/model.md / van Soest & Bobbert (1993). A parameter
 chosen by name (``revised``, the default, or ``original``) or by the path of a user's
 own YAML file in the same schema. Unknown or missing keys, values of the wrong type,
 non-finite or non-physical values raise :class:`~drake_jump.util.errors.ParameterError`
-naming the key and the file.
+naming the key and the file; so does a ``skeleton`` that is not an SDF file of the four
+segments and their hinges (:func:`skeleton_file`, checked when the set is loaded).
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from typing import Any
 
 import yaml
 
-from drake_jump.model.resources import model_directory
+from drake_jump.model.resources import check_skeleton, model_directory
 from drake_jump.util.checks import MUSCLES
 from drake_jump.util.errors import ParameterError
 
@@ -31,6 +32,14 @@ JOINT_NAMES: tuple[str, ...] = ("ankle", "knee", "hip")
 
 SEGMENT_NAMES: tuple[str, ...] = ("foot", "shank", "thigh", "hat")
 """The four segments, from the ground up."""
+
+SKELETON_JOINTS: tuple[tuple[str, str, str], ...] = (
+    ("toe", "world", "foot"),
+    ("ankle", "foot", "shank"),
+    ("knee", "shank", "thigh"),
+    ("hip", "thigh", "hat"),
+)
+"""The hinges of the skeleton SDF (name, parent link, child link), from the ground up."""
 
 BUILTIN_SETS: tuple[str, ...] = ("revised", "original")
 
@@ -382,6 +391,7 @@ def _parameters_from_dict(data: Any, source: str) -> ModelParameters:
         raise ParameterError("name: expected a string")
     if not isinstance(data["skeleton"], str):
         raise ParameterError("skeleton: expected a string (package:// URI or path)")
+    skeleton_file(data["skeleton"], source)
     postures_raw = _mapping(data["postures"], "postures")
     postures = {str(k): _vector(v, 4, f"postures.{k}") for k, v in postures_raw.items()}
     if not postures:
@@ -430,6 +440,14 @@ def _parameters_from_dict(data: Any, source: str) -> ModelParameters:
         source=source,
         heel_contact=heel,
     )
+
+
+def skeleton_file(skeleton: str, source: str = "") -> Path:
+    """The SDF file of a set's ``skeleton`` URI (a path is relative to the folder of the
+    set's ``source``), checked to hold the four segments and their hinges
+    (:data:`SEGMENT_NAMES`, :data:`SKELETON_JOINTS`); ParameterError naming the file."""
+    folder = Path(source).parent if source else None
+    return check_skeleton(skeleton, folder, links=SEGMENT_NAMES, joints=SKELETON_JOINTS)
 
 
 def _heel_contact_from(mapping: Any) -> HeelContactParameters:

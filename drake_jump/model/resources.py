@@ -1,17 +1,30 @@
-"""Where the model files live, and the one helper that configures Drake's parser.
+"""Where the model files live, the check of a skeleton file, and the one helper that
+configures Drake's parser.
 
 The model files (SDF, ``package.xml``, parameter YAML) are in the top-level ``sdf/``
 folder of the source tree and ship inside the wheel as ``drake_jump/sdf``. They are
 resolved through the ROS-style package ``drake_jump`` (``package://drake_jump/...``),
 never through a path relative to the working directory.
+
+A skeleton file is checked before Drake sees it (:func:`check_skeleton`): it must exist,
+be an SDF file (XML with an ``<sdf>`` root) and hold one model with exactly the expected
+links and revolute joints, each joint joining the expected parent and child about -y.
+Every failure is a one-line :class:`~drake_jump.util.errors.ParameterError` naming the
+file.
 """
 
 from __future__ import annotations
 
+import functools
+import math
+from collections.abc import Sequence
 from importlib import resources
 from pathlib import Path
+from xml.etree import ElementTree
 
 from pydrake.multibody.parsing import Parser
+
+from drake_jump.util.errors import ParameterError
 
 PACKAGE_NAME = "drake_jump"
 PACKAGE_URI = f"package://{PACKAGE_NAME}/"
@@ -38,6 +51,115 @@ def resolve_uri(uri: str, relative_to: Path | None = None) -> Path:
     if not path.is_absolute() and relative_to is not None:
         path = relative_to / path
     return path
+
+
+HINGE_AXIS = (0.0, -1.0, 0.0)
+"""The axis every joint of the skeleton turns about (the planar model's -y)."""
+
+
+def check_skeleton(
+    uri: str,
+    relative_to: Path | None,
+    links: Sequence[str],
+    joints: Sequence[tuple[str, str, str]],
+) -> Path:
+    """The SDF file (absolute path) a skeleton URI names, checked; ParameterError naming
+    it if it is bad.
+
+    ``uri`` is ``package://drake_jump/FILE`` or a path (relative to ``relative_to``).
+    The file must exist, be readable XML with an ``<sdf>`` root and one ``<model>`` whose
+    links are exactly ``links`` and whose joints are exactly ``joints``, each
+    ``(name, parent link or "world", child link)``, revolute about -y. The check of a
+    file is remembered until it changes (its modification time or size).
+    """
+    if "://" in uri and not uri.startswith(PACKAGE_URI):
+        raise ParameterError(
+            f"skeleton {uri!r}: unknown package (use {PACKAGE_URI}FILE or a file path)"
+        )
+    path = resolve_uri(uri, relative_to)
+    full = path.absolute()
+    shown = str(full) if str(full) == uri else f"{uri!r} ({full})"
+    if not path.exists():
+        raise ParameterError(f"skeleton {shown} does not exist")
+    if path.is_dir():
+        raise ParameterError(f"skeleton {shown} is a folder, expected an SDF file")
+    try:
+        stat = path.stat()
+    except OSError as err:
+        raise ParameterError(f"skeleton {shown}: cannot read it ({err.strerror or err})") from None
+    problem = _sdf_problem(str(path), stat.st_mtime_ns, stat.st_size, tuple(links), tuple(joints))
+    if problem:
+        raise ParameterError(f"skeleton {shown}: {problem}")
+    return full
+
+
+@functools.lru_cache(maxsize=64)
+def _sdf_problem(
+    path: str,
+    mtime_ns: int,
+    size: int,
+    links: tuple[str, ...],
+    joints: tuple[tuple[str, str, str], ...],
+) -> str:
+    """What is wrong with the SDF file at ``path`` (empty if nothing); cached by its stat."""
+    try:
+        data = Path(path).read_bytes()
+    except OSError as err:
+        return f"cannot read it ({err.strerror or err})"
+    try:
+        root = ElementTree.fromstring(data)
+    except ElementTree.ParseError as err:
+        return f"not valid XML ({err})"
+    if root.tag != "sdf":
+        return f"not an SDF file (its root element is <{root.tag}>, expected <sdf>)"
+    models = root.findall("model")
+    if len(models) != 1:
+        found = "no <model>" if not models else f"{len(models)} <model> elements"
+        return f"{found} in the file, expected one model of the skeleton"
+    model = models[0]
+    if model.find("include") is not None or model.find("model") is not None:
+        return "its model includes other models; the skeleton must be one flat model"
+    names = [link.get("name") for link in model.findall("link")]
+    expected = ", ".join(links)
+    for name in links:
+        if name not in names:
+            return f"its model has no link {name!r} (it has {', '.join(map(str, names)) or 'none'})"
+    for name in names:
+        if name not in links:
+            return f"its model has a link {name!r} besides {expected}"
+    found = {j.get("name"): j for j in model.findall("joint")}
+    for name, parent, child in joints:
+        joint = found.get(name)
+        if joint is None:
+            return (
+                f"its model has no joint {name!r} (it has {', '.join(map(str, found)) or 'none'})"
+            )
+        kind = joint.get("type")
+        if kind != "revolute":
+            return f"joint {name!r} must be revolute, got {kind!r}"
+        got = ((joint.findtext("parent") or "").strip(), (joint.findtext("child") or "").strip())
+        if got != (parent, child):
+            return f"joint {name!r} must join {parent} to {child}, got {got[0]} to {got[1]}"
+        problem = _axis_problem(joint.findtext("axis/xyz"))
+        if problem:
+            return f"joint {name!r}: axis must be 0 -1 0 (every hinge turns about -y), {problem}"
+    for name in found:
+        if name not in {j[0] for j in joints}:
+            return f"its model has a joint {name!r} besides {', '.join(j[0] for j in joints)}"
+    return ""
+
+
+def _axis_problem(text: str | None) -> str:
+    if text is None:
+        return "got none"
+    try:
+        axis = [float(v) for v in text.split()]
+    except ValueError:
+        return f"got {text.strip()!r}"
+    norm = math.sqrt(sum(v * v for v in axis)) if len(axis) == 3 else 0.0
+    if norm == 0.0 or any(abs(v / norm - h) > 1e-9 for v, h in zip(axis, HINGE_AXIS, strict=True)):
+        return f"got {text.strip()!r}"
+    return ""
 
 
 def make_parser(plant) -> Parser:

@@ -14,8 +14,10 @@ functions of this module.
 
 from __future__ import annotations
 
+import contextlib
+import logging
 import math
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from xml.etree import ElementTree
@@ -25,15 +27,20 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.systems.framework import DiagramBuilder
 
-from drake_jump.model.params import ModelParameters, SegmentOverride
-from drake_jump.model.resources import make_parser, resolve_uri
+from drake_jump.model.params import (
+    SKELETON_JOINTS,
+    ModelParameters,
+    SegmentOverride,
+    skeleton_file,
+)
+from drake_jump.model.resources import make_parser
 from drake_jump.util.errors import ParameterError
 
 GRAVITY = 9.81
 """m/s^2, along -z (Drake's default, docs/model.md section 1)."""
 
-JOINTS: tuple[str, ...] = ("toe", "ankle", "knee", "hip")
-"""Plant joints, in the order of q and v."""
+JOINTS: tuple[str, ...] = tuple(name for name, _, _ in SKELETON_JOINTS)
+"""Plant joints, in the order of q and v: toe, ankle, knee, hip."""
 
 SEGMENTS: tuple[str, ...] = ("foot", "shank", "thigh", "hat")
 
@@ -72,22 +79,35 @@ class Skeleton:
 
 
 def add_skeleton(builder: DiagramBuilder, params: ModelParameters) -> Skeleton:
-    """Parse the skeleton SDF of ``params`` into a continuous plant in ``builder``."""
+    """Parse the skeleton SDF of ``params`` into a continuous plant in ``builder``.
+
+    The file is checked first (:func:`~drake_jump.model.params.skeleton_file`), and
+    whatever Drake's parser still rejects is a one-line ParameterError naming the file.
+    """
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
     plant.set_name("plant")
     scene_graph.set_name("scene_graph")
-    source = resolve_uri(params.skeleton, relative_to=_folder_of(params.source))
-    if params.segments:
-        # pydrake has no setter of a body's *default* inertia, so the overrides are
-        # written into the SDF text before parsing (the SDF holds only primitives)
-        text = sdf_with_segment_overrides(Path(source).read_text(encoding="utf-8"), params.segments)
-        make_parser(plant).AddModelsFromString(text, "sdf")
-    else:
-        make_parser(plant).AddModels(str(source))
-    plant.Finalize()
-    for i, name in enumerate(JOINTS):
-        joint = plant.GetJointByName(name)
-        assert joint.position_start() == i and joint.velocity_start() == i, "joint order"
+    source = skeleton_file(params.skeleton, params.source)
+    with _parsing(source):
+        if params.segments:
+            # pydrake has no setter of a body's *default* inertia, so the overrides are
+            # written into the SDF text before parsing (the SDF holds only primitives)
+            try:
+                text = Path(source).read_text(encoding="utf-8")
+            except (OSError, UnicodeDecodeError) as err:
+                raise ParameterError(f"skeleton {source}: cannot read it ({err})") from None
+            text = sdf_with_segment_overrides(text, params.segments)
+            make_parser(plant).AddModelsFromString(text, "sdf")
+        else:
+            make_parser(plant).AddModels(str(source))
+        plant.Finalize()
+        for i, name in enumerate(JOINTS):
+            joint = plant.GetJointByName(name)
+            if not (joint.position_start() == i and joint.velocity_start() == i):
+                raise ParameterError(
+                    f"skeleton {source}: joint {name!r} is coordinate {joint.position_start()} "
+                    f"of the plant, expected {i} (one hinge each of {', '.join(JOINTS)})"
+                )
     lengths = []
     for name in JOINTS[1:]:
         joint = plant.GetJointByName(name)
@@ -104,7 +124,10 @@ def sdf_with_segment_overrides(sdf_text: str, segments: Mapping[str, SegmentOver
     field keeps the file's value. As in the shipped SDFs, the planar inertia Iyy is
     also written to Ixx and Izz (only Iyy acts in the plane) and products stay zero.
     """
-    root = ElementTree.fromstring(sdf_text)
+    try:
+        root = ElementTree.fromstring(sdf_text)
+    except ElementTree.ParseError as err:
+        raise ParameterError(f"segments: the skeleton is not valid XML ({err})") from None
     links = {link.get("name"): link for link in root.iter("link")}
     for seg, override in segments.items():
         if seg not in links:
@@ -121,8 +144,43 @@ def sdf_with_segment_overrides(sdf_text: str, segments: Mapping[str, SegmentOver
     return ElementTree.tostring(root, encoding="unicode")
 
 
-def _folder_of(source: str) -> Path | None:
-    return Path(source).parent if source else None
+class _Records(logging.Handler):
+    def __init__(self) -> None:
+        super().__init__()
+        self.records: list[logging.LogRecord] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.records.append(record)
+
+
+@contextlib.contextmanager
+def _parsing(source: Path) -> Iterator[None]:
+    """Drake's parser errors as one ParameterError naming ``source``.
+
+    The SDFormat messages Drake logs while parsing are held back: on an error they
+    join the one line (so nothing else is printed), on success they are logged as usual.
+    """
+    log = logging.getLogger("drake")
+    held = _Records()
+    handlers, propagate = log.handlers, log.propagate
+    log.handlers, log.propagate = [held], False
+    try:
+        yield
+    except RuntimeError as err:
+        lines = [_first_line(str(err))]
+        lines += [_first_line(r.getMessage()) for r in held.records if r.levelno >= logging.ERROR]
+        raise ParameterError(
+            f"skeleton {source}: Drake cannot parse it ({'; '.join(lines)})"
+        ) from None
+    finally:
+        log.handlers, log.propagate = handlers, propagate
+    for record in held.records:
+        log.handle(record)
+
+
+def _first_line(text: str) -> str:
+    lines = [line.strip() for line in text.strip().splitlines() if line.strip()]
+    return lines[0] if lines else "no message"
 
 
 def segment_com_offsets(plant: MultibodyPlant) -> np.ndarray:
