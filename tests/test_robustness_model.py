@@ -37,7 +37,7 @@ def _one_line(err: BaseException | str) -> str:
 def _sdf_without(tag: str) -> str:
     """The shipped SDF without the element starting with ``tag`` (up to its end tag)."""
     start = SHIPPED_SDF.index(tag)
-    name = tag[1:].split()[0]
+    name = tag[1:].split()[0].rstrip(">")
     end = SHIPPED_SDF.index(f"</{name}>", start) + len(f"</{name}>")
     return SHIPPED_SDF[:start] + SHIPPED_SDF[end:]
 
@@ -68,6 +68,24 @@ BAD_SKELETONS = {
     "swapped_chain": (
         SHIPPED_SDF.replace("<parent>shank</parent>", "<parent>foot</parent>"),
         "joint 'knee' must join shank to thigh",
+    ),
+    "negative_mass": (
+        SHIPPED_SDF.replace("<mass>55.76702</mass>", "<mass>-1</mass>"),
+        "link 'hat': the mass (kg) must be a finite number > 0, got '-1'",
+    ),
+    "zero_mass": (SHIPPED_SDF.replace("<mass>2.4675672</mass>", "<mass>0</mass>"), "got '0'"),
+    "nan_mass": (SHIPPED_SDF.replace("<mass>2.4675672</mass>", "<mass>nan</mass>"), "got 'nan'"),
+    "text_mass": (
+        SHIPPED_SDF.replace("<mass>2.4675672</mass>", "<mass>heavy</mass>"),
+        "the mass (kg) must be a finite number > 0, got 'heavy'",
+    ),
+    "no_inertial": (
+        _sdf_without("<inertial>"),
+        "link 'foot': the mass (kg) must be a finite number > 0, got none",
+    ),
+    "zero_inertia": (
+        SHIPPED_SDF.replace("<iyy>0.02</iyy>", "<iyy>0</iyy>"),
+        "link 'foot': the inertia Iyy (kg m^2) must be a finite number > 0",
     ),
     "tilted_axis": (
         SHIPPED_SDF.replace("<xyz>0 -1 0</xyz>", "<xyz>1 0 0</xyz>", 1),
@@ -193,11 +211,15 @@ def test_report_of_a_result_with_a_bad_skeleton(tmp_path, capsys, case):
     assert not out.exists()
 
 
+THICK_SDF = SHIPPED_SDF.replace("<radius>0.035</radius>", "<radius>thick</radius>", 1)
+"""A skeleton of the right structure that Drake's parser rejects (a visual's radius)."""
+
+
 @pytest.mark.parametrize("segments", [False, True])
 def test_drake_parser_error_is_one_line(tmp_path, capfd, segments):
     """An SDF that passes the structural check but that Drake's parser rejects."""
-    sdf = tmp_path / "heavy.sdf"
-    sdf.write_text(SHIPPED_SDF.replace("<mass>2.4675672</mass>", "<mass>heavy</mass>"))
+    sdf = tmp_path / "thick.sdf"
+    sdf.write_text(THICK_SDF)
     changes = {"segments": {"hat": {"mass": 50.0}}} if segments else {}
     model = _yaml_with_skeleton(tmp_path, sdf.name, **changes)
     load_parameters(model)  # the structure is right
@@ -205,12 +227,12 @@ def test_drake_parser_error_is_one_line(tmp_path, capfd, segments):
     err = capfd.readouterr().err  # what Drake logs too
     assert err.count("\n") == 1, err
     assert str(sdf) in err and "Drake cannot parse" in err
-    assert "Unable to set value [heavy] for key[mass]" in err  # SDFormat's message
+    assert "Unable to set value [thick] for key[radius]" in err  # SDFormat's message
 
 
 def test_drake_logger_is_restored_after_a_parser_error(tmp_path):
-    sdf = tmp_path / "heavy.sdf"
-    sdf.write_text(SHIPPED_SDF.replace("<mass>2.4675672</mass>", "<mass>heavy</mass>"))
+    sdf = tmp_path / "thick.sdf"
+    sdf.write_text(THICK_SDF)
     parameters = load_parameters(_yaml_with_skeleton(tmp_path, sdf.name))
     log = logging.getLogger("drake")
     before = (list(log.handlers), log.propagate)

@@ -8,7 +8,8 @@ never through a path relative to the working directory.
 
 A skeleton file is checked before Drake sees it (:func:`check_skeleton`): it must exist,
 be an SDF file (XML with an ``<sdf>`` root) and hold one model with exactly the expected
-links and revolute joints, each joint joining the expected parent and child about -y.
+links (each with a mass and an inertia Iyy > 0) and revolute joints, each joint
+joining the expected parent and child about -y.
 Every failure is a one-line :class:`~drake_jump.util.errors.ParameterError` naming the
 file.
 """
@@ -68,7 +69,8 @@ def check_skeleton(
 
     ``uri`` is ``package://drake_jump/FILE`` or a path (relative to ``relative_to``).
     The file must exist, be readable XML with an ``<sdf>`` root and one ``<model>`` whose
-    links are exactly ``links`` and whose joints are exactly ``joints``, each
+    links are exactly ``links``, each with a mass and an inertia Iyy > 0 (Drake itself
+    accepts a negative mass), and whose joints are exactly ``joints``, each
     ``(name, parent link or "world", child link)``, revolute about -y. The check of a
     file is remembered until it changes (its modification time or size).
     """
@@ -127,6 +129,13 @@ def _sdf_problem(
     for name in names:
         if name not in links:
             return f"its model has a link {name!r} besides {expected}"
+    for link in model.findall("link"):
+        name = link.get("name")
+        for where, what in (("mass", "the mass (kg)"), ("inertia/iyy", "the inertia Iyy (kg m^2)")):
+            text = link.findtext(f"inertial/{where}")
+            if _positive_number(text) is None:
+                got = "none" if text is None else repr(text.strip())
+                return f"link {name!r}: {what} must be a finite number > 0, got {got}"
     found = {j.get("name"): j for j in model.findall("joint")}
     for name, parent, child in joints:
         joint = found.get(name)
@@ -147,6 +156,14 @@ def _sdf_problem(
         if name not in {j[0] for j in joints}:
             return f"its model has a joint {name!r} besides {', '.join(j[0] for j in joints)}"
     return ""
+
+
+def _positive_number(text: str | None) -> float | None:
+    try:
+        value = float(text.strip()) if text is not None else math.nan
+    except ValueError:
+        return None
+    return value if math.isfinite(value) and value > 0 else None
 
 
 def _axis_problem(text: str | None) -> str:
