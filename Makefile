@@ -1,6 +1,7 @@
 # drake_jump: set-up and the two entry points of the README.
 #   make run    install into .venv and run the main job
-#   make test   install into .venv (with the test extras) and run the test suite
+#   make test   install into .venv (with the test extras), Chromium where possible, and run
+#               the test suite
 VENV ?= .venv
 PY := $(VENV)/bin/python
 OUT ?= results/strengthening
@@ -21,7 +22,14 @@ venv: $(VENV)/.installed
 run: venv
 	$(VENV)/bin/drake-jump study strengthening --out $(OUT)
 
+# The browser test (tests/test_pages.py) needs Chromium: installed here with apt-get when it
+# is missing and we are root; quietly, and the tests run (that one skipped) if it cannot be.
 test: venv
+	@command -v chromium >/dev/null 2>&1 || [ -x /usr/bin/chromium ] || \
+	  { [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1 && \
+	    echo "Installing chromium (apt-get) for the browser test" && \
+	    { apt-get update -qq && DEBIAN_FRONTEND=noninteractive \
+	      apt-get install -y -qq --no-install-recommends chromium; } >/dev/null 2>&1; } || true
 	$(PY) -m pytest
 
 bench: venv

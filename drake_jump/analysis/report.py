@@ -23,7 +23,6 @@ left half-written; an existing folder is replaced only if it is a drake_jump rep
 from __future__ import annotations
 
 import dataclasses
-import html
 import json
 import math
 import re
@@ -65,6 +64,7 @@ from drake_jump.util.files import (
     json_text,
     to_jsonable,
 )
+from drake_jump.util.pages import markdown_page
 from drake_jump.util.tables import csv_table, fmt, markdown_table
 from drake_jump.util.version import __version__
 
@@ -435,6 +435,7 @@ def write_report(
     replay: bool = True,
     stick_interval: float | None = None,
     figure_names: Sequence[str] = FIGURES,
+    up: tuple[str, str] | None = None,
 ) -> Report:
     """Write the report of the conditions ``{name: result}`` into the folder ``out_dir``.
 
@@ -444,7 +445,9 @@ def write_report(
     (``replay``), the work and energy tables (:func:`work_tables`,
     :func:`energy_tables`), ``report.json`` (all numbers and provenance) and
     ``index.html`` / ``index.md`` showing them. ``models``: the Model of each condition
-    if already built (else rebuilt from each result's parameters). The folder is
+    if already built (else rebuilt from each result's parameters). ``up``: (title,
+    relative path of its folder) of the page this report belongs to (a study's), linked
+    from the index pages. The folder is
     written next to ``out_dir`` under a temporary name and renamed at the end; on any
     error nothing is left behind and an existing report is kept.
     """
@@ -475,6 +478,7 @@ def write_report(
             replay,
             stick_interval,
             chosen,
+            up,
         )
     return Report(out, tuple(files), tuple(runs))
 
@@ -491,6 +495,7 @@ def _write_contents(
     replay: bool,
     stick_interval: float | None,
     chosen: tuple[str, ...],
+    up: tuple[str, str] | None = None,
 ) -> list[str]:
     files: list[str] = []
 
@@ -526,8 +531,9 @@ def _write_contents(
     manifest["figures"] = [stem for stem in FIGURES if stem in chosen]
     manifest["files"] = sorted([*files, *INDEX_FILES, MANIFEST])
     text(MANIFEST, json_text(manifest))
-    text("index.md", _indexmarkdown_table(manifest, tables, formats, animation, replays))
-    text("index.html", _index_html(manifest, tables, formats, animation, replays))
+    index = _indexmarkdown_table(manifest, tables, formats, animation, replays, up)
+    text("index.md", index)
+    text("index.html", markdown_page(manifest["title"], index))
     return files
 
 
@@ -618,10 +624,13 @@ _FIGURE_TITLES = {
 }
 
 
-def _indexmarkdown_table(manifest, tables, formats, animation, replays) -> str:
+def _indexmarkdown_table(manifest, tables, formats, animation, replays, up=None) -> str:
     image = "png" if "png" in formats else formats[0]
     out = [
         f"# {manifest['title']}\n\n",
+        ""
+        if up is None
+        else f"Part of [{up[0]}]({up[1]}/index.md) ([HTML]({up[1]}/index.html)).\n\n",
         f"drake_jump {manifest['drake_jump_report']}; {len(manifest['conditions'])} "
         "condition(s).\n\n## Conditions\n\n",
         markdown_table(_PROVENANCE_HEADER, _provenance_rows(manifest)),
@@ -631,7 +640,7 @@ def _indexmarkdown_table(manifest, tables, formats, animation, replays) -> str:
     out.append(tables["work.md"].replace("# ", "## ", 1).replace("\n## ", "\n### "))
     out.append(
         "\nTables as CSV: [work.csv](work.csv), [joint_work.csv](joint_work.csv), "
-        "[energy.csv](energy.csv).\n\n## Figures\n\n"
+        f"[energy.csv](energy.csv); all numbers: [{MANIFEST}]({MANIFEST}).\n\n## Figures\n\n"
     )
     for stem in manifest["figures"]:
         links = ", ".join(f"[{f}]({stem}.{f})" for f in formats)
@@ -644,83 +653,3 @@ def _indexmarkdown_table(manifest, tables, formats, animation, replays) -> str:
         )
         out += [f"- [{name}]({page})\n" for name, page in replays.items()]
     return "".join(out)
-
-
-def _html_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
-    head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
-    body = "".join(
-        "<tr>" + "".join(f"<td>{html.escape(str(v))}</td>" for v in row) + "</tr>" for row in rows
-    )
-    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>\n"
-
-
-def _index_html(manifest, tables, formats, animation, replays) -> str:
-    image = "png" if "png" in formats else formats[0]
-    conditions = manifest["conditions"]
-    energy_rows = [
-        [name, *(fmt(c["takeoff"][k], spec) for k, _, spec in ENERGY_COLUMNS)]
-        for name, c in conditions.items()
-    ]
-    parts = [
-        '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">',
-        f"<title>{html.escape(manifest['title'])}</title><style>",
-        "body{font-family:sans-serif;max-width:1400px;margin:1em auto;padding:0 1em}",
-        "table{border-collapse:collapse;margin:0.5em 0 1em}td,th{border:1px solid #bbb;",
-        "padding:2px 8px;text-align:right}td:first-child,th:first-child{text-align:left}",
-        "img{max-width:100%;border:1px solid #ddd}</style></head><body>",
-        f"<h1>{html.escape(manifest['title'])}</h1>",
-        f"<p>drake_jump {html.escape(manifest['drake_jump_report'])}; "
-        f"{len(conditions)} condition(s).</p>",
-        "<h2>Conditions</h2>",
-        _html_table(_PROVENANCE_HEADER, _provenance_rows(manifest)),
-        "<h2>Energies at take-off and efficacy</h2>",
-        _html_table(["condition", *(label for _, label, _ in ENERGY_COLUMNS)], energy_rows),
-        "<p>Effective energy = potential energy + vertical kinetic energy of the CM; efficacy "
-        "= effective energy gain / total MTC work; residual = change of total mechanical "
-        "energy - total MTC work.</p>",
-        "<h2>Work at take-off (J, both legs)</h2>",
-    ]
-    for element, label in (("mtc", "MTC"), ("ce", "CE"), ("se", "SE")):
-        rows = [
-            [
-                name,
-                *(fmt(v) for v in _per_name(c["takeoff"][f"{element}_work_total_J"], MUSCLE_NAMES)),
-            ]
-            for name, c in conditions.items()
-        ]
-        parts += [
-            f"<h3>{label} work</h3>",
-            _html_table(["condition", *MUSCLE_NAMES, "total"], rows),
-        ]
-    rows = [
-        [name, *(fmt(v) for v in _per_name(c["takeoff"]["joint_work_total_J"], JOINT_NAMES))]
-        for name, c in conditions.items()
-    ]
-    parts += ["<h3>Joint work</h3>", _html_table(["condition", *JOINT_NAMES, "total"], rows)]
-    parts.append(
-        '<p>Positive and negative parts: <a href="work.md">work.md</a>; CSV: '
-        '<a href="work.csv">work.csv</a>, <a href="joint_work.csv">joint_work.csv</a>, '
-        '<a href="energy.csv">energy.csv</a>; all numbers: '
-        f'<a href="{MANIFEST}">{MANIFEST}</a>.</p><h2>Figures</h2>'
-    )
-    for stem in manifest["figures"]:
-        links = " ".join(f'<a href="{stem}.{f}">{f}</a>' for f in formats)
-        parts.append(
-            f"<h3>{html.escape(_FIGURE_TITLES[stem])}</h3>"
-            f'<a href="{stem}.{image}"><img src="{stem}.{image}" alt="{stem}"></a>'
-            f"<p>{links}</p>"
-        )
-    if animation:
-        parts.append(f'<h3>Animation of the push-off</h3><img src="{ANIMATION}" alt="push-off">')
-    if replays:
-        parts.append(
-            f"<h3>3-D replays (Meshcat, {REPLAY_SLOW_MOTION:g} times slower than real time)"
-            "</h3><ul>"
-        )
-        parts += [
-            f'<li><a href="{html.escape(page)}">{html.escape(name)}</a></li>'
-            for name, page in replays.items()
-        ]
-        parts.append("</ul>")
-    parts.append("</body></html>\n")
-    return "\n".join(parts)

@@ -38,7 +38,6 @@ suite, executed notebooks and quick looks.
 
 from __future__ import annotations
 
-import html
 import math
 import multiprocessing
 import os
@@ -87,6 +86,7 @@ from drake_jump.util.files import (
     emit_json,
     json_text,
 )
+from drake_jump.util.pages import markdown_page
 from drake_jump.util.records import provenance
 from drake_jump.util.tables import csv_table, markdown_table
 from drake_jump.util.version import __version__
@@ -852,6 +852,7 @@ def write_comparisons(outcome: StudyOutcome, folder: Path, options: StudyOptions
                     title=f"{comparison.name}: {pair.condition} vs {pair.baseline}",
                     animation=False,
                     replay=False,
+                    up=(f"study {outcome.study.name}", "../../.."),
                 )
                 rel = f"{comparison.name}/{_slug(pair.label)}"
                 files += [f"comparisons/{rel}/{f}" for f in report.files]
@@ -890,6 +891,7 @@ def write_study_folder(outcome: StudyOutcome, out: Path, options: StudyOptions) 
                 title=f"study {outcome.study.name}",
                 animation=options.animation,
                 replay=options.replay,
+                up=(f"study {outcome.study.name}", ".."),
             )
         compared = write_comparisons(outcome, tmp, options)
         settings = outcome.optimizer
@@ -917,9 +919,9 @@ def _write_index(
     study = outcome.study
     parts = [
         f"# Study {study.name}\n",
-        study.description + "\n" if study.description else "",
+        study.description + "\n\n" if study.description else "",
         f"drake_jump {__version__}; {len(outcome.conditions)} conditions in "
-        f"{outcome.wall_time_s:.1f} s.\n",
+        f"{outcome.wall_time_s:.1f} s.\n\n",
         "## Summary\n",
         (folder / "summary.md").read_text(),
         "## Findings\n",
@@ -974,31 +976,7 @@ def _write_index(
         parts.append("- `comparisons/`: each named comparison's tables, figures and reports\n")
     text = "".join(parts)
     atomic_write_text(folder / "index.md", text)
-    atomic_write_text(folder / "index.html", _markdown_page(f"Study {study.name}", text))
-
-
-def _markdown_page(title: str, markdown: str) -> str:
-    """A self-contained HTML page that shows the Markdown as preformatted text with
-    the figures inline (no converter dependency)."""
-    body = []
-    for line in markdown.splitlines():
-        image = re.match(r"!\[(.*)\]\((.*)\)", line)
-        if image:
-            body.append(
-                f'<p><img src="{html.escape(image.group(2))}" '
-                f'alt="{html.escape(image.group(1))}" style="max-width:100%"></p>'
-            )
-        elif line.startswith("#"):
-            level = min(len(line) - len(line.lstrip("#")), 4)
-            body.append(f"<h{level}>{html.escape(line.lstrip('#').strip())}</h{level}>")
-        elif line.strip():
-            body.append(f"<pre>{html.escape(line)}</pre>")
-    return (
-        f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}"
-        "</title><style>pre{margin:0;font-size:13px}</style></head><body>"
-        + "\n".join(body)
-        + "</body></html>\n"
-    )
+    atomic_write_text(folder / "index.html", markdown_page(f"Study {study.name}", text))
 
 
 # ----------------------------------------------------------------------------- the command
