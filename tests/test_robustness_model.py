@@ -16,6 +16,7 @@ import yaml
 from pydrake.systems.framework import DiagramBuilder
 
 from drake_jump.cli import main
+from drake_jump.model import physics
 from drake_jump.model.manipulations import apply_manipulations, check_manipulations
 from drake_jump.model.params import load_parameters, parameters_from_dict
 from drake_jump.model.resources import model_directory
@@ -321,3 +322,113 @@ def test_boolean_manipulation_from_the_cli(capsys):
     assert main(["simulate", "--manipulation", "set:heel_contact.enabled=maybe"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "needs true or false" in err
+
+
+# -------------------------------------------------------------- values that break the physics
+
+
+@pytest.mark.parametrize(
+    ("manipulation", "message"),
+    [
+        # k_SE = F_max / (strain l_SE,slack)^2 would divide by zero or overflow
+        ("set:muscles.VAS.tendon_strain_at_max_force=1e-300", "muscles.VAS: the SE stiffness"),
+        ("set:muscles.VAS.tendon_slack_length=1e300", "muscles.VAS: the SE stiffness"),
+        # k_PE = F_max / 2 / ((1 + width - r_PE) l_CE,opt)^2
+        ("set:muscles.VAS.optimal_ce_length=1e-300", "muscles.VAS: the PE stiffness"),
+        ("set:muscles.GAS.force_length_width=0.5", "muscles.GAS: the PE stiffness"),
+        ("set:contractile.pe_rest_length_rel=1.56", "muscles.SOL: the PE stiffness"),
+    ],
+)
+def test_parameters_whose_stiffness_is_not_finite(manipulation, message):
+    parameters = load_parameters("revised")
+    with pytest.raises(ParameterError) as info:
+        apply_manipulations(parameters, [manipulation])
+    text = _one_line(info.value)
+    assert manipulation in text and message in text
+
+
+def test_stiffness_of_the_published_sets_unchanged():
+    for name in ("revised", "original"):
+        parameters = load_parameters(name)
+        table, _ = physics.pack(parameters)
+        r_pe = parameters.contractile.pe_rest_length_rel
+        for i, m in enumerate(parameters.muscles):
+            extension = m.tendon_strain_at_max_force * m.tendon_slack_length
+            assert table[i, physics.KSE] == m.max_isometric_force / extension**2
+            span = ((1.0 + m.force_length_width) - r_pe) * m.optimal_ce_length
+            assert table[i, physics.KPE] == 0.5 * m.max_isometric_force / span**2
+
+
+# ------------------------------------------------------------ numbers that YAML reads as text
+
+
+def test_set_a_list_with_exponents():
+    """YAML 1.1 reads 1e-3 (no decimal point) as text; a list of a set: takes it as a number."""
+    parameters = load_parameters("revised")
+    text = "set:muscles.VAS.mtc_length.knee=[1e-1, 5e-2, 0]"
+    out = apply_manipulations(parameters, [text]).parameters
+    assert out.muscle("VAS").mtc_length["knee"] == (0.1, 0.05, 0.0)
+
+
+@pytest.mark.parametrize(
+    "value", ["[nan, 0.8, 2.5, 0.75]", "[.nan, 0.8, 2.5, 0.75]", "[inf, 0, 0, 0]"]
+)
+def test_set_a_posture_with_nan(value):
+    parameters = load_parameters("revised")
+    text = f"set:postures.squat={value}"
+    with pytest.raises(ParameterError) as info:
+        apply_manipulations(parameters, [text])
+    message = _one_line(info.value)
+    assert text in message and "postures.squat[0]: must be finite" in message
+
+
+def test_parameter_file_number_written_as_text(tmp_path, capsys):
+    data = yaml.safe_load((model_directory() / "revised.yaml").read_text())
+    text = yaml.safe_dump(data).replace(
+        "max_isometric_force: 8000.0", "max_isometric_force: 8e3", 1
+    )
+    assert "8e3" in text
+    path = tmp_path / "model.yaml"
+    path.write_text(text)
+    with pytest.raises(ParameterError) as info:
+        load_parameters(path)
+    message = _one_line(info.value)
+    assert "max_isometric_force: expected a number, got the text '8e3'" in message
+    assert "1.0e4" in message  # how to write it
+
+
+@pytest.mark.parametrize(
+    ("path", "value", "message"),
+    [
+        ("postures.squat", [float("nan"), 0.8, 2.5, 0.75], "postures.squat[0]: must be finite"),
+        ("segments", {"hat": {"mass": float("nan")}}, "segments.hat.mass: must be finite"),
+        ("heel_contact.enabled", "yes", "heel_contact.enabled: expected true or false"),
+    ],
+)
+def test_bad_values_in_a_parameter_file(tmp_path, capsys, path, value, message):
+    data = yaml.safe_load((model_directory() / "revised.yaml").read_text())
+    node = data
+    keys = path.split(".")
+    for key in keys[:-1]:
+        node = node[key]
+    node[keys[-1]] = value
+    file = tmp_path / "model.yaml"
+    file.write_text(yaml.safe_dump(data))
+    assert main(["simulate", "--model", str(file)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err
+
+
+@pytest.mark.parametrize(
+    ("manipulation", "message"),
+    [
+        ("set:segments.hat.mass=-1", "segments.hat.mass: must be > 0"),
+        ("set:segments.thigh.inertia=0", "segments.thigh.inertia: must be > 0"),
+        ("scale:segments.hat.mass=-1", "segments.hat.mass: must be > 0"),
+        ("set:segments.hat.mass=nan", "segments.hat.mass: must be finite"),
+    ],
+)
+def test_negative_mass_through_a_manipulation(capsys, manipulation, message):
+    assert main(["simulate", "--manipulation", manipulation]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and manipulation in err and message in err

@@ -491,7 +491,8 @@ def _parse_posture(arg: str, raw: str) -> Posture:
 
 
 def _parse_value(text: str, raw: str) -> Any:
-    """A number, else a YAML scalar or list (``[0.05, 0, 0]``, ``original``)."""
+    """A number, else a YAML scalar or list (``[0.05, 0, 0]``, ``original``); the
+    entries of a list that read as numbers (``1e-3``, ``nan``) are numbers."""
     try:
         return float(text)
     except ValueError:
@@ -499,9 +500,22 @@ def _parse_value(text: str, raw: str) -> Any:
     import yaml
 
     try:
-        return yaml.safe_load(text)
+        value = yaml.safe_load(text)
     except yaml.YAMLError:
         raise InputError(f"manipulation {raw!r}: cannot read the value {text!r}") from None
+    if isinstance(value, list):
+        # YAML 1.1 reads 1e-3 (no decimal point), nan and inf as text: numbers, as above
+        value = [_list_item(v) for v in value]
+    return value
+
+
+def _list_item(value: Any) -> Any:
+    if isinstance(value, str):
+        try:
+            return float(value)
+        except ValueError:
+            pass
+    return value
 
 
 def check_manipulations(

@@ -45,12 +45,26 @@ BUILTIN_SETS: tuple[str, ...] = ("revised", "original")
 
 
 def _finite(value: Any, where: str) -> float:
+    if isinstance(value, str) and _reads_as_number(value):
+        # YAML 1.1 reads 1e4 (no decimal point) and quoted numbers as text
+        raise ParameterError(
+            f"{where}: expected a number, got the text {value!r} (write numbers unquoted "
+            f"and exponents with a decimal point, e.g. 1.0e4)"
+        )
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ParameterError(f"{where}: expected a number, got {value!r}")
     value = float(value)
     if not math.isfinite(value):
         raise ParameterError(f"{where}: must be finite, got {value!r}")
     return value
+
+
+def _reads_as_number(text: str) -> bool:
+    """A text that is a finite number, such as YAML's reading of 1e4."""
+    try:
+        return math.isfinite(float(text))
+    except ValueError:
+        return False
 
 
 def _positive(value: Any, where: str) -> float:
@@ -65,6 +79,21 @@ def _in_range(value: Any, where: str, low: float, high: float) -> float:
     if not low < value < high:
         raise ParameterError(f"{where}: must lie in ({low}, {high}), got {value!r}")
     return value
+
+
+def pe_stiffness(fmax: float, lce_opt: float, width: float, r_pe: float) -> float:
+    """k_PE, N/m^2: the PE carries F_max/2 at l_rel = 1 + width (docs/model.md 2.2)."""
+    return 0.5 * fmax / (((1.0 + width) - r_pe) * lce_opt) ** 2
+
+
+def _finite_positive_result(compute, where: str, what: str) -> None:
+    """ParameterError naming ``where`` unless ``compute()`` is a finite number > 0."""
+    try:
+        value = compute()
+    except (ZeroDivisionError, OverflowError):
+        value = math.inf
+    if not (math.isfinite(value) and value > 0.0):
+        raise ParameterError(f"{where}: the {what} is not a finite number > 0 ({value!r})")
 
 
 def _vector(value: Any, n: int, where: str) -> tuple[float, ...]:
@@ -103,6 +132,12 @@ class MuscleParameters:
         _in_range(self.tendon_strain_at_max_force, f"{where}.tendon_strain_at_max_force", 0, 1)
         if set(self.mtc_length) != set(JOINT_NAMES):
             raise ParameterError(f"{where}.mtc_length: needs exactly the joints {JOINT_NAMES}")
+        _finite_positive_result(
+            lambda: self.se_stiffness,
+            where,
+            "SE stiffness k_SE = max_isometric_force / "
+            "(tendon_strain_at_max_force tendon_slack_length)^2",
+        )
 
     @property
     def se_stiffness(self) -> float:
@@ -275,6 +310,16 @@ class ModelParameters:
         for seg in self.segments:
             if seg not in SEGMENT_NAMES:
                 raise ParameterError(f"segments: unknown segment {seg!r}, expected {SEGMENT_NAMES}")
+        r_pe = self.contractile.pe_rest_length_rel
+        for m in self.muscles:
+            _finite_positive_result(
+                lambda m=m: pe_stiffness(
+                    m.max_isometric_force, m.optimal_ce_length, m.force_length_width, r_pe
+                ),
+                f"muscles.{m.name}",
+                "PE stiffness k_PE = max_isometric_force / 2 / ((1 + force_length_width - "
+                "contractile.pe_rest_length_rel) optimal_ce_length)^2",
+            )
 
     def with_heel_contact(self, enabled: bool = True, **changes: Any) -> ModelParameters:
         """A copy with the heel contact switched on (or off) and any of its other fields

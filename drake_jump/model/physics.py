@@ -16,7 +16,7 @@ import math
 import numba
 import numpy as np
 
-from drake_jump.model.params import JOINT_NAMES, MUSCLE_NAMES, ModelParameters
+from drake_jump.model.params import JOINT_NAMES, MUSCLE_NAMES, ModelParameters, pe_stiffness
 
 jit = numba.njit(cache=True, fastmath=False, nogil=True)
 
@@ -62,11 +62,6 @@ N_OUTPUTS = 10
 
 N_MUSCLES = len(MUSCLE_NAMES)
 N_JOINTS = len(JOINT_NAMES)
-
-
-def pe_stiffness(fmax: float, lce_opt: float, width: float, r_pe: float) -> float:
-    """k_PE, N/m^2: the PE carries F_max/2 at l_rel = 1 + width (docs/model.md 2.2)."""
-    return 0.5 * fmax / (((1.0 + width) - r_pe) * lce_opt) ** 2
 
 
 def pack(params: ModelParameters) -> tuple[np.ndarray, np.ndarray]:
