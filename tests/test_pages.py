@@ -1,4 +1,4 @@
-"""The HTML pages a study writes, opened in a real browser.
+"""The HTML pages a study writes, opened in a real browser, and the 3-D replays.
 
 A small study (three conditions, one optimised in fast mode; a named comparison with a
 report of its pair; the GIF and the Meshcat replays on) is run once. Its pages (the
@@ -6,7 +6,9 @@ study's ``index.html``, the report's, the comparison pair's report) are opened o
 (``file://``) in Chromium from the system's packages, driven by Playwright for Python
 (no browser download: ``executable_path``), and checked: no console errors, no request
 leaves the machine, every image loads, every link resolves to a file, tables are
-``<table>`` elements, and nothing is wider than a 1400 px window.
+``<table>`` elements, and nothing is wider than a 1400 px window. The replays are
+checked for their condition label, the flight to the apex, and, under SwiftShader's
+WebGL, for a scene that renders and an animation that plays.
 
 The browser tests are skipped with the reason when Chromium or Playwright is missing
 (``make test`` installs Chromium with apt-get where it can).
@@ -14,14 +16,20 @@ The browser tests are skipped with the reason when Chromium or Playwright is mis
 
 from __future__ import annotations
 
+import io
 import logging
+import re
 import shutil
 from pathlib import Path
 from urllib.parse import unquote, urlparse
 
+import numpy as np
 import psutil
 import pytest
+from PIL import Image
 
+from drake_jump.analysis import figures, report
+from drake_jump.model.skeleton import GRAVITY
 from drake_jump.studies.format import study_from_dict
 from drake_jump.studies.runner import StudyOptions, run_study
 from drake_jump.util.pages import markdown_page
@@ -63,6 +71,7 @@ CHROMIUM_ARGS = [
     "--disable-sync",
     "--no-first-run",
 ]
+WEBGL_ARGS = ["--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
 
 
 def _listening_ports() -> set[int]:
@@ -128,6 +137,44 @@ def test_study_pages_are_rendered_markdown_with_links_up_and_down(study):
     assert "<table>" in page
     pair = (out / "comparisons" / "strength" / "x1.2" / "index.html").read_text()
     assert '<a href="../../../index.html">' in pair
+
+
+def test_a_study_run_leaves_no_meshcat_server_and_logs_none(study):
+    out, outcome, messages, opened = study
+    assert list((out / "report").glob("replay_*.html"))
+    assert not [m for m in messages if "Meshcat" in m], messages
+    assert not opened, f"ports still listening after the study: {opened}"
+
+
+def test_replay_motion_continues_to_the_apex(study):
+    _, outcome, *_ = study
+    result = outcome.conditions["given"].result
+    shown, q, offset = figures.replay_motion(result, slow_motion=10.0, frames_per_second=64.0)
+    t_to = float(result.time[-1])
+    vx, vz = result.cm_velocity[-1]
+    t_apex = t_to + vz / GRAVITY
+    assert shown[-1] == pytest.approx(10.0 * t_apex, abs=1.0 / 64.0)
+    assert np.all(np.diff(shown) > 0)
+    # to take-off: the recorded positions, no translation
+    push = shown / 10.0 <= t_to
+    np.testing.assert_allclose(offset[push], 0.0, atol=1e-12)
+    np.testing.assert_allclose(q[0], result.q[0], atol=1e-12)
+    # in flight: rigid in the take-off posture, the CM on its parabola up to the apex
+    np.testing.assert_allclose(q[~push], np.tile(result.q[-1], (int((~push).sum()), 1)))
+    top = result.cm_position[-1, 1] + offset[-1, 1]
+    assert top == pytest.approx(result.summary["apex_height_m"], abs=1e-6)
+    assert offset[-1, 0] == pytest.approx(vx * (t_apex - t_to), abs=1e-6)
+    assert np.all(np.diff(offset[:, 1]) >= -1e-12)  # rising all the way
+
+
+def test_replay_page_names_its_condition(study):
+    out, outcome, *_ = study
+    for name in outcome.conditions:
+        page = (out / "report" / report.replay_file_name(name)).read_text()
+        title = re.search(r"<title>(.*?)</title>", page).group(1)
+        assert "Drake MeshCat" not in title and name in title
+        label = re.search(r'<div id="condition-label"[^>]*>(.*?)</div>', page)
+        assert label and label.group(1) == name
 
 
 # ----------------------------------------------------------------------------- in Chromium
@@ -196,5 +243,37 @@ def test_study_pages_in_chromium(study, playwright):
             assert not errors, (where, errors)
             assert not outside, (where, outside)
             page.close()
+    finally:
+        browser.close()
+
+
+def _screenshot(page) -> np.ndarray:
+    return np.asarray(Image.open(io.BytesIO(page.locator("canvas").first.screenshot())))
+
+
+def test_replay_renders_and_plays_in_chromium(study, playwright):
+    out, outcome, *_ = study
+    browser = playwright.chromium.launch(
+        executable_path=CHROMIUM, args=[*CHROMIUM_ARGS, *WEBGL_ARGS]
+    )
+    try:
+        name = "given"
+        page, errors, outside = _open(browser, out / "report" / report.replay_file_name(name))
+        if not page.evaluate("!!document.createElement('canvas').getContext('webgl')"):
+            pytest.skip("no WebGL in this Chromium (SwiftShader unavailable)")
+        assert name in page.title()
+        assert page.locator("#condition-label").is_visible()
+        assert name in page.inner_text("#condition-label")
+        page.wait_for_timeout(1500)
+        first = _screenshot(page)
+        page.wait_for_timeout(1500)
+        second = _screenshot(page)
+        # the scene renders: the picture is not one colour
+        assert first.reshape(-1, first.shape[-1]).std(axis=0).max() > 5
+        # and moves: the two screenshots differ somewhere
+        changed = np.any(np.abs(first.astype(int) - second.astype(int)) > 16, axis=-1)
+        assert changed.mean() > 0.001, changed.mean()
+        assert not errors, errors
+        assert not outside, outside
     finally:
         browser.close()

@@ -19,12 +19,16 @@ line up at the instant that decides the jump.
 - :func:`work_figure`: work per MTC (CE and SE parts) per condition, and the totals.
 - :func:`energy_figure`: the energy decomposition over time, per condition.
 - :func:`write_animation`: a GIF of the push-off (matplotlib's PillowWriter).
-- :func:`write_replay`: a self-contained 3-D replay (Meshcat static HTML) of the plant.
+- :func:`write_replay`: a self-contained 3-D replay (Meshcat static HTML) of the plant,
+  through the flight to the apex; :func:`replay_meshcat` the quiet, local Meshcat it uses.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+import html
+import logging
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -35,7 +39,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import FancyArrowPatch, Patch
-from pydrake.geometry import Box, Meshcat, Rgba
+from pydrake.geometry import Box, Meshcat, MeshcatParams, MeshcatVisualizerParams, Rgba
 from pydrake.math import RigidTransform
 
 from drake_jump.analysis.bookkeeping import (
@@ -585,6 +589,77 @@ def write_animation(
 # ----------------------------------------------------------------------------- 3-D replay
 
 
+@contextmanager
+def replay_meshcat() -> Iterator[Meshcat]:
+    """A Meshcat for writing replays: on an ephemeral port of localhost only, started
+    without its "listening" log line, and dropped (its server closed) at the end.
+
+    The caller must not keep a reference to it after the ``with`` block.
+    """
+    log = logging.getLogger("drake")
+    level = log.level
+    log.setLevel(max(level, logging.WARNING))
+    try:
+        meshcat = Meshcat(MeshcatParams(host="localhost", port=0))
+    finally:
+        log.setLevel(level)
+    try:
+        yield meshcat
+    finally:
+        meshcat.Delete()
+        meshcat.DeleteRecording()
+        del meshcat  # the last reference: its server thread and port are released
+
+
+def replay_motion(
+    result: SimulationResult,
+    slow_motion: float = REPLAY_SLOW_MOTION,
+    frames_per_second: float = 64.0,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The frames of a replay: shown time (s, ``slow_motion`` times model time), the
+    plant's positions ``q`` (frames, 4) and the translation (x, z) of the whole body
+    (frames, 2), m.
+
+    To take-off the recorded positions, no translation; then the flight to the apex:
+    the body rigid in its take-off posture, moved with the CM on its ballistic path
+    (take-off velocity, gravity), so the last frame's CM is at the apex height.
+    """
+    if not (slow_motion > 0 and frames_per_second > 0):
+        raise InputError("slow_motion and frames_per_second must be > 0")
+    t_to = float(result.time[-1])
+    vx, vz = (float(v) for v in result.cm_velocity[-1])
+    t_end = t_to + max(vz, 0.0) / GRAVITY
+    count = int(np.ceil(t_end * slow_motion * frames_per_second)) + 1
+    shown = np.linspace(0.0, t_end * slow_motion, count)
+    model_time = np.minimum(shown / slow_motion, t_end)
+    push = np.minimum(model_time, t_to)
+    q = np.stack(
+        [np.interp(push, result.time, result.q[:, j]) for j in range(result.q.shape[1])],
+        axis=1,
+    )
+    tau = np.maximum(model_time - t_to, 0.0)
+    offset = np.stack([vx * tau, vz * tau - 0.5 * GRAVITY * tau**2], axis=1)
+    return shown, q, offset
+
+
+_LABEL_STYLE = (
+    "position:fixed;top:12px;left:12px;z-index:10;padding:4px 10px;"
+    "font:bold 18px sans-serif;color:#222;background:rgba(255,255,255,0.85);"
+    "border-radius:4px;pointer-events:none"
+)
+
+
+def _labelled(page: str, label: str) -> str:
+    """Meshcat's static page with ``label`` as its title and shown over the scene."""
+    text = html.escape(label)
+    page = page.replace("<title>Drake MeshCat</title>", f"<title>{text}</title>", 1)
+    return page.replace(
+        "<body>",
+        f'<body>\n  <div id="condition-label" style="{_LABEL_STYLE}">{text}</div>',
+        1,
+    )
+
+
 def write_replay(
     result: SimulationResult,
     path: str | Path,
@@ -592,21 +667,25 @@ def write_replay(
     meshcat=None,
     slow_motion: float = REPLAY_SLOW_MOTION,
     frames_per_second: float = 64.0,
+    label: str | None = None,
 ) -> Path:
-    """A self-contained HTML page replaying the push-off in 3-D (Meshcat).
+    """A self-contained HTML page replaying the jump in 3-D (Meshcat): the push-off and
+    the flight to the apex (:func:`replay_motion`).
 
     The Diagram of :func:`drake_jump.sim.diagram.build_replay_diagram` (the plant from the
     SDF with its visual geometry, and a MeshcatVisualizer) is set to the recorded
-    positions ``slow_motion`` times slower than real time and recorded; the recording
-    is saved with ``Meshcat.StaticHtml()``, which needs no server to view. ``meshcat``:
-    an existing :class:`pydrake.geometry.Meshcat` to reuse (its scene is cleared); by
-    default one is started on localhost for the call.
+    positions ``slow_motion`` times slower than real time and recorded, the flight as a
+    translation of the whole body; the recording is saved with ``Meshcat.StaticHtml()``,
+    which needs no server to view. ``label`` (default: the parameter set) is the page's
+    title and is shown over the scene. ``meshcat``: an existing
+    :class:`pydrake.geometry.Meshcat` to reuse (its scene is cleared); by default one of
+    :func:`replay_meshcat` for the call.
     """
-    if not (slow_motion > 0 and frames_per_second > 0):
-        raise InputError("slow_motion and frames_per_second must be > 0")
+    shown, q, offset = replay_motion(result, slow_motion, frames_per_second)
     model = model_for(result, model)
     if meshcat is None:
-        meshcat = Meshcat()
+        with replay_meshcat() as own:
+            return write_replay(result, path, model, own, slow_motion, frames_per_second, label)
     meshcat.Delete()
     meshcat.DeleteRecording()
     replay = build_replay_diagram(model.parameters, meshcat, 1.0 / frames_per_second)
@@ -616,23 +695,20 @@ def write_replay(
     meshcat.SetObject("floor", Box(1.6, 0.8, 0.01), Rgba(0.8, 0.8, 0.8, 1.0))
     meshcat.SetTransform("floor", RigidTransform([0.1, 0.0, -0.005]))
     meshcat.SetCameraPose(np.array([0.4, -3.2, 1.1]), np.array([0.1, 0.0, 0.8]))
-    t_to = float(result.time[-1])
-    count = int(np.ceil(t_to * slow_motion * frames_per_second)) + 1
-    shown = np.linspace(0.0, t_to * slow_motion, count)
-    model_time = np.minimum(shown / slow_motion, t_to)
-    q = np.stack(
-        [np.interp(model_time, result.time, result.q[:, j]) for j in range(result.q.shape[1])],
-        axis=1,
-    )
-    replay.visualizer.StartRecording(False)
+    recording = replay.visualizer.StartRecording(False)
+    root = MeshcatVisualizerParams().prefix  # build_replay_diagram's; all bodies under it
     for k, t in enumerate(shown):
         context.SetTime(float(t))
         plant.SetPositions(plant_context, q[k])
         replay.diagram.ForcedPublish(context)
+        recording.SetTransform(
+            recording.frame(float(t)), root, RigidTransform([offset[k, 0], 0.0, offset[k, 1]])
+        )
     replay.visualizer.StopRecording()
     replay.visualizer.PublishRecording()
     path = Path(path)
-    path.write_text(meshcat.StaticHtml(), encoding="utf-8")
+    page = meshcat.StaticHtml()
+    path.write_text(_labelled(page, label if label is not None else result.model), encoding="utf-8")
     return path
 
 
@@ -645,6 +721,8 @@ __all__ = [
     "save_figure",
     "stick_figure",
     "time_series_figure",
+    "replay_meshcat",
+    "replay_motion",
     "work_figure",
     "write_animation",
     "write_replay",

@@ -32,7 +32,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from pydrake.geometry import Meshcat
 
 from drake_jump.analysis.bookkeeping import JumpAnalysis, analyse, cached_model, model_for
 from drake_jump.analysis.figures import (
@@ -40,6 +39,7 @@ from drake_jump.analysis.figures import (
     REPLAY_SLOW_MOTION,
     energy_figure,
     muscle_figure,
+    replay_meshcat,
     save_figure,
     stick_figure,
     time_series_figure,
@@ -519,11 +519,12 @@ def _write_contents(
         files.append(ANIMATION)
     replays: dict[str, str] = {}
     if replay:
-        meshcat = Meshcat()
-        for name, r in runs.items():
-            replays[name] = replay_file_name(name, set(replays.values()))
-            write_replay(r, folder / replays[name], models[name], meshcat=meshcat)
-            files.append(replays[name])
+        with replay_meshcat() as meshcat:
+            for name, r in runs.items():
+                replays[name] = replay_file_name(name, set(replays.values()))
+                write_replay(r, folder / replays[name], models[name], meshcat=meshcat, label=name)
+                files.append(replays[name])
+        del meshcat
     tables = {**work_tables(analyses), **energy_tables(analyses)}
     for name in TABLES:
         text(name, tables[name])
