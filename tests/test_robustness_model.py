@@ -432,3 +432,27 @@ def test_negative_mass_through_a_manipulation(capsys, manipulation, message):
     assert main(["simulate", "--manipulation", manipulation]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and manipulation in err and message in err
+
+
+@pytest.mark.parametrize(
+    ("skeleton", "message"),
+    [
+        ("x" * 5000 + ".sdf", "cannot be looked up"),  # a name too long for the file system
+        ("", "skeleton: expected a package:// URI or a file path, got ''"),
+        ("   ", "skeleton: expected a package:// URI or a file path, got '   '"),
+    ],
+)
+def test_skeleton_paths_the_file_system_refuses(tmp_path, skeleton, message):
+    with pytest.raises(ParameterError) as info:
+        load_parameters(_yaml_with_skeleton(tmp_path, skeleton))
+    assert message in _one_line(info.value)
+
+
+def test_integer_too_large_for_a_float(tmp_path):
+    data = yaml.safe_load((model_directory() / "revised.yaml").read_text())
+    data["muscles"]["VAS"]["max_isometric_force"] = 10**400
+    path = tmp_path / "model.yaml"
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(ParameterError) as info:
+        load_parameters(path)
+    assert "muscles.VAS.max_isometric_force: must be finite" in _one_line(info.value)

@@ -53,7 +53,12 @@ def _finite(value: Any, where: str) -> float:
         )
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ParameterError(f"{where}: expected a number, got {value!r}")
-    value = float(value)
+    try:
+        value = float(value)
+    except OverflowError:  # an integer beyond the floats
+        raise ParameterError(
+            f"{where}: must be finite, got an integer too large for a float"
+        ) from None
     if not math.isfinite(value):
         raise ParameterError(f"{where}: must be finite, got {value!r}")
     return value

@@ -74,25 +74,35 @@ def check_skeleton(
     ``(name, parent link or "world", child link)``, revolute about -y. The check of a
     file is remembered until it changes (its modification time or size).
     """
+    if not uri.strip():
+        raise ParameterError(f"skeleton: expected a package:// URI or a file path, got {uri!r}")
     if "://" in uri and not uri.startswith(PACKAGE_URI):
         raise ParameterError(
-            f"skeleton {uri!r}: unknown package (use {PACKAGE_URI}FILE or a file path)"
+            f"skeleton {_short(repr(uri))}: unknown package (use {PACKAGE_URI}FILE or a file path)"
         )
     path = resolve_uri(uri, relative_to)
     full = path.absolute()
-    shown = str(full) if str(full) == uri else f"{uri!r} ({full})"
-    if not path.exists():
-        raise ParameterError(f"skeleton {shown} does not exist")
-    if path.is_dir():
-        raise ParameterError(f"skeleton {shown} is a folder, expected an SDF file")
+    shown = _short(str(full) if str(full) == uri else f"{uri!r} ({full})")
     try:
-        stat = path.stat()
-    except OSError as err:
-        raise ParameterError(f"skeleton {shown}: cannot read it ({err.strerror or err})") from None
+        exists, folder = path.exists(), path.is_dir()
+        stat = path.stat() if exists else None
+    except OSError as err:  # e.g. a name too long for the file system
+        raise ParameterError(
+            f"skeleton {shown} cannot be looked up ({err.strerror or err})"
+        ) from None
+    if stat is None:
+        raise ParameterError(f"skeleton {shown} does not exist")
+    if folder:
+        raise ParameterError(f"skeleton {shown} is a folder, expected an SDF file")
     problem = _sdf_problem(str(path), stat.st_mtime_ns, stat.st_size, tuple(links), tuple(joints))
     if problem:
         raise ParameterError(f"skeleton {shown}: {problem}")
     return full
+
+
+def _short(text: str, limit: int = 160) -> str:
+    """``text``, shortened in the middle to ``limit`` characters for a one-line message."""
+    return text if len(text) <= limit else f"{text[: limit // 2]}...{text[-limit // 2 :]}"
 
 
 @functools.lru_cache(maxsize=64)
