@@ -18,7 +18,7 @@ from pydrake.systems.framework import DiagramBuilder
 from drake_jump.cli import main
 from drake_jump.model import physics
 from drake_jump.model.manipulations import apply_manipulations, check_manipulations
-from drake_jump.model.params import load_parameters, parameters_from_dict
+from drake_jump.model.params import load_parameters, parameters_from_dict, read_yaml
 from drake_jump.model.resources import model_directory
 from drake_jump.model.skeleton import JOINTS, add_skeleton
 from drake_jump.util.errors import InputError, ParameterError
@@ -456,3 +456,23 @@ def test_integer_too_large_for_a_float(tmp_path):
     with pytest.raises(ParameterError) as info:
         load_parameters(path)
     assert "muscles.VAS.max_isometric_force: must be finite" in _one_line(info.value)
+
+
+def test_parameter_file_with_a_duplicate_key(tmp_path, capsys):
+    """YAML keys are unique; PyYAML alone keeps the last of two silently."""
+    text = (model_directory() / "revised.yaml").read_text()
+    text = text.replace("  rate_constant:", "  rate_constant: 1.0\n  rate_constant:", 1)
+    path = tmp_path / "model.yaml"
+    path.write_text(text)
+    with pytest.raises(ParameterError) as info:
+        load_parameters(path)
+    message = _one_line(info.value)
+    assert str(path) in message and "duplicate key 'rate_constant'" in message
+    assert main(["simulate", "--model", str(path)]) == 2
+    assert "duplicate key 'rate_constant'" in capsys.readouterr().err
+
+
+def test_yaml_merge_keys_still_allowed(tmp_path):
+    path = tmp_path / "x.yaml"
+    path.write_text("base: &b {a: 1, b: 2}\nderived:\n  <<: *b\n  b: 3\n")
+    assert read_yaml(path) == {"base": {"a": 1, "b": 2}, "derived": {"a": 1, "b": 3}}

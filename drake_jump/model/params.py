@@ -516,6 +516,33 @@ def _heel_contact_from(mapping: Any) -> HeelContactParameters:
     return HeelContactParameters(**values)
 
 
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """PyYAML's safe loader, refusing a key given twice in one mapping (YAML requires
+    unique keys; PyYAML alone keeps the last one silently). Merge keys (``<<``) still
+    work."""
+
+    def construct_mapping(self, node, deep=False):
+        if isinstance(node, yaml.MappingNode):
+            seen = set()
+            for key_node, _ in node.value:
+                if key_node.tag == "tag:yaml.org,2002:merge":
+                    continue
+                key = self.construct_object(key_node, deep=True)
+                try:
+                    duplicate = key in seen
+                except TypeError:  # an unhashable key: the constructor says so
+                    break
+                if duplicate:
+                    raise yaml.constructor.ConstructorError(
+                        None,
+                        None,
+                        f"duplicate key {key!r} (line {key_node.start_mark.line + 1})",
+                        key_node.start_mark,
+                    )
+                seen.add(key)
+        return super().construct_mapping(node, deep=deep)
+
+
 def read_yaml(path: str | Path, what: str = "file") -> Any:
     """Read a YAML file, turning every failure into a one-line ParameterError."""
     path = Path(path)
@@ -528,7 +555,7 @@ def read_yaml(path: str | Path, what: str = "file") -> Any:
     except (OSError, UnicodeDecodeError) as err:
         raise ParameterError(f"{path}: cannot read {what}: {err}") from None
     try:
-        return yaml.safe_load(text)
+        return yaml.load(text, Loader=_UniqueKeyLoader)  # a SafeLoader
     except yaml.YAMLError as err:
         first = str(err).splitlines()[0] if str(err) else "syntax error"
         raise ParameterError(f"{path}: not valid YAML ({first})") from None
