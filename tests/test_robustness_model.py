@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import logging
+import warnings
 from pathlib import Path
 
 import pytest
@@ -476,3 +477,24 @@ def test_yaml_merge_keys_still_allowed(tmp_path):
     path = tmp_path / "x.yaml"
     path.write_text("base: &b {a: 1, b: 2}\nderived:\n  <<: *b\n  b: 3\n")
     assert read_yaml(path) == {"base": {"a": 1, "b": 2}, "derived": {"a": 1, "b": 3}}
+
+
+def test_overflowing_mtc_length_is_one_line(capfd):
+    """l_OI coefficients near the largest float: no equilibrium, and no numpy warnings."""
+    argv = ["simulate", "--manipulation", "scale:muscles.VAS.mtc_length.knee=1e308"]
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        assert main(argv) == 2
+    assert not [str(w.message) for w in caught if issubclass(w.category, RuntimeWarning)]
+    err = capfd.readouterr().err
+    assert err.count("\n") == 1, err
+    assert "no static equilibrium" in err
+
+
+def test_segment_override_that_drake_refuses(capsys):
+    """A mass Drake finds not physically valid is named with the overrides that made it."""
+    assert main(["simulate", "--manipulation", "set:segments.hat.mass=1e308"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert "jumper_revised.sdf with the set's segments overrides: Drake cannot parse it" in err
+    assert "IsPhysicallyValid" in err

@@ -131,6 +131,9 @@ def _muscle_state_from_force(f_se, l_oi, table, const):
     return l_ce, f_isom, f_pe, q
 
 
+# extreme parameters (l_OI coefficients near the largest float) overflow on the way to
+# an EquilibriumError: that error says it, numpy's warnings would only add lines
+@np.errstate(over="ignore", invalid="ignore", divide="ignore")
 def solve_equilibrium(
     params: ModelParameters,
     posture_phi,

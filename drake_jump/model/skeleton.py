@@ -88,7 +88,7 @@ def add_skeleton(builder: DiagramBuilder, params: ModelParameters) -> Skeleton:
     plant.set_name("plant")
     scene_graph.set_name("scene_graph")
     source = skeleton_file(params.skeleton, params.source)
-    with _parsing(source):
+    with _parsing(source, " with the set's segments overrides" if params.segments else ""):
         if params.segments:
             # pydrake has no setter of a body's *default* inertia, so the overrides are
             # written into the SDF text before parsing (the SDF holds only primitives)
@@ -154,8 +154,9 @@ class _Records(logging.Handler):
 
 
 @contextlib.contextmanager
-def _parsing(source: Path) -> Iterator[None]:
-    """Drake's parser errors as one ParameterError naming ``source``.
+def _parsing(source: Path, what: str = "") -> Iterator[None]:
+    """Drake's parser errors as one ParameterError naming ``source`` (and ``what`` was
+    changed in it).
 
     The SDFormat messages Drake logs while parsing are held back: on an error they
     join the one line (so nothing else is printed), on success they are logged as usual.
@@ -170,7 +171,7 @@ def _parsing(source: Path) -> Iterator[None]:
         lines = [_first_line(str(err))]
         lines += [_first_line(r.getMessage()) for r in held.records if r.levelno >= logging.ERROR]
         raise ParameterError(
-            f"skeleton {source}: Drake cannot parse it ({'; '.join(lines)})"
+            f"skeleton {source}{what}: Drake cannot parse it ({'; '.join(lines)})"
         ) from None
     finally:
         log.handlers, log.propagate = handlers, propagate
