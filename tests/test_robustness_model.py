@@ -498,3 +498,26 @@ def test_segment_override_that_drake_refuses(capsys):
     assert err.count("\n") == 1
     assert "jumper_revised.sdf with the set's segments overrides: Drake cannot parse it" in err
     assert "IsPhysicallyValid" in err
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "message"),
+    [
+        ("stim0: [0.0535", "stim0: [1" + "0" * 400, "stim0: an integer too large for a float"),
+        (
+            "gamma0: [7.34753123e-6",
+            "gamma0: [7e-6",
+            "gamma0: expected a number, got the text '7e-6'",
+        ),
+        ("stim0: [0.0535", "stim0: [abc", "stim0: 'abc' is not a number"),
+    ],
+)
+def test_bad_numbers_in_an_initial_state_file(tmp_path, capsys, old, new, message):
+    text = (model_directory() / "run_a_initial_state.yaml").read_text()
+    assert old in text
+    path = tmp_path / "init.yaml"
+    path.write_text(text.replace(old, new, 1))
+    assert main(["simulate", "--initial-state", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1, err
+    assert f"{path}: {message}" in err  # the file named once

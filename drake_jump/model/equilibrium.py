@@ -74,7 +74,7 @@ class InitialState:
             if key not in data:
                 raise InputError(f"{where}: missing key {key!r}")
         try:
-            return cls(**{k: tuple(_numbers(data[k], f"{where}.{k}")) for k in keys})
+            return cls(**{k: tuple(_numbers(data[k], k)) for k in keys})
         except InputError as err:
             raise InputError(f"{where}: {err}") from None
 
@@ -84,10 +84,26 @@ def _numbers(value: Any, where: str) -> list[float]:
         raise InputError(f"{where}: expected a list of numbers")
     out = []
     for v in value:
+        if isinstance(v, str) and _reads_as_number(v):
+            # YAML 1.1 reads 7e-6 (no decimal point) and quoted numbers as text
+            raise InputError(
+                f"{where}: expected a number, got the text {v!r} (write numbers unquoted "
+                f"and exponents with a decimal point, e.g. 7.0e-6)"
+            )
         if isinstance(v, bool) or not isinstance(v, (int, float, np.floating)):
             raise InputError(f"{where}: {v!r} is not a number")
-        out.append(float(v))
+        try:
+            out.append(float(v))
+        except OverflowError:
+            raise InputError(f"{where}: an integer too large for a float") from None
     return out
+
+
+def _reads_as_number(text: str) -> bool:
+    try:
+        return math.isfinite(float(text))
+    except ValueError:
+        return False
 
 
 def _check_vector(values, n, name, low=None, high=None, strict_low=False) -> None:
