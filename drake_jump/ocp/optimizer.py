@@ -27,6 +27,7 @@ best result.
 
 from __future__ import annotations
 
+import functools
 import math
 import sys
 import time
@@ -68,6 +69,8 @@ DEFAULT_MAX_EVALUATIONS = 5000
 """Default budget of jumps per optimisation (the default CMA-ES run converges in 2100-3000)."""
 DERIVATIVE_FREE_PREFIXES = ("LN_", "GN_")
 """NLopt algorithm families that use no gradient (local and global)."""
+NLOPT_EXAMPLES = "LN_BOBYQA, LN_COBYLA, LN_SBPLX, LN_NELDERMEAD"
+"""Derivative-free NLopt algorithms an error message suggests."""
 FAILED_APEX_M = 0.0
 """m: the objective given to a candidate whose simulation failed (worse than any jump)."""
 
@@ -198,7 +201,12 @@ class OptimizerSettings:
         if not isinstance(n.algorithm, str) or not n.algorithm.startswith(DERIVATIVE_FREE_PREFIXES):
             raise InputError(
                 f"NLopt algorithm {n.algorithm!r}: use a derivative-free one (LN_* or GN_*, "
-                "e.g. LN_BOBYQA, LN_COBYLA, LN_SBPLX, LN_NELDERMEAD)"
+                f"e.g. {NLOPT_EXAMPLES})"
+            )
+        if not _nlopt_knows(n.algorithm):
+            raise InputError(
+                f"unknown NLopt algorithm {n.algorithm!r}: use a derivative-free one of "
+                f"Drake's NLopt (LN_* or GN_*, e.g. {NLOPT_EXAMPLES})"
             )
         for name in ("xtol_abs_s", "ftol_abs_m", "polish_radius"):
             if not (number(getattr(n, name), name) >= 0):
@@ -210,6 +218,25 @@ class OptimizerSettings:
         out = asdict(self)
         out.pop("max_evaluations")
         return out
+
+
+@functools.cache
+def _nlopt_knows(algorithm: str) -> bool:
+    """Whether Drake's NloptSolver has an algorithm of this name: a one-evaluation solve
+    of a trivial problem (Drake names the unknown ones, and lists the rest, only there)."""
+    prog = MathematicalProgram()
+    u = prog.NewContinuousVariables(1, "u")
+    prog.AddBoundingBoxConstraint(-1.0, 1.0, u)
+    prog.AddCost(lambda v: v[0] * v[0], u)
+    options = SolverOptions()
+    options.SetOption(NloptSolver.id(), NloptSolver.AlgorithmName(), algorithm)
+    options.SetOption(NloptSolver.id(), NloptSolver.MaxEvalName(), 1)
+    try:
+        NloptSolver().Solve(prog, np.array([0.5]), options)
+    except RuntimeError as err:
+        if str(err).startswith("Unknown NLopt algorithm"):
+            return False
+    return True
 
 
 def _whole(value: Any, where: str, minimum: int) -> None:

@@ -159,7 +159,8 @@ def evaluate_chunk(
     chunk of candidates, each a decision vector of ``spec.variables``.
 
     A candidate whose simulation fails (a DrakeJumpError, or a RuntimeError from Drake)
-    comes back as :data:`FAILED`; the caller decides what it is worth.
+    comes back as :data:`FAILED`; the caller decides what it is worth. Ctrl-C inside a
+    compiled jump is a KeyboardInterrupt, whatever numba made of it (:func:`interrupted_by`).
     """
     evaluator, init = _evaluator_for(spec)
     variables = spec.variables
@@ -178,7 +179,25 @@ def evaluate_chunk(
         except (DrakeJumpError, RuntimeError):
             f = FAILED
             out.append((f.apex_height_m, f.takeoff_time_s, f.took_off, f.lowest_cm_height_m))
+        except SystemError as err:
+            if interrupted_by(err):
+                raise KeyboardInterrupt from err
+            raise
     return out
+
+
+def interrupted_by(err: BaseException) -> bool:
+    """True when ``err`` stands for a KeyboardInterrupt: numba reports Ctrl-C met inside
+    a compiled call (while it runs Python code of its own) as ``SystemError:
+    CPUDispatcher(...) returned a result with an exception set``, the KeyboardInterrupt
+    its cause or context."""
+    seen: set[int] = set()
+    while err is not None and id(err) not in seen:
+        if isinstance(err, KeyboardInterrupt):
+            return True
+        seen.add(id(err))
+        err = err.__cause__ or err.__context__
+    return False
 
 
 def _init_worker(spec: EvaluationSpec) -> None:
