@@ -521,3 +521,25 @@ def test_bad_numbers_in_an_initial_state_file(tmp_path, capsys, old, new, messag
     err = capsys.readouterr().err
     assert err.count("\n") == 1, err
     assert f"{path}: {message}" in err  # the file named once
+
+
+def test_parameters_of_a_result_find_a_relative_skeleton(tmp_path, monkeypatch):
+    """A set whose YAML names its SDF relative to itself is recorded (in every result)
+    with the resolved path, so the result can be re-read from any folder."""
+    folder = tmp_path / "models"
+    folder.mkdir()
+    (folder / "mine.sdf").write_text(SHIPPED_SDF)
+    parameters = load_parameters(_yaml_with_skeleton(folder, "mine.sdf"))
+    assert parameters.skeleton == "mine.sdf"  # the set keeps what its file says
+    recorded = parameters.to_dict()
+    assert recorded["skeleton"] == str(folder / "mine.sdf")
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    again = parameters_from_dict(recorded, source="<parameters of result.json>")
+    assert again.to_dict() == recorded
+    # the shipped sets keep their package URI
+    assert (
+        load_parameters("revised").to_dict()["skeleton"]
+        == "package://drake_jump/jumper_revised.sdf"
+    )

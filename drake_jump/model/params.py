@@ -348,7 +348,7 @@ class ModelParameters:
         out = {
             "name": self.name,
             "description": self.description,
-            "skeleton": self.skeleton,
+            "skeleton": self.recorded_skeleton(),
             "default_posture": self.default_posture,
             "postures": {k: list(v) for k, v in self.postures.items()},
             "contractile": dataclasses.asdict(self.contractile),
@@ -372,6 +372,15 @@ class ModelParameters:
                 for k, v in self.segments.items()
             }
         return out
+
+    def recorded_skeleton(self) -> str:
+        """The skeleton as :meth:`to_dict` records it: a ``package://`` URI or an absolute
+        path as given, a relative path resolved against the folder of ``source`` (so
+        that a result's parameters find the SDF from any working folder)."""
+        uri = self.skeleton
+        if "://" in uri or not uri.strip() or Path(uri).is_absolute() or not self.source:
+            return uri
+        return str((Path(self.source).parent / uri).absolute())
 
     def with_muscle(self, name: str, **changes: Any) -> ModelParameters:
         """A copy in which MTC ``name`` has the given fields replaced."""
