@@ -543,3 +543,20 @@ def test_parameters_of_a_result_find_a_relative_skeleton(tmp_path, monkeypatch):
         load_parameters("revised").to_dict()["skeleton"]
         == "package://drake_jump/jumper_revised.sdf"
     )
+
+
+@pytest.mark.skipif(not Path("/dev/zero").exists(), reason="needs /dev/zero")
+def test_device_files_are_refused(tmp_path):
+    """/dev/zero never ends: reading it as a parameter file or an SDF would fill memory."""
+    with pytest.raises(ParameterError, match=r"/dev/zero: is a device, expected a YAML"):
+        load_parameters("/dev/zero")
+    with pytest.raises(ParameterError, match=r"skeleton /dev/zero is not a regular file"):
+        load_parameters(_yaml_with_skeleton(tmp_path, "/dev/zero"))
+
+
+def test_oversized_parameter_file_is_refused(tmp_path):
+    path = tmp_path / "huge.yaml"
+    with path.open("wb") as f:
+        f.truncate(65 * 2**20)  # sparse: 65 MB of zero bytes
+    with pytest.raises(ParameterError, match=r"huge.yaml: larger than 64 MB"):
+        load_parameters(path)

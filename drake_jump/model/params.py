@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import stat
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,7 +21,7 @@ from typing import Any
 
 import yaml
 
-from drake_jump.model.resources import check_skeleton, model_directory
+from drake_jump.model.resources import MAX_FILE_BYTES, check_skeleton, model_directory
 from drake_jump.util.checks import MUSCLES
 from drake_jump.util.errors import ParameterError
 
@@ -555,12 +556,25 @@ class _UniqueKeyLoader(yaml.SafeLoader):
 def read_yaml(path: str | Path, what: str = "file") -> Any:
     """Read a YAML file, turning every failure into a one-line ParameterError."""
     path = Path(path)
-    if not path.exists():
-        raise ParameterError(f"{path}: {what} does not exist")
-    if path.is_dir():
-        raise ParameterError(f"{path}: is a folder, expected a YAML {what}")
     try:
-        text = path.read_text(encoding="utf-8")
+        exists, folder = path.exists(), path.is_dir()
+        mode = path.stat().st_mode if exists else 0
+    except OSError as err:  # e.g. a name too long for the file system
+        raise ParameterError(f"{path}: cannot look up the {what} ({err.strerror or err})") from None
+    if not exists:
+        raise ParameterError(f"{path}: {what} does not exist")
+    if folder:
+        raise ParameterError(f"{path}: is a folder, expected a YAML {what}")
+    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):  # /dev/zero would never end
+        raise ParameterError(f"{path}: is a device, expected a YAML {what}")
+    try:
+        with path.open("rb") as stream:  # a pipe (<(...)) is fine, to a limit
+            data = stream.read(MAX_FILE_BYTES + 1)
+        if len(data) > MAX_FILE_BYTES:
+            raise ParameterError(
+                f"{path}: larger than {MAX_FILE_BYTES >> 20} MB, not a YAML {what}"
+            )
+        text = data.decode("utf-8")
     except (OSError, UnicodeDecodeError) as err:
         raise ParameterError(f"{path}: cannot read {what}: {err}") from None
     try:

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import functools
 import math
+import stat as stat_module
 from collections.abc import Sequence
 from importlib import resources
 from pathlib import Path
@@ -53,6 +54,9 @@ def resolve_uri(uri: str, relative_to: Path | None = None) -> Path:
         path = relative_to / path
     return path
 
+
+MAX_FILE_BYTES = 64 << 20
+"""Largest model file (SDF, parameter YAML) read, bytes: a larger one is no model file."""
 
 HINGE_AXIS = (0.0, -1.0, 0.0)
 """The axis every joint of the skeleton turns about (the planar model's -y)."""
@@ -94,6 +98,13 @@ def check_skeleton(
         raise ParameterError(f"skeleton {shown} does not exist")
     if folder:
         raise ParameterError(f"skeleton {shown} is a folder, expected an SDF file")
+    if not stat_module.S_ISREG(stat.st_mode):  # /dev/zero would never end
+        raise ParameterError(
+            f"skeleton {shown} is not a regular file (a device, pipe or socket), "
+            f"expected an SDF file"
+        )
+    if stat.st_size > MAX_FILE_BYTES:
+        raise ParameterError(f"skeleton {shown}: larger than {MAX_FILE_BYTES >> 20} MB")
     problem = _sdf_problem(str(path), stat.st_mtime_ns, stat.st_size, tuple(links), tuple(joints))
     if problem:
         raise ParameterError(f"skeleton {shown}: {problem}")
