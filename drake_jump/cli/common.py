@@ -10,7 +10,6 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-from pathlib import Path
 from typing import Any, NoReturn
 
 from drake_jump.control.base import Control
@@ -19,6 +18,7 @@ from drake_jump.model.manipulations import apply_manipulations, normalise_manipu
 from drake_jump.model.params import MUSCLE_NAMES, load_parameters, read_yaml
 from drake_jump.sim.model import Model, manipulated_model
 from drake_jump.util.errors import DrakeJumpError, InputError
+from drake_jump.util.files import check_output_file
 
 EXIT_USAGE = 2
 """Exit status of every user error (one line on stderr)."""
@@ -183,13 +183,8 @@ def load_initial_state(path: str | None) -> InitialState | None:
 
 def check_json_destination(destination: str | None) -> None:
     """That --json can be written (before a long computation)."""
-    if destination is None or destination == "-":
-        return
-    path = Path(destination)
-    if path.is_dir():
-        raise InputError(f"{path}: is a folder, expected a file path for --json")
-    if not path.parent.is_dir():
-        raise InputError(f"{path.parent}: folder does not exist (for --json)")
+    if destination is not None:
+        check_output_file(destination, "--json")
 
 
 # ----------------------------------------------------------------------------- the model

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Iterable
+from pathlib import Path
 
 from drake_jump.cli.common import (
     EXIT_INTERRUPTED,
@@ -40,7 +41,7 @@ from drake_jump.ocp.parallel import DEFAULT_CONNECT_TIMEOUT_S
 from drake_jump.ocp.problem import DEFAULT, OptimalControlProblem
 from drake_jump.ocp.records import result_record
 from drake_jump.util.errors import InputError
-from drake_jump.util.files import emit_json
+from drake_jump.util.files import check_output_file, emit_json
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -182,6 +183,8 @@ def run(args: argparse.Namespace) -> int:
     if args.resume and args.checkpoint is None:
         raise InputError("--resume needs --checkpoint FILE")
     check_json_destination(args.json)
+    if args.checkpoint is not None:
+        check_output_file(args.checkpoint, "--checkpoint", stdout=False)
     settings = OptimizerSettings(
         method=args.optimizer,
         seed=args.seed,
@@ -221,7 +224,8 @@ def run(args: argparse.Namespace) -> int:
     )
     record = result_record(result)
     if args.json is not None:
-        emit_json(record, args.json)
+        beside = Path(args.checkpoint).parent if args.checkpoint is not None else None
+        emit_json(record, args.json, recover_in=beside)
     if args.json != "-":
         print(format_summary(record))
         for text in describe_control(record["control"]):

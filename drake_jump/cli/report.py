@@ -5,8 +5,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from drake_jump.analysis.report import FIGURES, load_result, write_report
+from drake_jump.analysis.report import FIGURES, MANIFEST, load_result, write_report
 from drake_jump.util.errors import InputError
+from drake_jump.util.files import check_folder_destination, write_folder_or_recover
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -74,16 +75,22 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--interval: must be > 0 s, got {args.interval}")
     formats = [f.strip() for f in args.formats.split(",") if f.strip()]
     names = FIGURES if args.figures is None else [f.strip() for f in args.figures.split(",")]
+    out = Path(args.out).resolve()  # "." has no name for a recovered copy
+    check_folder_destination(out, MANIFEST, "drake_jump report")
     loaded = {name: load_result(path) for name, path in condition_names(args.results)}
-    report = write_report(
-        loaded,
-        args.out,
-        title=args.title,
-        formats=formats,
-        animation=not args.no_animation,
-        replay=not args.no_replay,
-        stick_interval=args.interval,
-        figure_names=names,
+    report = write_folder_or_recover(
+        out,
+        lambda out: write_report(
+            loaded,
+            out,
+            title=args.title,
+            formats=formats,
+            animation=not args.no_animation,
+            replay=not args.no_replay,
+            stick_interval=args.interval,
+            figure_names=names,
+        ),
+        "report folder",
     )
     for name, item in loaded.items():
         how = "re-simulated" if item.rerun else "stored time series"

@@ -8,6 +8,7 @@ from collections.abc import Iterable
 from drake_jump.cli.common import (
     add_json_argument,
     add_model_arguments,
+    check_json_destination,
     format_summary,
     jump_model,
     load_initial_state,
@@ -55,6 +56,7 @@ def add_arguments(parser: argparse.ArgumentParser, families: Iterable[type[Contr
 
 def run(args: argparse.Namespace) -> int:
     line = command_line(args.control)
+    check_json_destination(args.json)
     initial_state = load_initial_state(args.initial_state)
     model, posture, ramp_rate = jump_model(args, line.family)
     control = line.control(args, ramp_rate)

@@ -83,8 +83,10 @@ from drake_jump.util.files import (
     atomic_write_text,
     build_folder,
     check_folder_destination,
+    check_output_file,
     emit_json,
     json_text,
+    write_folder_or_recover,
 )
 from drake_jump.util.pages import markdown_page
 from drake_jump.util.records import provenance
@@ -535,7 +537,9 @@ def run_study(
     wall = time.perf_counter() - start
     result = StudyOutcome(study, run.outcomes, out, wall, run.settings)
     if out is not None:
-        write_study_folder(result, out, options)
+        write_folder_or_recover(
+            out, lambda where: write_study_folder(result, where, options), "study folder"
+        )
     return result
 
 
@@ -1026,9 +1030,11 @@ def study_command(
     )
     options.settings_for(study)  # bad settings fail here, before anything runs
     folder = Path(out) if out is not None else Path("results") / study.name
+    if json is not None:
+        check_output_file(json, "--json")
     outcome = run_study(study, folder, options)
     if json is not None:
-        emit_json(outcome.summaries(), json)
+        emit_json(outcome.summaries(), json, recover_in=folder)
     if str(json) != "-":
         stream = stream if stream is not None else sys.stdout
         stream.write((folder / "summary.md").read_text() + "\n")

@@ -26,3 +26,8 @@ class EquilibriumError(DrakeJumpError):
 
 class NoTakeoffError(DrakeJumpError):
     """The simulated push-off did not reach take-off before the time limit."""
+
+
+class OutputError(DrakeJumpError):
+    """An output could not be written at the end of a run (the message says where the
+    result was put instead)."""
