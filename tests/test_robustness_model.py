@@ -7,6 +7,7 @@ command line, and no traceback.
 
 from __future__ import annotations
 
+import concurrent.futures
 import json
 import logging
 import warnings
@@ -560,3 +561,23 @@ def test_oversized_parameter_file_is_refused(tmp_path):
         f.truncate(65 * 2**20)  # sparse: 65 MB of zero bytes
     with pytest.raises(ParameterError, match=r"huge.yaml: larger than 64 MB"):
         load_parameters(path)
+
+
+def test_skeletons_parsed_in_threads_leave_the_logger_as_it_was(tmp_path):
+    """Threaded workers build plants at once: the held-back log handler never stays."""
+    good = load_parameters("revised")
+    sdf = tmp_path / "thick.sdf"
+    sdf.write_text(THICK_SDF)
+    bad = load_parameters(_yaml_with_skeleton(tmp_path, sdf.name))
+    log = logging.getLogger("drake")
+    before = (list(log.handlers), log.propagate)
+
+    def build(parameters):
+        try:
+            add_skeleton(DiagramBuilder(), parameters)
+        except ParameterError:
+            pass
+
+    with concurrent.futures.ThreadPoolExecutor(8) as pool:
+        list(pool.map(build, [good, bad] * 16))
+    assert (list(log.handlers), log.propagate) == before

@@ -17,6 +17,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import math
+import threading
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -163,20 +164,26 @@ def _parsing(source: Path, what: str = "") -> Iterator[None]:
     """
     log = logging.getLogger("drake")
     held = _Records()
-    handlers, propagate = log.handlers, log.propagate
-    log.handlers, log.propagate = [held], False
-    try:
-        yield
-    except RuntimeError as err:
-        lines = [_first_line(str(err))]
-        lines += [_first_line(r.getMessage()) for r in held.records if r.levelno >= logging.ERROR]
-        raise ParameterError(
-            f"skeleton {source}{what}: Drake cannot parse it ({'; '.join(lines)})"
-        ) from None
-    finally:
-        log.handlers, log.propagate = handlers, propagate
+    with _PARSING:  # one parse at a time swaps the logger's handlers (threaded workers)
+        handlers, propagate = log.handlers, log.propagate
+        log.handlers, log.propagate = [held], False
+        try:
+            yield
+        except RuntimeError as err:
+            lines = [_first_line(str(err))]
+            lines += [
+                _first_line(r.getMessage()) for r in held.records if r.levelno >= logging.ERROR
+            ]
+            raise ParameterError(
+                f"skeleton {source}{what}: Drake cannot parse it ({'; '.join(lines)})"
+            ) from None
+        finally:
+            log.handlers, log.propagate = handlers, propagate
     for record in held.records:
         log.handle(record)
+
+
+_PARSING = threading.Lock()
 
 
 def _first_line(text: str) -> str:
