@@ -255,7 +255,7 @@ def test_skeleton_changed_after_loading(tmp_path):
     assert str(sdf) in _one_line(info.value)
 
 
-def test_skeleton_of_a_dict_resolves_against_its_source(tmp_path):
+def test_skeleton_of_a_dict_resolves_against_its_source():
     data = load_parameters("revised").to_dict()
     data["skeleton"] = "nowhere.sdf"
     with pytest.raises(
@@ -313,7 +313,7 @@ def test_set_a_section_names_its_fields():
     assert "enabled" in message and "stiffness" in message
 
 
-def test_set_a_string_field_to_a_yaml_boolean_word(tmp_path):
+def test_set_a_string_field_to_a_yaml_boolean_word():
     """A string field takes the word as written (YAML would read 'yes' as a boolean)."""
     parameters = load_parameters("revised")
     out = apply_manipulations(parameters, ["set:description=yes"]).parameters
@@ -384,7 +384,7 @@ def test_set_a_posture_with_nan(value):
     assert text in message and "postures.squat[0]: must be finite" in message
 
 
-def test_parameter_file_number_written_as_text(tmp_path, capsys):
+def test_parameter_file_number_written_as_text(tmp_path):
     data = yaml.safe_load((model_directory() / "revised.yaml").read_text())
     text = yaml.safe_dump(data).replace(
         "max_isometric_force: 8000.0", "max_isometric_force: 8e3", 1
