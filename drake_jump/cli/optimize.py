@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Iterable
 from pathlib import Path
@@ -185,6 +186,12 @@ def run(args: argparse.Namespace) -> int:
     check_json_destination(args.json)
     if args.checkpoint is not None:
         check_output_file(args.checkpoint, "--checkpoint", stdout=False)
+    if (
+        args.checkpoint is not None
+        and args.json not in (None, "-")
+        and os.path.realpath(args.checkpoint) == os.path.realpath(args.json)
+    ):
+        raise InputError(f"--checkpoint and --json name the same file ({args.json})")
     settings = OptimizerSettings(
         method=args.optimizer,
         seed=args.seed,

@@ -16,12 +16,15 @@ differs when a checkpoint of another problem is resumed.
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import hashlib
 import io
 import json
 import math
+import os
 import pickle
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -141,6 +144,41 @@ def check_destination(path: Path, resume: bool) -> None:
         raise InputError(f"{path.parent}: folder does not exist")
     if not resume and path.exists():
         raise CheckpointError(f"{path}: checkpoint exists; resume it, or choose another file")
+
+
+@contextlib.contextmanager
+def checkpoint_lock(path: str | Path) -> Iterator[None]:
+    """Hold ``path``'s checkpoint for one run: an exclusive flock on a lock file beside
+    it (``.NAME.lock``, removed on release); a checkpoint another run holds is a
+    CheckpointError at once. (The checkpoint itself cannot carry the lock: every save
+    replaces the file.)"""
+    path = Path(path)
+    lock = path.with_name(f".{path.name}.lock")
+    while True:
+        try:
+            fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError as err:
+            raise CheckpointError(f"{path}: cannot lock the checkpoint ({err.strerror})") from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            raise CheckpointError(f"{path}: checkpoint in use by another run") from None
+        try:
+            current = os.stat(lock).st_ino == os.fstat(fd).st_ino
+        except FileNotFoundError:
+            current = False
+        if current:  # not a lock file its last holder removed meanwhile
+            break
+        os.close(fd)
+    try:
+        yield
+    finally:
+        try:
+            os.unlink(lock)
+        except OSError:
+            pass
+        os.close(fd)
 
 
 def write_checkpoint(path: Path, checkpoint: Checkpoint) -> None:

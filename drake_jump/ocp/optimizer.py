@@ -51,6 +51,7 @@ from drake_jump.ocp.checkpoint import (
     RunState,
     check_destination,
     check_matches,
+    checkpoint_lock,
     fingerprint,
     read_checkpoint,
     stored_initial_state,
@@ -634,8 +635,25 @@ def optimize(
     bar on stderr; ``callback`` gets each history entry once it is checkpointed. A
     scheduler that does not answer within ``connect_timeout_s`` is an error before any
     work. Ctrl-C (KeyboardInterrupt) ends the run with status ``interrupted`` and the
-    best result so far; the checkpoint keeps the last finished generation.
+    best result so far; the checkpoint keeps the last finished generation. A checkpoint
+    is locked for the run's life: a second run on it is a CheckpointError at once.
     """
+    if checkpoint is None:
+        return _optimize(
+            problem, settings, workers, scheduler, None, resume, progress, callback,
+            connect_timeout_s,
+        )  # fmt: skip
+    with checkpoint_lock(checkpoint):  # one run per checkpoint
+        return _optimize(
+            problem, settings, workers, scheduler, checkpoint, resume, progress, callback,
+            connect_timeout_s,
+        )  # fmt: skip
+
+
+def _optimize(
+    problem, settings, workers, scheduler, checkpoint, resume, progress, callback,
+    connect_timeout_s,
+) -> OptimizationResult:  # fmt: skip
     settings = settings if settings is not None else OptimizerSettings()
     if not isinstance(problem, OptimalControlProblem):
         raise InputError(f"problem: expected an OptimalControlProblem, got {problem!r}")
