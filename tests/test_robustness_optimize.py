@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 
 from drake_jump.cli.main import main
-from drake_jump.ocp.checkpoint import read_checkpoint
+from drake_jump.ocp.checkpoint import CheckpointError, checkpoint_lock, read_checkpoint
 from drake_jump.ocp.optimizer import NloptSettings, OptimizerSettings
 from drake_jump.util.errors import InputError
 
@@ -33,21 +33,15 @@ def _default_sigint() -> None:
 
 
 def start(args: list[str], **kwargs) -> subprocess.Popen:
-    return subprocess.Popen(
-        [*CLI, *args],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        preexec_fn=_default_sigint,
-        **kwargs,
-    )
+    options = {"stdout": subprocess.PIPE, "stderr": subprocess.PIPE, **kwargs}
+    return subprocess.Popen([*CLI, *args], text=True, preexec_fn=_default_sigint, **options)
 
 
 def wait_for_generations(proc: subprocess.Popen, checkpoint: Path, generations: int) -> None:
     """Until the run's checkpoint holds ``generations`` finished generations."""
     deadline = time.monotonic() + 180
     while True:
-        assert proc.poll() is None, proc.communicate()[1]
+        assert proc.poll() is None, proc.stderr and proc.communicate()[1]
         assert time.monotonic() < deadline, "no checkpoint within 180 s"
         if checkpoint.exists():
             try:
@@ -99,3 +93,121 @@ def test_unknown_nlopt_algorithm_is_one_line_before_the_work(capsys):
         OptimizerSettings(method="cmaes+nlopt", nlopt=NloptSettings(algorithm="GN_NOPE"))
     for name in ("LN_BOBYQA", "LN_COBYLA", "LN_SBPLX", "GN_ISRES"):
         assert OptimizerSettings(method="nlopt", nlopt=NloptSettings(algorithm=name))
+
+
+# ----------------------------------------------------------------------------- pool workers
+
+
+def children(pid: int) -> set[int]:
+    """Pids of the live child processes of ``pid`` (Linux /proc)."""
+    out = set()
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid and fields[0] != "Z":
+            out.add(int(stat.parent.name))
+    return out
+
+
+def alive(pids: set[int]) -> set[int]:
+    out = set()
+    for pid in pids:
+        try:
+            state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+        except OSError:
+            continue
+        if state != "Z":
+            out.add(pid)
+    return out
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_pool_workers_die_with_a_killed_optimisation(tmp_path):
+    ckpt = tmp_path / "ck.json"
+    # no pipes: orphaned workers would hold them open
+    log = (tmp_path / "err.txt").open("w")
+    proc = start(
+        ["optimize", "--workers", "2", *ENDLESS, "--checkpoint", str(ckpt)],
+        stdout=subprocess.DEVNULL,
+        stderr=log,
+    )
+    try:
+        wait_for_generations(proc, ckpt, 1)
+        workers = children(proc.pid)
+        assert len(workers) >= 2
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=30)
+        deadline = time.monotonic() + 10
+        while alive(workers) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        left = alive(workers)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        log.close()
+    for pid in left:  # do not leave them behind when the test fails
+        subprocess.run(["kill", "-9", str(pid)], check=False)
+    assert not left, f"pool workers {sorted(left)} outlived their killed parent"
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_pool_workers_die_with_a_killed_study(tmp_path):
+    log = (tmp_path / "err.txt").open("w")
+    out = tmp_path / "study"
+    proc = start(
+        ["study", "strengthening", "--workers", "2", "--out", str(out)],
+        stdout=subprocess.DEVNULL,
+        stderr=log,
+    )
+    try:
+        deadline = time.monotonic() + 120
+        while len(children(proc.pid)) < 3:  # two workers and multiprocessing's tracker
+            assert proc.poll() is None, (tmp_path / "err.txt").read_text()
+            assert time.monotonic() < deadline, "no pool within 120 s"
+            time.sleep(0.05)
+        time.sleep(2)  # the workers are up (and in their initializer)
+        workers = children(proc.pid)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=30)
+        deadline = time.monotonic() + 10
+        while alive(workers) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        left = alive(workers)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        log.close()
+    for pid in left:
+        subprocess.run(["kill", "-9", str(pid)], check=False)
+    assert not left, f"pool workers {sorted(left)} outlived their killed parent"
+
+
+# ----------------------------------------------------------------------------- checkpoints
+
+
+def test_a_checkpoint_in_use_is_refused_at_once(tmp_path, capsys):
+    ckpt = tmp_path / "ck.json"
+    with checkpoint_lock(ckpt):
+        t0 = time.monotonic()
+        status = main(["optimize", "--no-progress", "--checkpoint", str(ckpt)])
+        err = capsys.readouterr().err
+        assert status == 2 and err.count("\n") == 1, err
+        assert "in use by another run" in err
+        assert time.monotonic() - t0 < 5
+        with pytest.raises(CheckpointError, match="in use"):
+            with checkpoint_lock(ckpt):
+                pass
+    with checkpoint_lock(ckpt):  # released, and free again
+        pass
+    assert not ckpt.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_checkpoint_and_json_on_one_path_are_refused(tmp_path, capsys):
+    same = tmp_path / "x.json"
+    status = main(["optimize", "--no-progress", "--checkpoint", str(same), "--json", str(same)])
+    err = capsys.readouterr().err
+    assert status == 2 and err.count("\n") == 1, err
+    assert "the same file" in err
+    assert not same.exists()

@@ -24,12 +24,15 @@ Dask cluster, so the optimiser's loop is the same for both.
 
 from __future__ import annotations
 
+import ctypes
 import hashlib
 import json
 import math
 import multiprocessing
+import os
 import signal
 import threading
+import time
 from collections.abc import Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass, field
@@ -200,8 +203,38 @@ def interrupted_by(err: BaseException) -> bool:
     return False
 
 
-def _init_worker(spec: EvaluationSpec) -> None:
-    """Process-pool initializer: leave Ctrl-C to the parent, build the evaluator now."""
+PR_SET_PDEATHSIG = 1
+"""prctl(2) option: the signal a Linux process gets when its parent dies."""
+WATCHDOG_INTERVAL_S = 0.5
+"""s: how often a worker without a parent-death signal checks that its parent lives."""
+
+
+def die_with_parent(parent_pid: int) -> None:
+    """Process-pool initializer: end this worker when the process ``parent_pid`` that
+    started it dies, even by SIGKILL (no idle workers left behind). On Linux the kernel
+    sends SIGKILL (prctl PR_SET_PDEATHSIG); elsewhere a daemon thread watches the parent's pid."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        armed = libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0) == 0
+    except (AttributeError, OSError):  # not Linux
+        armed = False
+    if os.getppid() != parent_pid:  # the parent died before the signal was armed
+        os._exit(1)
+    if armed:
+        return
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(WATCHDOG_INTERVAL_S)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="parent watchdog", daemon=True).start()
+
+
+def _init_worker(spec: EvaluationSpec, parent_pid: int) -> None:
+    """Process-pool initializer: die with the parent, leave Ctrl-C to it, build the
+    evaluator now."""
+    die_with_parent(parent_pid)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     _evaluator_for(spec)
 
@@ -287,7 +320,7 @@ class PopulationEvaluator:
                 max_workers=workers,
                 mp_context=multiprocessing.get_context("spawn"),
                 initializer=_init_worker,
-                initargs=(spec,),
+                initargs=(spec, os.getpid()),
             )
             self.n_chunks = n_chunks or workers
             self.backend = f"process pool ({workers} workers)"

@@ -62,7 +62,7 @@ from drake_jump.model.manipulations import ConditionSettings
 from drake_jump.model.params import parameters_from_dict
 from drake_jump.ocp.engines import make_evaluator
 from drake_jump.ocp.optimizer import OptimizerSettings, optimize
-from drake_jump.ocp.parallel import connect_dask
+from drake_jump.ocp.parallel import connect_dask, die_with_parent
 from drake_jump.ocp.problem import OptimalControlProblem
 from drake_jump.sim.model import Model
 from drake_jump.sim.result import SimulationResult
@@ -316,6 +316,8 @@ def _executor(options: StudyOptions, client: Any, n_tasks: int) -> tuple[Executo
         pool = ProcessPoolExecutor(
             max_workers=min(options.workers, n_tasks),
             mp_context=multiprocessing.get_context("spawn"),
+            initializer=die_with_parent,
+            initargs=(os.getpid(),),
         )
         return pool, pool
     return None, None
