@@ -10,8 +10,10 @@ from __future__ import annotations
 
 import json
 import signal
+import socket
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -211,3 +213,65 @@ def test_checkpoint_and_json_on_one_path_are_refused(tmp_path, capsys):
     assert status == 2 and err.count("\n") == 1, err
     assert "the same file" in err
     assert not same.exists()
+
+
+# ----------------------------------------------------------------------------- Dask
+
+
+def serve(answer: bytes | None) -> tuple[str, socket.socket]:
+    """A listener in a thread that accepts and sends ``answer`` (None: never answers)."""
+    server = socket.create_server(("127.0.0.1", 0))
+    kept = []
+
+    def loop() -> None:
+        while True:
+            try:
+                conn, _ = server.accept()
+            except OSError:
+                return
+            kept.append(conn)
+            if answer is not None:
+                conn.sendall(answer)
+
+    threading.Thread(target=loop, daemon=True).start()
+    return f"tcp://127.0.0.1:{server.getsockname()[1]}", server
+
+
+@pytest.mark.parametrize(
+    "answer",
+    [None, b"HTTP/1.1 200 OK\r\nContent-Length: 5\r\n\r\nhello" * 10],
+    ids=["silent", "junk"],
+)
+def test_a_listener_that_is_not_dask_is_one_line_within_the_timeout(answer, capsys):
+    address, server = serve(answer)
+    try:
+        t0 = time.monotonic()
+        status = main(["optimize", "--scheduler", address, "--connect-timeout", "2"])
+        took = time.monotonic() - t0
+    finally:
+        server.close()
+    err = capsys.readouterr().err
+    assert status == 2 and err.count("\n") == 1, err
+    assert "Dask scheduler" in err and "EiB" not in err
+    assert took < 8
+
+
+@pytest.mark.parametrize("address", ["garbage", "http://127.0.0.1:8786"])
+def test_a_malformed_scheduler_address_is_one_line(address):
+    proc = subprocess.run(
+        [*CLI, "optimize", "--scheduler", address, "--connect-timeout", "2"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert proc.returncode == 2
+    assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr, proc.stderr
+
+
+@pytest.mark.parametrize("value", ["nan", "-1", "0", "inf", "soon"])
+def test_a_bad_connect_timeout_is_one_line(value, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(["optimize", "--scheduler", "tcp://127.0.0.1:9", "--connect-timeout", value])
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--connect-timeout" in err, err

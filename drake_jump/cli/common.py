@@ -91,6 +91,17 @@ def parse_rate(text: str) -> float:
     return value
 
 
+def parse_seconds(text: str) -> float:
+    """A time limit (s): a finite number > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
+    if not (0 < value < math.inf):
+        raise argparse.ArgumentTypeError(f"must be a finite number of seconds > 0, got {text!r}")
+    return value
+
+
 def parse_rates(text: str) -> list[float]:
     """Comma-separated dSTIM/dt values (1/s)."""
     out = []

@@ -18,6 +18,7 @@ from drake_jump.cli.common import (
     load_initial_state,
     parse_bounds,
     parse_depth,
+    parse_seconds,
 )
 from drake_jump.cli.families import (
     OPTIMIZE,
@@ -88,7 +89,7 @@ def add_arguments(parser: argparse.ArgumentParser, families: Iterable[type[Contr
     )
     p.add_argument(
         "--connect-timeout",
-        type=float,
+        type=parse_seconds,
         default=DEFAULT_CONNECT_TIMEOUT_S,
         metavar="S",
         help="give up on an unreachable --scheduler after S seconds "

@@ -24,6 +24,7 @@ Dask cluster, so the optimiser's loop is the same for both.
 
 from __future__ import annotations
 
+import asyncio
 import ctypes
 import hashlib
 import json
@@ -242,12 +243,64 @@ def _init_worker(spec: EvaluationSpec, parent_pid: int) -> None:
 # ----------------------------------------------------------------------------- driver side
 
 
+def _probe_scheduler(address: str, timeout_s: float) -> None:
+    """That a Dask scheduler answers at ``address`` within ``timeout_s``, else a
+    SchedulerError: distributed's own connect waits for the peer's handshake without a
+    limit (a listener that never answers hangs it) and reads any bytes as frame lengths.
+    The probe runs on an event loop of its own, in a thread, bounded as a whole."""
+    from distributed.comm import connect
+
+    async def identity() -> Any:
+        comm = await connect(address, timeout=timeout_s)
+        try:
+            await comm.write({"op": "identity", "reply": True})
+            return await comm.read()
+        finally:
+            comm.abort()
+
+    answer: list[Any] = []
+
+    def run() -> None:
+        try:
+            answer.append(asyncio.run(asyncio.wait_for(identity(), timeout_s)))
+        except BaseException as err:  # any failure means "not a scheduler we can use"
+            answer.append(err)
+
+    thread = threading.Thread(target=run, name="dask probe", daemon=True)
+    thread.start()
+    thread.join(timeout_s + 1.0)
+    got = answer[0] if answer else TimeoutError()
+    where = f"the Dask scheduler at {address!r}"
+    if isinstance(got, (TimeoutError, asyncio.TimeoutError)):
+        raise SchedulerError(f"cannot reach {where} within {timeout_s:g} s (no answer)")
+    if isinstance(got, BaseException) and not isinstance(got, (OSError, ValueError)):
+        raise SchedulerError(
+            f"{address!r} does not answer as a Dask scheduler ({type(got).__name__})"
+        )
+    if isinstance(got, BaseException):
+        first = str(got).splitlines()[0] if str(got) else type(got).__name__
+        raise SchedulerError(f"cannot reach {where} within {timeout_s:g} s ({first})")
+    if not isinstance(got, dict) or got.get("type") != "Scheduler":
+        kind = got.get("type") if isinstance(got, dict) else None
+        raise SchedulerError(
+            f"{address!r} is not a Dask scheduler"
+            + (f" (it is a Dask {kind})" if isinstance(kind, str) else "")
+        )
+
+
 def connect_dask(address: str, timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S):
     """A ``distributed.Client`` of the scheduler at ``address``, else SchedulerError."""
     try:
         from distributed import Client
     except ImportError:  # pragma: no cover - dask[distributed] is a dependency
         raise SchedulerError("a scheduler address needs dask[distributed] installed") from None
+    if (
+        isinstance(timeout_s, bool)
+        or not isinstance(timeout_s, (int, float))
+        or not (0 < timeout_s < math.inf)
+    ):
+        raise InputError(f"connect timeout: must be a number of seconds > 0, got {timeout_s!r}")
+    _probe_scheduler(address, timeout_s)
     try:
         client = Client(address, timeout=timeout_s, set_as_default=False)
     except (OSError, TimeoutError, ValueError) as err:
