@@ -301,7 +301,7 @@ def _recover_text(path: Path, text: str, err: OSError, first: Path | None) -> No
     raise OutputError(f"{message}; the result was printed to standard output instead")
 
 
-def write_folder_or_recover[T](out: Path, write: Callable[[Path], T], what: str) -> T:
+def write_folder_or_recover(out: Path, write: Callable[[Path], Any], what: str) -> Any:
     """``write(out)`` (which builds the folder ``out``); if that fails with an OSError,
     ``write`` again to a new folder ``NAME.recovered`` in the current, else the temporary
     folder, and an OutputError says where (or that no copy could be written)."""
