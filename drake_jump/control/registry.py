@@ -7,11 +7,12 @@ from typing import Any
 
 from drake_jump.control.base import Control
 from drake_jump.control.countermovement import CountermovementControl
+from drake_jump.control.free import FreeStimulationControl
 from drake_jump.control.switch_time import SwitchTimeControl
 from drake_jump.util.errors import InputError
 
 FAMILIES: dict[str, type[Control]] = {
-    cls.family: cls for cls in (SwitchTimeControl, CountermovementControl)
+    cls.family: cls for cls in (SwitchTimeControl, CountermovementControl, FreeStimulationControl)
 }
 """Every stimulation family, by its ``family`` name."""
 
