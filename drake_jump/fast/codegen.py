@@ -8,9 +8,27 @@ function. That function, the muscles' kernel (:mod:`drake_jump.model.physics`, s
 the Diagram) and a compiled Dormand-Prince integrator with exact take-off location
 (:mod:`drake_jump.fast.integrator`) simulate a push-off in about a millisecond.
 
-The generated module is written to a cache folder (``$DRAKE_JUMP_CACHE``, default
-``~/.cache/drake_jump``) named by the hash of its source, so numba's on-disk cache
-makes later processes start fast. The tests check this path against the Diagram.
+Two kinds of files are written to a cache folder (``$DRAKE_JUMP_CACHE``, default
+``~/.cache/drake_jump``), so that a process compiles nothing a process before it on the
+same machine compiled:
+
+- ``skeleton_<key>.py``, the generated skeleton terms, named by a cheap fingerprint of
+  the plant (:func:`plant_fingerprint`: the numeric plant's terms at fixed states, its
+  body and joint names, the heel flag, this generator's source and the versions of
+  pydrake and SymPy), so a later process skips ``ToSymbolic()`` and the CSE; its last
+  line is a checksum of the rest, and a file that fails it is generated again.
+- ``jump_<hash>.py``, one module per skeleton and stimulation kernel
+  (:func:`jump_module`): the skeleton terms, imports of the family's kernel functions
+  and the right-hand side and integrator of :mod:`drake_jump.fast.integrator_template`,
+  all plain module-level numba functions with ``cache=True``. numba keys its cache on
+  the module's own file only, so the file's name is the hash of its text, which records
+  the hash of every source file compiled into it (:func:`compiled_sources`): a change
+  to the muscles, the kernel or the template gives a new module.
+
+Files are created atomically and never rewritten with the same content (numba's cache
+is keyed on the source file's time stamp), so processes that generate the same module
+at once (pool workers, test workers) are safe. The tests check this path against the
+Diagram.
 """
 
 from __future__ import annotations
@@ -19,15 +37,19 @@ import hashlib
 import importlib.util
 import os
 import sys
-import tempfile
+import threading
+import types
+from importlib.metadata import version
 from pathlib import Path
 
 import numpy as np
 import pydrake.symbolic as sym
-import sympy
+from numba.core.dispatcher import Dispatcher
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.multibody.tree import JacobianWrtVariable
-from sympy.printing.pycode import PythonCodePrinter
+from pydrake.multibody.tree import BodyIndex, JacobianWrtVariable, JointIndex
+
+from drake_jump.control.base import StimulationKernel
+from drake_jump.util.files import atomic_write_text
 
 FUNCTION = "skeleton_terms"
 """Name of the generated function (see :func:`generate_skeleton_source`)."""
@@ -47,6 +69,10 @@ def generate_skeleton_source(plant: MultibodyPlant, heel: bool = True) -> str:
     same signature but leaves ``heel`` unwritten: its other expressions, and so their
     rounding, are then those of the skeleton alone.
     """
+    # imported here: sympy takes 0.3 s to import, and only a new skeleton needs it
+    import sympy
+    from sympy.printing.pycode import PythonCodePrinter
+
     nq = plant.num_positions()
     sp = plant.ToSymbolic()
     ctx = sp.CreateDefaultContext()
@@ -128,6 +154,25 @@ def generate_skeleton_source(plant: MultibodyPlant, heel: bool = True) -> str:
     return "\n".join(lines) + "\n"
 
 
+GENERATOR = hashlib.sha256(Path(__file__).read_bytes()).hexdigest()
+"""Hash of this file: a change to the generator invalidates every cached skeleton."""
+TEMPLATE = Path(__file__).with_name("integrator_template.py")
+"""The right-hand side and integrator copied into every generated module."""
+BINDINGS = ("# <bindings>\n", "# </bindings>\n")
+"""The markers of the template's block that a generated module replaces."""
+CHECKSUM = "# sha256 "
+"""The last line of a cached skeleton source: the hash of the text before it."""
+
+_FINGERPRINT_STATES = (
+    (np.array([0.31, -0.47, 0.83, -1.21]), np.array([0.7, -1.3, 2.1, -0.4])),
+    (np.array([-0.12, 0.95, -0.38, 0.56]), np.array([-2.2, 0.3, -0.9, 1.7])),
+    (np.array([0.05, 0.21, -1.4, 1.05]), np.array([0.0, 0.0, 0.0, 0.0])),
+)
+"""(q, v) at which :func:`plant_fingerprint` evaluates the numeric plant."""
+_FINGERPRINT_HEEL_POINT = np.array([[-0.043], [0.0], [-0.021]])
+"""A point of the foot frame (m) whose position and Jacobian enter the fingerprint."""
+
+
 def cache_directory() -> Path:
     """Folder of the generated modules (``$DRAKE_JUMP_CACHE`` or ``~/.cache/drake_jump``)."""
     root = os.environ.get("DRAKE_JUMP_CACHE") or Path.home() / ".cache" / "drake_jump"
@@ -136,27 +181,253 @@ def cache_directory() -> Path:
     return path
 
 
-_LOADED: dict[str, object] = {}
+def plant_fingerprint(plant: MultibodyPlant, heel: bool = True) -> str:
+    """A key of the skeleton source :func:`generate_skeleton_source` gives for ``plant``,
+    without generating it (a few milliseconds instead of seconds).
+
+    It hashes what the generated expressions are made of: the numeric plant's mass
+    matrix, bias and gravity terms, CM position, CM Jacobian and bias acceleration (and
+    with ``heel`` a foot point's position and Jacobian) at fixed states, bit for bit;
+    the names of its bodies and joints and its numbers of positions and velocities;
+    ``heel``; the generator's own source (:data:`GENERATOR`) and the versions of pydrake
+    and SymPy, which print the expressions.
+    """
+    nq = plant.num_positions()
+    ctx = plant.CreateDefaultContext()
+    world = plant.world_frame()
+    values: list[np.ndarray] = []
+    for q, v in _FINGERPRINT_STATES:
+        plant.SetPositions(ctx, np.resize(q, nq))
+        plant.SetVelocities(ctx, np.resize(v, plant.num_velocities()))
+        values += [
+            plant.CalcMassMatrix(ctx),
+            plant.CalcBiasTerm(ctx),
+            plant.CalcGravityGeneralizedForces(ctx),
+            plant.CalcCenterOfMassPositionInWorld(ctx),
+            plant.CalcJacobianCenterOfMassTranslationalVelocity(
+                ctx, JacobianWrtVariable.kV, world, world
+            ),
+            plant.CalcBiasCenterOfMassTranslationalAcceleration(
+                ctx, JacobianWrtVariable.kV, world, world
+            ),
+        ]
+        if heel:
+            foot = plant.GetBodyByName("foot").body_frame()
+            values += [
+                plant.CalcPointsPositions(ctx, foot, _FINGERPRINT_HEEL_POINT, world),
+                plant.CalcJacobianTranslationalVelocity(
+                    ctx, JacobianWrtVariable.kV, foot, _FINGERPRINT_HEEL_POINT, world, world
+                ),
+            ]
+    bodies = [plant.get_body(BodyIndex(i)).name() for i in range(plant.num_bodies())]
+    joints = [
+        f"{j.name()}:{j.type_name()}"
+        for j in (plant.get_joint(JointIndex(i)) for i in range(plant.num_joints()))
+    ]
+    h = hashlib.sha256()
+    for part in (
+        GENERATOR,
+        version("drake"),
+        version("sympy"),
+        f"heel={bool(heel)} nq={nq} nv={plant.num_velocities()}",
+        ",".join(bodies),
+        ",".join(joints),
+    ):
+        h.update(part.encode() + b"\0")
+    for value in values:
+        h.update(np.ascontiguousarray(value, dtype=float).tobytes())
+    return h.hexdigest()
+
+
+def _checked(text: str) -> str | None:
+    """The source of a cached skeleton file's text, None if its checksum fails."""
+    body, sep, tail = text.rpartition(CHECKSUM)
+    if not sep or not body.endswith("\n") or tail.strip() != _sha(body):
+        return None
+    return body
+
+
+def _sha(text: str) -> str:
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _create(path: Path, text: str) -> None:
+    """Make ``path`` hold ``text``: a missing file is created atomically (a temporary
+    file hard-linked into place, so of processes doing this at once one wins and the
+    others keep its file); a file with other content (corrupt) is replaced atomically.
+    A file that already holds ``text`` is left alone: numba's cache of a module is keyed
+    on its time stamp."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{threading.get_ident()}.tmp")
+    try:
+        tmp.write_text(text)
+        try:
+            os.link(tmp, path)
+            return
+        except FileExistsError:
+            pass
+        except OSError:  # no hard links here: fall back to a rename
+            if not path.exists():
+                os.replace(tmp, path)
+                return
+    finally:
+        tmp.unlink(missing_ok=True)
+    try:
+        if path.read_text() == text:
+            return
+    except (OSError, UnicodeDecodeError):
+        pass
+    atomic_write_text(path, text)
+
+
+def skeleton_source(plant: MultibodyPlant, heel: bool = True) -> tuple[str, Path]:
+    """The source :func:`generate_skeleton_source` gives for ``plant`` and the cached
+    file holding it; generated only when the file of its :func:`plant_fingerprint` is
+    missing or fails its checksum."""
+    path = cache_directory() / f"skeleton_{plant_fingerprint(plant, heel)[:24]}.py"
+    try:
+        source = _checked(path.read_text())
+    except (OSError, UnicodeDecodeError):
+        source = None
+    if source is None:
+        source = generate_skeleton_source(plant, heel=heel)
+        _create(path, source + CHECKSUM + _sha(source) + "\n")
+    return source, path
+
+
+_LOADED: dict[Path, types.ModuleType] = {}
+
+
+def _import(path: Path) -> types.ModuleType:
+    """Import the generated module at ``path`` (once per process)."""
+    if path not in _LOADED:
+        name = f"drake_jump_generated_{path.stem}"
+        spec = importlib.util.spec_from_file_location(name, path)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        spec.loader.exec_module(module)
+        _LOADED[path] = module
+    return _LOADED[path]
 
 
 def load_skeleton_terms(plant: MultibodyPlant, heel: bool = True):
-    """The compiled ``skeleton_terms`` of ``plant`` (generated, written, imported once);
-    see :func:`generate_skeleton_source` for ``heel``."""
-    source = generate_skeleton_source(plant, heel=heel)
-    digest = hashlib.sha256(source.encode()).hexdigest()[:16]
-    if digest in _LOADED:
-        return _LOADED[digest]
-    path = cache_directory() / f"skeleton_{digest}.py"
-    if not path.exists() or path.read_text() != source:
-        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-        with os.fdopen(fd, "w") as fh:
-            fh.write(source)
-        os.replace(tmp, path)
-    name = f"drake_jump_generated_skeleton_{digest}"
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
-    function = getattr(module, FUNCTION)
-    _LOADED[digest] = function
-    return function
+    """The compiled ``skeleton_terms`` of ``plant`` alone (generated and written once per
+    machine, imported once per process); see :func:`generate_skeleton_source` for
+    ``heel``."""
+    _, path = skeleton_source(plant, heel=heel)
+    return getattr(_import(path), FUNCTION)
+
+
+def _module_level(function, role: str) -> tuple[str, str]:
+    """(module, name) by which a kernel's compiled ``function`` is imported."""
+    py_func = getattr(function, "py_func", None)
+    if not isinstance(function, Dispatcher) or py_func is None:
+        raise TypeError(f"kernel {role}: a numba function is needed, got {function!r}")
+    module, name = py_func.__module__, py_func.__name__
+    if getattr(sys.modules.get(module), name, None) is not function:
+        raise TypeError(
+            f"kernel {role}: {module}.{name} must be a module-level numba function "
+            "(the generated integrator imports it by name)"
+        )
+    return module, name
+
+
+def compiled_sources(functions) -> dict[str, Path]:
+    """Source files of the modules whose code the compiled ``functions`` take in: each
+    function's module, the modules of the numba functions it calls (by name or as
+    ``module.name``), recursively, and the package modules those modules import (for
+    their constants). numba's cache does not notice a change in any of them, so
+    :func:`jump_module` hashes them all."""
+    files: dict[str, Path] = {}
+    seen: set[int] = set()
+    stack = list(functions)
+
+    def note(module_name: str | None) -> None:
+        module = sys.modules.get(module_name or "")
+        file = getattr(module, "__file__", None)
+        if file and module_name.split(".")[0] == "drake_jump":
+            files.setdefault(module_name, Path(file))
+
+    while stack:
+        function = stack.pop()
+        py_func = getattr(function, "py_func", None)
+        if py_func is None or id(py_func) in seen:
+            continue
+        seen.add(id(py_func))
+        note(py_func.__module__)
+        module_globals = py_func.__globals__
+        for value in module_globals.values():
+            if isinstance(value, types.ModuleType):
+                note(value.__name__)
+            elif isinstance(value, type | types.FunctionType | Dispatcher):
+                note(getattr(value, "__module__", None))
+        names: set[str] = set()
+        codes = [py_func.__code__]
+        while codes:
+            code = codes.pop()
+            names.update(code.co_names)
+            codes += [c for c in code.co_consts if isinstance(c, types.CodeType)]
+        for name in names:
+            value = module_globals.get(name)
+            if isinstance(value, Dispatcher):
+                stack.append(value)
+            elif isinstance(value, types.ModuleType):
+                stack += [
+                    getattr(value, n)
+                    for n in names
+                    if isinstance(getattr(value, n, None), Dispatcher)
+                ]
+    return files
+
+
+def jump_source(skeleton: str, kernel: StimulationKernel) -> str:
+    """Source of the generated module of the skeleton terms ``skeleton``
+    (:func:`generate_skeleton_source`) and the family ``kernel``: ``skeleton_terms``,
+    ``rhs``, ``dopri_step`` and ``integrate``, see :mod:`drake_jump.fast.integrator_template`."""
+    template = TEMPLATE.read_text()
+    start, end = (template.index(marker) for marker in BINDINGS)
+    stim_module, stim_name = _module_level(kernel.stimulation, "stimulation")
+    seg_module, seg_name = _module_level(kernel.segment, "segment")
+    function = skeleton[skeleton.index("@numba.njit") :]
+    integrator_module = sys.modules["drake_jump.fast.integrator"]
+    sources = compiled_sources(
+        [kernel.stimulation, kernel.segment, integrator_module._muscles_and_dynamics]
+    )
+    sources["drake_jump.fast.integrator_template"] = TEMPLATE
+    sources["drake_jump.fast.codegen"] = Path(__file__)
+    record = [
+        f"# {name} sha256 {hashlib.sha256(path.read_bytes()).hexdigest()}"
+        for name, path in sorted(sources.items())
+    ]
+    bindings = [
+        "# generated by drake_jump.fast.codegen: do not edit. Compiled in (numba's cache",
+        "# does not see these files: the hash of this text names the module):",
+        *record,
+        "import numba",
+        "",
+        f"from {stim_module} import {stim_name} as stimulation",
+        f"from {seg_module} import {seg_name} as segment",
+        "",
+        "",
+        function.rstrip("\n"),
+        "",
+        "",
+    ]
+    return template[:start] + "\n".join(bindings) + template[end + len(BINDINGS[1]) :]
+
+
+def jump_module(plant: MultibodyPlant, heel: bool, kernel: StimulationKernel) -> types.ModuleType:
+    """The generated module of ``plant``'s skeleton terms (see
+    :func:`generate_skeleton_source` for ``heel``) and the stimulation family
+    ``kernel``: ``integrate(y0, args, breakpoints, max_time, rtol, atol, scale)``
+    integrates from t = 0 until the vertical ground force falls to zero or
+    ``max_time`` and returns (outcome code, t, y, vertical force, number of RHS
+    evaluations); ``args`` is a :class:`~drake_jump.fast.integrator.RhsArgs`, whose
+    ``lowest_cm`` then holds the lowest CM height of the accepted steps.
+    ``skeleton_terms`` is the skeleton's. Written once per machine, compiled once per
+    machine (numba's cache), imported once per process."""
+    skeleton, _ = skeleton_source(plant, heel=heel)
+    text = jump_source(skeleton, kernel)
+    path = cache_directory() / f"jump_{_sha(text)[:24]}.py"
+    if path not in _LOADED:
+        _create(path, text)
+    return _import(path)

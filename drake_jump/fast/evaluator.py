@@ -10,14 +10,15 @@ any family and an initial state; the tests check the two against each other.
 from __future__ import annotations
 
 import math
+import types
 from dataclasses import dataclass
 
 import numpy as np
 
-from drake_jump.control.base import Control
+from drake_jump.control.base import Control, StimulationKernel
 from drake_jump.fast import integrator as core
-from drake_jump.fast.codegen import load_skeleton_terms
-from drake_jump.fast.integrator import STATE_SCALE, RhsArgs, State, integrator_for
+from drake_jump.fast.codegen import jump_module, load_skeleton_terms
+from drake_jump.fast.integrator import STATE_SCALE, RhsArgs, State
 from drake_jump.model import physics
 from drake_jump.model.equilibrium import InitialState
 from drake_jump.model.skeleton import GRAVITY, apex_height, posture_to_positions, total_mass
@@ -64,13 +65,30 @@ class CompiledEvaluator:
         self.model = model
         plant = model.plant
         heel = model.parameters.heel_contact
-        self.terms = load_skeleton_terms(plant, heel=heel.enabled)
+        self._terms = None
+        self._modules: dict[StimulationKernel, types.ModuleType] = {}
         self.table, self.const = physics.pack(model.parameters)
         self.mass = total_mass(plant)
         self.heel_point = np.array(heel.heel_in_foot, dtype=float)
         self.heel = (float(heel.stiffness), float(heel.dissipation), bool(heel.enabled))
         self.rtol, self.atol = rtol, atol
         self.max_time = None if max_time is None else check_max_time(max_time)
+
+    @property
+    def terms(self):
+        """The compiled skeleton terms of the model (loaded on first use)."""
+        if self._terms is None:
+            heel = self.model.parameters.heel_contact
+            self._terms = load_skeleton_terms(self.model.plant, heel=heel.enabled)
+        return self._terms
+
+    def compiled(self, kernel: StimulationKernel) -> types.ModuleType:
+        """The generated module of the model's skeleton and the family ``kernel``
+        (:func:`~drake_jump.fast.codegen.jump_module`; loaded once per evaluator)."""
+        if kernel not in self._modules:
+            heel = self.model.parameters.heel_contact.enabled
+            self._modules[kernel] = jump_module(self.model.plant, heel, kernel)
+        return self._modules[kernel]
 
     def initial_vector(self, init: InitialState) -> np.ndarray:
         """The state vector at rest in ``init``."""
@@ -102,9 +120,8 @@ class CompiledEvaluator:
         """Integrate to take-off and return the state there."""
         max_time = control.max_time_s if self.max_time is None else self.max_time
         args = self.args(control, initial_state)
-        integrate = integrator_for(control.kernel)
-        code, t, y, _, evals = integrate(
-            self.terms,
+        compiled = self.compiled(control.kernel)
+        code, t, y, _, evals = compiled.integrate(
             self.initial_vector(initial_state),
             args,
             control.breakpoints(initial_state.stim0),
@@ -113,7 +130,7 @@ class CompiledEvaluator:
             self.atol,
             STATE_SCALE,
         )
-        z, vz = self.cm_height_velocity(y)
+        z, vz = self._cm_height_velocity(compiled.skeleton_terms, y)
         took_off = code == core.TOOK_OFF
         return CompiledTakeoff(
             took_off=took_off,
@@ -131,13 +148,16 @@ class CompiledEvaluator:
 
     def cm_height_velocity(self, y: np.ndarray) -> tuple[float, float]:
         """CM height (m) and vertical velocity (m/s) of a state vector."""
+        return self._cm_height_velocity(self.terms, y)
+
+    def _cm_height_velocity(self, terms, y: np.ndarray) -> tuple[float, float]:
         m = np.empty((4, 4))
         h = np.empty(4)
         cm = np.empty(2)
         jac = np.empty((2, 4))
         bias = np.empty(2)
         heel = np.empty(5)
-        self.terms(y[:4], y[4:8], self.heel_point, m, h, cm, jac, bias, heel)
+        terms(y[:4], y[4:8], self.heel_point, m, h, cm, jac, bias, heel)
         return float(cm[1]), float(jac[1] @ y[4:8])
 
     def __call__(self, control: Control, initial_state: InitialState) -> JumpOutcome:

@@ -1,0 +1,214 @@
+"""Template of the right-hand side and the Dormand-Prince integrator of the fast path.
+
+This file is not imported: :mod:`drake_jump.fast.codegen` copies it into one generated
+module per (skeleton, stimulation kernel), replacing the block between the
+``# <bindings>`` markers by the generated ``skeleton_terms`` and by imports of the
+family's kernel functions under the names ``stimulation`` and ``segment``. Every
+function is then a plain module-level numba function calling the others by name, so
+numba caches the compiled integrator on disk (once per machine, not once per process).
+
+``skeleton_terms(q, v, heel_point, M, h, cm, jac, bias, heel)`` fills the mass matrix M
+(4, 4), the generalized forces other than the muscles' ``h = tau_gravity - C(q, v) v``
+(4,), the CM position (x, z) (2,), the CM Jacobian rows (x, z) (2, 4), the CM bias
+acceleration (x, z) (2,) and, for a point of the foot (``heel_point``), its height and
+the vertical row of its Jacobian (``heel`` (5,)). The muscles are
+:func:`drake_jump.model.physics.evaluate_mtcs` and STIM the control family's kernel
+(:attr:`drake_jump.control.base.Control.kernel`): the functions the Drake systems call.
+"""
+
+import math
+
+import numpy as np
+
+from drake_jump.fast.integrator import (
+    _A,
+    _C,
+    _E,
+    N_MUSCLES,
+    NQ,
+    STEP_FAILURE,
+    TIME_LIMIT,
+    TOOK_OFF,
+    WHEEL,
+    Q,
+    V,
+    _muscles_and_dynamics,
+)
+from drake_jump.model import physics
+from drake_jump.model.physics import jit
+
+# <bindings>
+
+
+def skeleton_terms(q, v, heel_point, M, h, cm, jac, bias, heel):
+    """Replaced by the generated skeleton terms."""
+    raise NotImplementedError
+
+
+def stimulation(t, parameters, phase, out):
+    """Replaced by the family kernel's ``stimulation``."""
+    raise NotImplementedError
+
+
+def segment(t, parameters, phase):
+    """Replaced by the family kernel's ``segment``."""
+    raise NotImplementedError
+
+
+# </bindings>
+
+
+@jit
+def rhs(t, y, args, dydt):
+    """The right-hand side with STIM from the family kernel's ``stimulation``; returns
+    the total vertical ground force (toe + heel, N), zero at take-off."""
+    q = y[Q : Q + NQ]
+    v = y[V : V + NQ]
+    mass_matrix = np.empty((NQ, NQ))
+    h = np.empty(NQ)
+    cm = np.empty(2)
+    jac = np.empty((2, NQ))
+    bias = np.empty(2)
+    heel = np.empty(NQ + 1)
+    skeleton_terms(q, v, args.heel_point, mass_matrix, h, cm, jac, bias, heel)
+    args.cm_height[0] = cm[1]
+    force = 0.0
+    v_z = 0.0
+    if args.heel_on:
+        for i in range(NQ):
+            v_z += heel[1 + i] * v[i]
+        force = physics.heel_normal_force(heel[0], v_z, args.heel_stiffness, args.heel_dissipation)
+        for i in range(NQ):
+            h[i] += heel[1 + i] * force
+    stim = np.empty(N_MUSCLES)
+    stimulation(t, args.stim_parameters, args.phase, stim)
+    dydt[WHEEL] = force * v_z
+    return _muscles_and_dynamics(
+        q,
+        v,
+        y,
+        stim,
+        mass_matrix,
+        h,
+        jac,
+        bias,
+        args.table,
+        args.const,
+        args.mass,
+        args.gravity,
+        dydt,
+    )
+
+
+@jit
+def dopri_step(t, y, k1, h, args, y_new, err, k):
+    """One Dormand-Prince step of size h from (t, y) with k1 = rhs(t, y); stages into k
+    (7, n); returns the vertical force at y_new, whose derivative is k[6] (FSAL)."""
+    n = y.shape[0]
+    k[0, :] = k1
+    ytmp = np.empty(n)
+    fz = 0.0
+    for s in range(1, 7):
+        for i in range(n):
+            acc = 0.0
+            for r in range(s):
+                acc += _A[s, r] * k[r, i]
+            ytmp[i] = y[i] + h * acc
+        if s == 6:
+            y_new[:] = ytmp
+        fz = rhs(t + _C[s] * h, ytmp, args, k[s])
+    for i in range(n):
+        acc = 0.0
+        for s in range(7):
+            acc += _E[s] * k[s, i]
+        err[i] = h * acc
+    return fz
+
+
+@jit
+def integrate(y0, args, breakpoints, max_time, rtol, atol, scale):
+    """Dormand-Prince with error control from t = 0 until the vertical ground force
+    returned by ``rhs(t, y, args, dydt)`` falls to zero (located within the step by the
+    Illinois method), or until ``max_time``.
+
+    ``breakpoints`` (sorted) are the times where STIM is not smooth: steps end exactly
+    there, and ``segment(t, parameters, phase)`` updates the phase in ``args`` for the
+    smooth segment that starts at t. Returns (outcome code, t, y, vertical force, number
+    of RHS evaluations); ``args.lowest_cm`` holds the lowest CM height of the accepted
+    steps.
+    """
+    n = y0.shape[0]
+    y = y0.copy()
+    t = 0.0
+    k1 = np.empty(n)
+    k = np.empty((7, n))
+    y_new = np.empty(n)
+    err = np.empty(n)
+    fz = rhs(t, y, args, k1)
+    args.lowest_cm[0] = min(args.lowest_cm[0], args.cm_height[0])
+    evals = 1
+    h = 1e-4
+    ib = 0
+    nb = breakpoints.shape[0]
+    while True:
+        # the segment [t, t_end]: STIM is smooth within it
+        while ib < nb and breakpoints[ib] <= t:
+            ib += 1
+        segment(t, args.stim_parameters, args.phase)
+        t_end = breakpoints[ib] if ib < nb else max_time
+        if t_end > max_time:
+            t_end = max_time
+        # the derivative at the segment's start, with its STIM
+        fz = rhs(t, y, args, k1)
+        evals += 1
+        while t < t_end:
+            last = False
+            if t + h >= t_end:
+                h = t_end - t
+                last = True
+            fz_new = dopri_step(t, y, k1, h, args, y_new, err, k)
+            evals += 6
+            enorm = 0.0
+            for i in range(n):
+                tol = atol * scale[i] + rtol * max(abs(y[i]), abs(y_new[i]))
+                enorm = max(enorm, abs(err[i]) / tol)
+            if not math.isfinite(enorm):
+                enorm = 1e10
+            if enorm <= 1.0:
+                if fz > 0.0 and fz_new <= 0.0:
+                    # take-off inside this step: find h* with Fz(step(h*)) = 0 (Illinois)
+                    lo, hi, f_lo, f_hi = 0.0, h, fz, fz_new
+                    side = 0
+                    for _ in range(60):
+                        hm = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
+                        fm = dopri_step(t, y, k1, hm, args, y_new, err, k)
+                        evals += 6
+                        if fm > 0.0:
+                            lo, f_lo = hm, fm
+                            if side == -1:
+                                f_hi *= 0.5
+                            side = -1
+                        else:
+                            hi, f_hi = hm, fm
+                            if side == 1:
+                                f_lo *= 0.5
+                            side = 1
+                        if hi - lo < 1e-12 or abs(fm) < 1e-9:
+                            break
+                    fz_hi = dopri_step(t, y, k1, hi, args, y_new, err, k)
+                    evals += 6
+                    return TOOK_OFF, t + hi, y_new.copy(), fz_hi, evals
+                t = t_end if last else t + h
+                y[:] = y_new
+                # the last stage was evaluated at y_new (FSAL): its CM height
+                args.lowest_cm[0] = min(args.lowest_cm[0], args.cm_height[0])
+                k1[:] = k[6]
+                fz = fz_new
+                factor = 0.9 * max(enorm, 1e-10) ** -0.2
+            else:
+                factor = max(0.2, 0.9 * enorm**-0.2)
+            h = h * min(5.0, max(0.2, factor))
+            if h < 1e-12:
+                return STEP_FAILURE, t, y, fz, evals
+        if t >= max_time:
+            return TIME_LIMIT, t, y, fz, evals
