@@ -31,12 +31,12 @@ import functools
 import math
 import sys
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import cma
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd, ExtractValue
 from pydrake.solvers import MathematicalProgram, NloptSolver, SolverOptions
@@ -63,6 +63,34 @@ from drake_jump.sim.evaluator import JumpOutcome
 from drake_jump.util.checks import MUSCLES, number
 from drake_jump.util.errors import InputError
 from drake_jump.util.files import to_jsonable
+
+if TYPE_CHECKING:
+    import cma
+
+_CMA_NEEDS_NOT = ("scipy.stats", "matplotlib")
+"""What pycma imports at once without needing it here: scipy.stats (for its surrogate
+models) and matplotlib (for its plots), 0.6-0.7 s of a process's start (of 0.7 s for
+pycma). pycma falls back on its own code when they are missing."""
+
+
+def _cma():
+    """pycma, imported on first use with :data:`_CMA_NEEDS_NOT` hidden unless already
+    imported (they import normally afterwards, for pycma too)."""
+    if "cma" in sys.modules:
+        return sys.modules["cma"]
+    hidden = [name for name in _CMA_NEEDS_NOT if name not in sys.modules]
+    for name in hidden:
+        sys.modules[name] = None  # an ImportError for pycma's optional imports
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # pycma warns that it cannot plot
+            import cma
+    finally:
+        for name in hidden:
+            if name in sys.modules and sys.modules[name] is None:
+                del sys.modules[name]
+    return cma
+
 
 METHODS = ("cmaes", "nlopt", "cmaes+nlopt")
 """Optimiser back ends (module docstring)."""
@@ -441,7 +469,7 @@ class _Run:
             "verb_log": 0,
             "verb_disp": 0,
         }
-        return cma.CMAEvolutionStrategy(v.initial.tolist(), c.sigma0, options)
+        return _cma().CMAEvolutionStrategy(v.initial.tolist(), c.sigma0, options)
 
     def run_cmaes(self) -> None:
         s = self.state
