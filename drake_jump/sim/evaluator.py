@@ -54,7 +54,7 @@ class DiagramEvaluator:
         self._built: dict[StimulationKernel, tuple] = {}
         self._lowest = math.inf
         self.derivative_evaluations = 0
-        """Right-hand-side evaluations of the last jump."""
+        """Right-hand-side evaluations of the last jump (all its segments)."""
 
     def _for(self, kernel: StimulationKernel):
         if kernel not in self._built:
@@ -79,8 +79,9 @@ class DiagramEvaluator:
         jumper, context, simulator = self._for(control.kernel)
         max_time = control.max_time_s if self.max_time is None else self.max_time
         self._lowest = math.inf
-        took_off = advance(jumper, context, simulator, initial_state, control, max_time)
-        self.derivative_evaluations = simulator.get_integrator().get_num_derivative_evaluations()
+        took_off, self.derivative_evaluations = advance(
+            jumper, context, simulator, initial_state, control, max_time
+        )
         plant = jumper.plant
         pc = plant.GetMyContextFromRoot(context)
         z = float(plant.CalcCenterOfMassPositionInWorld(pc)[2])

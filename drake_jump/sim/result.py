@@ -73,6 +73,8 @@ class SimulationResult:
     """Cumulative work of the heel contact on the body, J, (n,); None without heel contact."""
     took_off: bool = True
     """False for a run that reached its time limit on the floor (:func:`simulate_standing`)."""
+    derivative_evaluations: int = 0
+    """Right-hand-side evaluations the integrator took for the run."""
 
     @property
     def switch_times(self) -> np.ndarray:

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from pydrake.systems.analysis import Simulator
@@ -122,8 +122,19 @@ def _run(model: Model, control: Control, init: InitialState, max_time, accuracy)
     configure_simulator(simulator, context, accuracy)
     for logger in jumper.loggers.values():
         logger.FindMutableLog(context).Clear()
-    took_off = advance(jumper, context, simulator, init, control, max_time)
-    return collect(model, init, control, jumper, context, took_off)
+    run = advance(jumper, context, simulator, init, control, max_time)
+    result = collect(model, init, control, jumper, context, run.took_off)
+    result.derivative_evaluations = run.derivative_evaluations
+    return result
+
+
+class Advanced(NamedTuple):
+    """What :func:`advance` reports of a run."""
+
+    took_off: bool
+    """True if the witness found take-off."""
+    derivative_evaluations: int
+    """Right-hand-side evaluations of the whole run (all segments)."""
 
 
 def advance(
@@ -133,11 +144,15 @@ def advance(
     init: InitialState,
     control: Control,
     max_time: float,
-) -> bool:
-    """Reset ``context`` to the start and simulate; True if the witness found take-off.
+) -> Advanced:
+    """Reset ``context`` to the start and simulate; whether the witness found take-off,
+    and the derivative evaluations it took.
 
     The simulation stops exactly at every breakpoint of the control and starts the
     controller's segment there, so no integration step straddles a jump or kink of STIM.
+    The Simulator is initialised again there (which records the new level in the
+    loggers); that keeps the integrator's step size but resets its statistics, so the
+    evaluations are summed over the segments.
     """
     set_initial_context(jumper, context, init, control)
     # a fresh integrator: a run must not depend on the previous run's step size
@@ -145,16 +160,19 @@ def advance(
     configure_simulator(simulator, context, accuracy)
     controller = jumper.controller
     controller_context = controller.GetMyMutableContextFromRoot(context)
+    integrator = simulator.get_integrator()
     simulator.Initialize()
     breaks = [float(t) for t in control.breakpoints(init.stim0) if 0.0 < t < max_time]
+    evaluations = 0
     for t_break in [*breaks, max_time]:
         status = simulator.AdvanceTo(t_break)
         if status.reason() == status.ReturnReason.kReachedTerminationCondition:
-            return True
+            return Advanced(True, evaluations + integrator.get_num_derivative_evaluations())
         if t_break < max_time:
+            evaluations += integrator.get_num_derivative_evaluations()
             controller.start_segment(controller_context, t_break)
             simulator.Initialize()
-    return False
+    return Advanced(False, evaluations + integrator.get_num_derivative_evaluations())
 
 
 def set_initial_context(jumper: JumperDiagram, context, init: InitialState, control) -> None:

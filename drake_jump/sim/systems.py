@@ -16,6 +16,7 @@ from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import (
     BasicVector,
     EventStatus,
+    InputPortIndex,
     LeafSystem,
     PublishEvent,
     ValueProducer,
@@ -63,13 +64,48 @@ class MuscleStateView:
 
 
 class MtcEvaluation:
-    """Cache value: the kernel's per-MTC outputs and joint moments for one context."""
+    """Cache value: the kernel's per-MTC outputs and joint moments for one context, and
+    what the derivatives and output ports read of them: the generalized force on the
+    plant (nq), the time derivatives of the scaled states (12) and the MTC and CE
+    powers (6 each)."""
 
-    __slots__ = ("out", "torque")
+    __slots__ = ("out", "torque", "generalized_force", "derivatives", "mtc_power", "ce_power")
 
-    def __init__(self) -> None:
+    def __init__(self, num_positions: int = 4) -> None:
         self.out = np.zeros((N, physics.N_OUTPUTS))
         self.torque = np.zeros(physics.N_JOINTS)
+        self.generalized_force = np.zeros(num_positions)
+        self.derivatives = np.zeros(2 * N)
+        self.mtc_power = np.zeros(N)
+        self.ce_power = np.zeros(N)
+
+
+@physics.jit
+def evaluate_muscle_system(
+    qv, x, stim, nq, table, const, c, lopt, ev_out, torque, tau, xdot, mtc_power, ce_power
+):
+    """One evaluation of the MuscleTendonSystem in one compiled call: the kernel
+    :func:`~drake_jump.model.physics.evaluate_mtcs` on the plant's state ``qv`` (2 nq) and
+    the scaled muscle state ``x`` (12), then the generalized force ``tau`` (nq; zero on the
+    toe), the scaled state derivatives ``xdot`` and the MTC and CE powers, in place."""
+    physics.evaluate_mtcs(
+        qv[1:nq],
+        qv[nq + 1 : 2 * nq],
+        x[:N] * c,
+        x[N:] * lopt,
+        stim,
+        table,
+        const,
+        ev_out,
+        torque,
+    )
+    tau[0] = 0.0
+    tau[1:] = torque
+    for i in range(N):
+        xdot[i] = ev_out[i, physics.OUT_DGAMMA] / c
+        xdot[N + i] = ev_out[i, physics.OUT_V_CE] / lopt[i]
+        mtc_power[i] = -ev_out[i, physics.OUT_F_SE] * ev_out[i, physics.OUT_V_OI]
+        ce_power[i] = -ev_out[i, physics.OUT_F_CE] * ev_out[i, physics.OUT_V_CE]
 
 
 class MuscleTendonSystem(LeafSystem):
@@ -116,9 +152,14 @@ class MuscleTendonSystem(LeafSystem):
         self.DeclareContinuousState(2 * N)
         self._cache = self.DeclareCacheEntry(
             "mtc_evaluation",
-            ValueProducer(allocate=lambda: AbstractValue.Make(MtcEvaluation()), calc=self._calc),
+            ValueProducer(
+                allocate=lambda: AbstractValue.Make(MtcEvaluation(num_positions)),
+                calc=self._calc,
+            ),
             {self.xc_ticket(), self.all_input_ports_ticket()},
         )
+        self._stimulation = self.get_input_port(0)
+        self._multibody_state = self.get_input_port(1)
         self.DeclareVectorOutputPort(
             "generalized_force",
             num_positions,
@@ -172,35 +213,28 @@ class MuscleTendonSystem(LeafSystem):
     # -- calculations
     def _calc(self, context, value) -> None:
         ev = value.get_mutable_value()
-        x = context.get_continuous_state_vector().CopyToVector()
-        stim = self.get_input_port(0).Eval(context)
-        qv = self.get_input_port(1).Eval(context)
-        nq = self._nq
-        physics.evaluate_mtcs(
-            qv[1:nq],
-            qv[nq + 1 : 2 * nq],
-            x[:N] * self._c,
-            x[N:] * self._lopt,
-            stim,
+        evaluate_muscle_system(
+            self._multibody_state.EvalBasicVector(context).value(),
+            context.get_continuous_state_vector().CopyToVector(),
+            self._stimulation.EvalBasicVector(context).value(),
+            self._nq,
             self._table,
             self._const,
+            self._c,
+            self._lopt,
             ev.out,
             ev.torque,
+            ev.generalized_force,
+            ev.derivatives,
+            ev.mtc_power,
+            ev.ce_power,
         )
 
     def DoCalcTimeDerivatives(self, context, derivatives) -> None:
-        ev = self._cache.Eval(context)
-        derivatives.get_mutable_vector().SetFromVector(
-            np.concatenate(
-                [ev.out[:, physics.OUT_DGAMMA] / self._c, ev.out[:, physics.OUT_V_CE] / self._lopt]
-            )
-        )
+        derivatives.get_mutable_vector().SetFromVector(self._cache.Eval(context).derivatives)
 
     def _calc_generalized_force(self, context, output: BasicVector) -> None:
-        ev = self._cache.Eval(context)
-        tau = np.zeros(self._nq)
-        tau[1:] = ev.torque
-        output.SetFromVector(tau)
+        output.SetFromVector(self._cache.Eval(context).generalized_force)
 
     def _column_output(self, column: int):
         def calc(context, output: BasicVector) -> None:
@@ -209,12 +243,10 @@ class MuscleTendonSystem(LeafSystem):
         return calc
 
     def _calc_mtc_power(self, context, output: BasicVector) -> None:
-        out = self._cache.Eval(context).out
-        output.SetFromVector(-out[:, physics.OUT_F_SE] * out[:, physics.OUT_V_OI])
+        output.SetFromVector(self._cache.Eval(context).mtc_power)
 
     def _calc_ce_power(self, context, output: BasicVector) -> None:
-        out = self._cache.Eval(context).out
-        output.SetFromVector(-out[:, physics.OUT_F_CE] * out[:, physics.OUT_V_CE])
+        output.SetFromVector(self._cache.Eval(context).ce_power)
 
 
 class StimulationController(LeafSystem):
@@ -263,14 +295,13 @@ class StimulationController(LeafSystem):
         context.get_mutable_numeric_parameter(self.PHASE).SetFromVector(phase)
 
     def _calc(self, context, output: BasicVector) -> None:
-        out = np.empty(N)
+        # the kernel reads views of the parameters and writes the output in place
         self.kernel.stimulation(
             context.get_time(),
-            context.get_numeric_parameter(self.PARAMETERS).CopyToVector(),
-            context.get_numeric_parameter(self.PHASE).CopyToVector(),
-            out,
+            context.get_numeric_parameter(self.PARAMETERS).value(),
+            context.get_numeric_parameter(self.PHASE).value(),
+            output.get_mutable_value(),
         )
-        output.SetFromVector(out)
 
 
 class HeelEvaluation:
@@ -407,7 +438,18 @@ class GroundReaction(LeafSystem):
         self.DeclareVectorInputPort("generalized_acceleration", plant.num_velocities())
         if self._heel:
             self.DeclareVectorInputPort("heel_force", 2)
-        self.DeclareVectorOutputPort("ground_reaction_force", 2, self._calc_output)
+        # the total force, computed once per context: the witness (at the end of a step
+        # and again at the start of the next) and the output read it
+        self._cache = self.DeclareCacheEntry(
+            "total_force",
+            ValueProducer(allocate=lambda: AbstractValue.Make(np.zeros(2)), calc=self._calc_total),
+            {self.input_port_ticket(InputPortIndex(0)), self.input_port_ticket(InputPortIndex(1))},
+        )
+        self._state_port = self.get_input_port(0)
+        self._acceleration_port = self.get_input_port(1)
+        self.DeclareVectorOutputPort(
+            "ground_reaction_force", 2, self._calc_output, {self._cache.ticket()}
+        )
         self._witness = self.MakeWitnessFunction(
             "takeoff: vertical ground force (toe + heel)"
             if self._heel
@@ -420,10 +462,9 @@ class GroundReaction(LeafSystem):
     def DoGetWitnessFunctions(self, context):
         return [self._witness]
 
-    def total_force(self, context) -> np.ndarray:
-        """Total force of the floor on the body (x, z), N: toe plus heel."""
-        x = self.get_input_port(0).Eval(context)
-        vdot = self.get_input_port(1).Eval(context)
+    def _calc_total(self, context, value) -> None:
+        x = self._state_port.EvalBasicVector(context).value()
+        vdot = self._acceleration_port.EvalBasicVector(context).value()
         plant, pc = self._plant, self._plant_context
         plant.SetPositionsAndVelocities(pc, x)
         world = plant.world_frame()
@@ -434,18 +475,23 @@ class GroundReaction(LeafSystem):
             pc, JacobianWrtVariable.kV, world, world
         )
         a_cm = jac @ vdot + bias
-        return self._mass * np.array([a_cm[0], a_cm[2] + GRAVITY])
+        value.set_value(self._mass * np.array([a_cm[0], a_cm[2] + GRAVITY]))
+
+    def total_force(self, context) -> np.ndarray:
+        """Total force of the floor on the body (x, z), N: toe plus heel (a copy of the
+        cache entry computed once per context)."""
+        return self._cache.Eval(context).copy()
 
     def force(self, context) -> np.ndarray:
         """Ground reaction force on the toe (x, z), N."""
-        total = self.total_force(context)
+        total = self._cache.Eval(context)
         if self._heel:
             return total - self.GetInputPort("heel_force").Eval(context)
-        return total
+        return total.copy()
 
     def vertical_force(self, context) -> float:
         """Witness: total vertical ground reaction force, N (take-off where it reaches 0)."""
-        return float(self.total_force(context)[1])
+        return float(self._cache.Eval(context)[1])
 
     def _calc_output(self, context, output: BasicVector) -> None:
         output.SetFromVector(self.force(context))
