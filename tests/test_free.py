@@ -3,11 +3,13 @@ the two engines on free controls, its decision variables and its optimisation.""
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
 import pytest
 
+from drake_jump.cli.main import main
 from drake_jump.control.free import (
     DEFAULT_INITIAL_SWITCH_TIMES,
     MAX_NODES,
@@ -18,6 +20,8 @@ from drake_jump.control.free import (
 from drake_jump.control.registry import control_from_dict
 from drake_jump.control.switch_time import SwitchTimeControl
 from drake_jump.fast.evaluator import CompiledEvaluator
+from drake_jump.ocp.optimizer import CmaesSettings, IpoptSettings, OptimizerSettings, optimize
+from drake_jump.ocp.problem import OptimalControlProblem
 from drake_jump.sim.evaluator import DiagramEvaluator
 from drake_jump.util.errors import InputError
 
@@ -186,3 +190,97 @@ def test_variables_map_vectors_to_controls_and_back():
     np.testing.assert_allclose(v.decision_vector(one), v.initial)
     around = FreeStimulationVariables.around(one, nodes=4)
     assert around.max_rate == 6.0 and np.all(around.initial[5:] == 1.0)
+
+
+# ----------------------------------------------------------------------------- optimisation
+
+
+@pytest.fixture(scope="module")
+def bang_bang_apex(compiled, start):
+    """m: the apex of the bang-bang optimum (the default warm start)."""
+    return compiled(SwitchTimeControl.create(DEFAULT_INITIAL_SWITCH_TIMES), start).apex_height_m
+
+
+@pytest.mark.parametrize("method", ["cmaes", "ipopt"])
+def test_free_optimum_is_never_below_the_bang_bang_optimum(method, model, bang_bang_apex):
+    """Warm started at the bang-bang optimum, a small budget: the free-form result is at
+    least the bang-bang apex (within 0.05 mm), whatever the back end."""
+    variables = FreeStimulationVariables.create(nodes=2)
+    problem = OptimalControlProblem.create(model, variables)
+    settings = OptimizerSettings(method=method, max_evaluations=40, cmaes=CmaesSettings(popsize=8))
+    result = optimize(problem, settings)
+    assert result.evaluations <= 40
+    assert result.apex_height_m >= bang_bang_apex - 5e-5
+    assert isinstance(result.control, FreeStimulationControl)
+    assert result.describe()["control"]["family"] == "free"
+
+
+def test_ipopt_resumes_to_the_result_of_an_uninterrupted_run(model, tmp_path):
+    """Interrupted after its second gradient, an IPOPT run resumes (replayed from its
+    recorded jumps) to the result of a run that was not."""
+    variables = FreeStimulationVariables.create(nodes=1, max_rate=8.0)
+    problem = OptimalControlProblem.create(model, variables)
+    settings = OptimizerSettings(method="ipopt", max_evaluations=60)
+    whole = optimize(problem, settings)
+    path = tmp_path / "run.ckpt"
+
+    def interrupt(entry):
+        if entry["generation"] == 2:
+            raise KeyboardInterrupt
+
+    cut = optimize(problem, settings, checkpoint=path, callback=interrupt)
+    assert cut.status == "interrupted" and cut.evaluations < whole.evaluations
+    resumed = optimize(problem, settings, checkpoint=path, resume=True)
+    assert resumed.resumed
+    assert resumed.evaluations == whole.evaluations
+    assert resumed.apex_height_m == whole.apex_height_m
+    np.testing.assert_array_equal(resumed.decision_vector_s, whole.decision_vector_s)
+
+
+def test_other_back_ends_keep_their_settings_description():
+    """The IPOPT settings are part of an ``ipopt`` run only: the fingerprints of the
+    other back ends' runs and checkpoints stay what they were."""
+    assert "ipopt" not in OptimizerSettings().describe()
+    assert "ipopt" not in OptimizerSettings(method="cmaes+nlopt").as_dict()
+    assert "ipopt" in OptimizerSettings(method="ipopt").describe()
+    with pytest.raises(InputError, match="fd_step"):
+        OptimizerSettings(method="ipopt", ipopt=IpoptSettings(fd_step=0.0))
+
+
+def test_cli_optimizes_the_free_family(tmp_path, capsys):
+    out = tmp_path / "free.json"
+    argv = ["optimize", "--control", "free", "--nodes", "2", "--max-rate", "10",
+            "--max-evaluations", "17", "--popsize", "8", "--no-progress",
+            "--json", str(out)]  # fmt: skip
+    assert main(argv) == 0
+    record = json.loads(out.read_text())
+    control = control_from_dict(record["control"])
+    assert isinstance(control, FreeStimulationControl)
+    assert control.nodes == 2 and control.max_rate == 10.0
+    assert "levels SOL" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["simulate", "--nodes", "0"], "--nodes: must be >= 1"),
+        (["simulate", "--levels", "1,1.5"], "must lie in [0, 1], got 1.5"),
+        (["simulate", "--max-rate", "0"], "--max-rate: must be > 0"),
+        (["simulate", "--max-rate", "-2"], "--max-rate: must be > 0"),
+        (["simulate", "--node-times", "0,0.1,0.05", "--levels", "1,1,1"], "increase strictly"),
+        (["optimize", "--nodes", "0"], "--nodes: must be >= 1"),
+        (["optimize", "--max-rate", "0"], "--max-rate: must be > 0"),
+        (["optimize", "--node-times", "0,0.1,0.1"], "increase strictly"),
+        (["simulate", "--drop-rate", "5"], "option of --control countermovement"),
+    ],
+)
+def test_cli_bad_free_input_is_one_line_and_exit_2(argv, message, capsys):
+    command, *rest = argv
+    try:
+        code = main([command, "--control", "free", *rest])
+    except SystemExit as exit:  # argparse's own errors
+        code = exit.code
+    assert code == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err
+    assert len(err.splitlines()) == 1

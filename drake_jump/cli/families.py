@@ -11,11 +11,14 @@ have. A family's options are offered by every command whose name is in their
 from __future__ import annotations
 
 import argparse
+import json
 import math
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
+from drake_jump.analysis.report import record_control
 from drake_jump.cli.common import parse_interval, parse_rate, parse_times
 from drake_jump.control.base import Control, DecisionVariables
 from drake_jump.control.countermovement import (
@@ -26,6 +29,14 @@ from drake_jump.control.countermovement import (
     DEFAULT_ON_DELAY_BOUNDS_S,
     CountermovementControl,
     CountermovementVariables,
+)
+from drake_jump.control.free import (
+    DEFAULT_HORIZON_S,
+    DEFAULT_INITIAL_SWITCH_TIMES,
+    DEFAULT_LEVEL_SCALE,
+    DEFAULT_NODES,
+    FreeStimulationControl,
+    FreeStimulationVariables,
 )
 from drake_jump.control.registry import FAMILIES, family
 from drake_jump.control.switch_time import (
@@ -322,8 +333,219 @@ COUNTERMOVEMENT = FamilyCommandLine(
 )
 
 
+# ----------------------------------------------------------------------------- free
+
+
+def parse_nodes(text: str) -> int:
+    """--nodes: a whole number >= 1 (nodes per MTC)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {text}")
+    return value
+
+
+def parse_number_list(text: str) -> list[float]:
+    """Comma-separated numbers."""
+    try:
+        return [float(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected comma-separated numbers, got {text!r}"
+        ) from None
+
+
+def parse_levels(text: str) -> list[float] | list[list[float]]:
+    """--levels: ``L1,...,LN`` for every MTC, or six such lists separated by ``/``
+    (SOL..HAM)."""
+    groups = text.split("/")
+    if len(groups) == 1:
+        return parse_number_list(text)
+    if len(groups) != len(MUSCLE_NAMES):
+        raise argparse.ArgumentTypeError(
+            f"expected one list of levels, or 6 separated by '/' (SOL..HAM), got {len(groups)}"
+        )
+    return [parse_number_list(g) for g in groups]
+
+
+def _warm_start_control(path: str) -> Control:
+    """The control of a result file (``optimize --json``, ``simulate --json``)."""
+    try:
+        record = json.loads(Path(path).read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise InputError(f"--warm-start {path}: not a readable result file ({err})") from None
+    if not isinstance(record, Mapping):
+        raise InputError(f"--warm-start {path}: not a result file")
+    try:
+        return record_control(record)
+    except InputError as err:
+        raise InputError(f"--warm-start {path}: {err}") from None
+
+
+def _free_control(v: Mapping[str, Any]) -> Control:
+    rate = math.inf if v["max_rate"] is None else v["max_rate"]
+    return FreeStimulationControl.create(
+        v["switch_times"], v["levels"], v["node_times"], rate, v["nodes"], v["horizon"]
+    )
+
+
+def _free_variables(v: Mapping[str, Any], **shared: Any) -> DecisionVariables:
+    options: dict[str, Any] = {
+        "nodes": v["nodes"],
+        "horizon_s": v["horizon"],
+        "node_times": v["node_times"],
+        "minimum_stimulation": v["minimum_stimulation"],
+        "reference_muscle": v["reference"],
+        "lower_s": v["lower"],
+        "upper_s": v["upper"],
+        "level_scale": v["level_scale"],
+        **shared,
+    }
+    if v["max_rate"] is not None:
+        options["max_rate"] = v["max_rate"]
+    if v["warm_start"] is not None:
+        start = _warm_start_control(v["warm_start"])
+        if options["nodes"] is None and options["node_times"] is None:
+            options["nodes"] = DEFAULT_NODES if start.family != "free" else None
+        options = {k: val for k, val in options.items() if val is not None}
+        return FreeStimulationVariables.around(start, **options)
+    options = {k: val for k, val in options.items() if val is not None}
+    return FreeStimulationVariables.create(
+        initial_switch_times=v["initial_switch_times"], **options
+    )
+
+
+def _free_lines(control: Mapping[str, Any]) -> list[str]:
+    rate = float(control["max_rate_per_s"])
+    nodes = control["node_times_s"]
+    lines = [
+        f"nodes               {len(nodes)} per MTC, from the switch to {nodes[-1]:g} s after it",
+        "|dSTIM/dt| limit    " + ("none" if math.isinf(rate) else f"{rate:g} 1/s"),
+    ]
+    for m in MUSCLE_NAMES:
+        levels = control["levels"][m]
+        lines.append(f"levels {m:<13s}" + " ".join(f"{x:.2f}" for x in levels))
+    return lines
+
+
+FREE = FamilyCommandLine(
+    family=FreeStimulationControl,
+    variables_type=FreeStimulationVariables,
+    options=(
+        Option(
+            ("--switch-times",),
+            list(DEFAULT_INITIAL_SWITCH_TIMES),
+            "switch time of each MTC, s",
+            type=parse_times,
+            metavar=TIMES_METAVAR,
+            commands=(SIMULATE,),
+        ),
+        Option(
+            ("--levels",),
+            1.0,
+            "STIM level of each node in [0, 1]: L1,...,LN for every MTC, or six lists "
+            "separated by / (SOL..HAM) (default 1: one switch)",
+            type=parse_levels,
+            metavar="L1,...,LN",
+            commands=(SIMULATE,),
+        ),
+        Option(
+            ("--initial-switch-times",),
+            list(DEFAULT_INITIAL_SWITCH_TIMES),
+            "starting switch times, s (default: the bang-bang optimum of the revised set)",
+            type=parse_times,
+            metavar=TIMES_METAVAR,
+            commands=(OPTIMIZE,),
+        ),
+        Option(
+            ("--warm-start",),
+            None,
+            "start from the control of this result file (a switch-time optimum: every "
+            "level 1, its ramp rate the rate limit)",
+            metavar="RESULT.json",
+            commands=(OPTIMIZE,),
+        ),
+        Option(
+            ("--nodes",),
+            None,
+            f"nodes per MTC (default {DEFAULT_NODES}; a warm start of the free family: its own)",
+            type=parse_nodes,
+            metavar="N",
+        ),
+        Option(
+            ("--horizon",),
+            DEFAULT_HORIZON_S,
+            f"the nodes cover this long after each switch, s (default {DEFAULT_HORIZON_S:g})",
+            type=float,
+            metavar="S",
+        ),
+        Option(
+            ("--node-times",),
+            None,
+            "explicit node times after the switch, s (the first 0, strictly increasing)",
+            type=parse_number_list,
+            metavar="T1,...,TN",
+        ),
+        Option(
+            ("--max-rate",),
+            None,
+            "limit of |dSTIM/dt|, 1/s (default inf: instant steps)",
+            type=parse_rate,
+            metavar="R|inf",
+        ),
+        Option(
+            ("--reference",),
+            DEFAULT_REFERENCE_MUSCLE,
+            f"the MTC whose switch time is fixed (default {DEFAULT_REFERENCE_MUSCLE})",
+            choices=MUSCLE_NAMES,
+            commands=(OPTIMIZE,),
+        ),
+        Option(
+            ("--lower",),
+            DEFAULT_LOWER_S,
+            "lower bound of every free switch time, s",
+            type=float,
+            metavar="S",
+            commands=(OPTIMIZE,),
+        ),
+        Option(
+            ("--upper",),
+            DEFAULT_UPPER_S,
+            "upper bound of every free switch time, s",
+            type=float,
+            metavar="S",
+            commands=(OPTIMIZE,),
+        ),
+        Option(
+            ("--minimum-stimulation",),
+            0.0,
+            "lowest level of a node (default 0)",
+            type=float,
+            metavar="STIM",
+            commands=(OPTIMIZE,),
+        ),
+        Option(
+            ("--level-scale",),
+            DEFAULT_LEVEL_SCALE,
+            f"typical change of a level (CMA-ES step, default {DEFAULT_LEVEL_SCALE:g})",
+            type=float,
+            metavar="DS",
+            commands=(OPTIMIZE,),
+        ),
+    ),
+    make_control=_free_control,
+    make_variables=_free_variables,
+    ramp_rate_option="max_rate",
+    bounds_name="NAME",
+    bounds_example="RF.u3=0.5:1",
+    describe=_free_lines,
+)
+
+
 COMMAND_LINES: dict[type[Control], FamilyCommandLine] = {
-    line.family: line for line in (SWITCH_TIME, COUNTERMOVEMENT)
+    line.family: line for line in (SWITCH_TIME, COUNTERMOVEMENT, FREE)
 }
 """The command line of every family, by family class."""
 

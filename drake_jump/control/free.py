@@ -224,7 +224,9 @@ def check_levels(levels: Any, nodes: int, low: float = 0.0) -> tuple[tuple[float
         levels = [levels[m] for m in MUSCLES]
     if isinstance(levels, (str, bytes)) or not hasattr(levels, "__len__"):
         raise InputError(f"levels: expected 6 lists of {nodes} levels, got {levels!r}")
-    if len(levels) == nodes and all(is_number(v) for v in levels):
+    if all(is_number(v) for v in levels):
+        if len(levels) != nodes:
+            raise InputError(f"levels: expected {nodes} (one per node), got {len(levels)}")
         levels = [levels] * N
     if len(levels) != N:
         raise InputError(f"levels: expected 6 lists (SOL..HAM), got {len(levels)}")
@@ -425,6 +427,7 @@ class FreeStimulationVariables(DecisionVariables):
     as the switch-time family does."""
 
     family: ClassVar[type[Control]] = FreeStimulationControl
+    evaluate_initial: ClassVar[bool] = True
 
     def __post_init__(self) -> None:
         if self.reference_muscle not in MUSCLES:

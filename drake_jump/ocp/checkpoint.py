@@ -82,13 +82,14 @@ class RunState:
     """The state of one optimisation: what a checkpoint stores."""
 
     phase: str
-    """``cmaes``, ``nlopt`` or ``done``."""
+    """``cmaes``, ``nlopt``, ``ipopt`` or ``done``."""
     initial_state: dict[str, Any]
     """:meth:`InitialState.to_dict` of the start, to the last bit (a resumed run starts
     where the first session did)."""
     es: Any = None
     """pycma's CMAEvolutionStrategy (None before the CMA-ES phase starts)."""
     nlopt: NloptPhase | None = None
+    """The record of a deterministic back end's phase (NLopt's, or IPOPT's)."""
     evaluations: int = 0
     generations: int = 0
     """CMA-ES generations and NLopt checkpoint blocks."""

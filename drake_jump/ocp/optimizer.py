@@ -11,14 +11,18 @@ it never asks which stimulation family it runs. Back ends:
 - ``nlopt``: Drake's MathematicalProgram solved by NloptSolver with a derivative-free
   algorithm (BOBYQA by default), serial;
 - ``cmaes+nlopt``: CMA-ES, then NLopt polishing its result within a box of a few of
-  CMA-ES's final standard deviations.
+  CMA-ES's final standard deviations;
+- ``ipopt``: Drake's MathematicalProgram solved by IpoptSolver (interior point,
+  limited-memory quasi-Newton) with the gradient of the apex by finite differences on
+  the problem's engine: central differences of a step of ``fd_step`` scales per
+  variable (one-sided at a bound), each gradient's points evaluated in parallel.
 
 Long runs write a checkpoint atomically after every generation (every
 ``evaluations_per_checkpoint`` evaluations for NLopt, :mod:`drake_jump.ocp.checkpoint`);
 :func:`optimize` with ``resume=True`` continues from it and reaches the same result as an
-uninterrupted run (CMA-ES's state and its own random generator are pickled; NLopt, being
-deterministic, is replayed from its recorded evaluations). Ctrl-C stops cleanly with the
-best result.
+uninterrupted run (CMA-ES's state and its own random generator are pickled; NLopt and
+IPOPT, being deterministic, are replayed from their recorded evaluations). Ctrl-C stops
+cleanly with the best result.
 
 >>> problem = OptimalControlProblem.create(load_model("revised"))
 >>> result = optimize(problem, OptimizerSettings(seed=1), workers=2)
@@ -38,8 +42,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from pydrake.autodiffutils import AutoDiffXd, ExtractValue
-from pydrake.solvers import MathematicalProgram, NloptSolver, SolverOptions
+from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue
+from pydrake.solvers import IpoptSolver, MathematicalProgram, NloptSolver, SolverOptions
 from tqdm import tqdm
 
 from drake_jump.control.base import Control
@@ -92,7 +96,7 @@ def _cma():
     return cma
 
 
-METHODS = ("cmaes", "nlopt", "cmaes+nlopt")
+METHODS = ("cmaes", "nlopt", "cmaes+nlopt", "ipopt")
 """Optimiser back ends (module docstring)."""
 DEFAULT_MAX_EVALUATIONS = 5000
 """Default budget of jumps per optimisation (the default CMA-ES run converges in 2100-3000)."""
@@ -123,6 +127,7 @@ NLOPT_BUDGET = ("max_eval reached", "max_time reached")
 __all__ = [
     "CheckpointError",
     "CmaesSettings",
+    "IpoptSettings",
     "NloptSettings",
     "OptimizationResult",
     "OptimizerSettings",
@@ -194,6 +199,25 @@ class NloptSettings:
 
 
 @dataclass(frozen=True)
+class IpoptSettings:
+    """Drake IpoptSolver settings and the finite differences of its gradients."""
+
+    fd_step: float = 0.01
+    """Step of the finite differences, in units of each variable's ``scale`` (the
+    default scales: 0.05 ms of a switch time, 0.001 of a level)."""
+    tol: float = 1e-3
+    """IPOPT's convergence tolerance (its ``tol``) on the scaled problem (the cost in mm,
+    the variables in units of their scales): the finite differences are accurate to
+    about 0.01 mm per scale (benchmarks/bench_free.py), so a tighter one only spends
+    jumps on noise."""
+    max_iterations: int = 200
+    """IPOPT's ``max_iter``."""
+    mu_init: float = 1e-6
+    """IPOPT's initial barrier parameter: small, since a warm start lies on its bounds
+    and the apex changes by only millimetres per unit of a level."""
+
+
+@dataclass(frozen=True)
 class OptimizerSettings:
     """Which back end, its settings, the seed and the budget."""
 
@@ -205,6 +229,9 @@ class OptimizerSettings:
     """Budget of jumps (>= 1; a CMA-ES run needs at least one generation)."""
     cmaes: CmaesSettings = field(default_factory=CmaesSettings)
     nlopt: NloptSettings = field(default_factory=NloptSettings)
+    ipopt: IpoptSettings = field(default_factory=IpoptSettings)
+    """Used by ``ipopt`` only (and only then part of :meth:`describe`, so the
+    fingerprints of the other back ends' runs are those they always had)."""
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -241,10 +268,22 @@ class OptimizerSettings:
             if not (number(getattr(n, name), name) >= 0):
                 raise InputError(f"{name}: must be >= 0, got {getattr(n, name)}")
         _whole(n.evaluations_per_checkpoint, "evaluations_per_checkpoint", 1)
+        ip = self.ipopt
+        for name in ("fd_step", "tol", "mu_init"):
+            if not (number(getattr(ip, name), name) > 0):
+                raise InputError(f"{name}: must be > 0, got {getattr(ip, name)}")
+        _whole(ip.max_iterations, "max_iterations", 1)
+
+    def as_dict(self) -> dict[str, Any]:
+        """The settings as a mapping (``ipopt`` only for the ``ipopt`` back end)."""
+        out = asdict(self)
+        if self.method != "ipopt":
+            out.pop("ipopt")
+        return out
 
     def describe(self) -> dict[str, Any]:
         """What makes two runs the same optimisation (everything but the budget)."""
-        out = asdict(self)
+        out = self.as_dict()
         out.pop("max_evaluations")
         return out
 
@@ -266,6 +305,10 @@ def _nlopt_knows(algorithm: str) -> bool:
         if str(err).startswith("Unknown NLopt algorithm"):
             return False
     return True
+
+
+class _BudgetSpent(Exception):
+    """Raised inside IPOPT's cost when the next evaluations would exceed the budget."""
 
 
 def _whole(value: Any, where: str, minimum: int) -> None:
@@ -356,7 +399,7 @@ class OptimizationResult:
                 "generations": self.generations,
                 "failed_evaluations": self.failed_evaluations,
                 "wall_time_s": self.wall_time_s,
-                "settings": asdict(self.settings),
+                "settings": self.settings.as_dict(),
                 "variables": p.variables.to_dict(),
                 "backend": self.backend,
                 "resumed": self.resumed,
@@ -391,7 +434,7 @@ class _Run:
         self.bar = None
         self.started = time.perf_counter()
         self.state = RunState(
-            phase="nlopt" if settings.method == "nlopt" else "cmaes",
+            phase=settings.method if settings.method in ("nlopt", "ipopt") else "cmaes",
             initial_state=problem.initial_state.to_dict(),
         )
         self.elapsed_before = 0.0
@@ -473,12 +516,16 @@ class _Run:
 
     def run_cmaes(self) -> None:
         s = self.state
-        if s.es is None:
-            s.es = self.new_es()
-        es = s.es
-        c = self.settings.cmaes
         if self.population_evaluator is None:
             self.population_evaluator = self.make_population_evaluator()
+        if s.es is None:
+            s.es = self.new_es()
+            if self.variables.evaluate_initial:
+                # a warm start: its own objective is a lower bound of the result
+                x0 = self.variables.initial
+                self.note(x0, self.score(self.population_evaluator(x0[np.newaxis])[0]))
+        es = s.es
+        c = self.settings.cmaes
         while True:
             stop = dict(es.stop())
             if stop:
@@ -616,6 +663,110 @@ class _Run:
         s.phase = "done"
         self.save()
 
+    # -- IPOPT through Drake's MathematicalProgram, with finite-difference gradients
+    def run_ipopt(self) -> None:
+        s, v, ip = self.state, self.variables, self.settings.ipopt
+        if s.nlopt is None:
+            s.nlopt = self.nlopt_phase(v.initial, v.lower, v.upper)
+        record = s.nlopt
+        if self.population_evaluator is None:
+            self.population_evaluator = self.make_population_evaluator()
+        # resume: IPOPT is deterministic and replayed; recorded points are not re-simulated
+        s.evaluations = record.evaluations_before
+        s.failed_evaluations = record.failed_before
+        recorded = len(record.cache)
+        history_until = s.history[-1]["evaluations"] if s.history else 0
+        cache, counted = record.cache, set()
+        scale = v.scale
+        lower, upper = record.lower, record.upper
+        steps = ip.fd_step * scale
+        budget = self.settings.max_evaluations
+
+        def objectives(points: list[np.ndarray]) -> list[float]:
+            """The objective of each point; new ones evaluated together (in parallel)."""
+            keys = [p.tobytes() for p in points]
+            new = {k: p for k, p in zip(keys, points, strict=True) if k not in cache}
+            fresh = {k for k in keys if k not in counted}
+            if s.evaluations + len(fresh) > budget:
+                raise _BudgetSpent
+            if new:
+                outcomes = self.population_evaluator(np.array(list(new.values())))
+                for k, outcome in zip(new, outcomes, strict=True):
+                    cache[k] = self.score(outcome)
+            for k, p in zip(keys, points, strict=True):
+                if k not in counted:
+                    counted.add(k)
+                    self.note(p, cache[k])
+            return [cache[k] for k in keys]
+
+        def checkpoint() -> None:
+            if s.evaluations > history_until:
+                self.record_history({"generation_best_apex_m": s.best_apex_m})
+                if len(cache) > recorded:
+                    self.save()
+                self.notify()
+
+        def cost(u):
+            is_autodiff = u.dtype == object
+            values = ExtractValue(u).ravel() if is_autodiff else np.asarray(u, float)
+            x = np.clip(values * scale, lower, upper)
+            if not is_autodiff:
+                return self.cost(objectives([x])[0])
+            points, plan = [x], []
+            for i in range(x.size):
+                e = np.zeros(x.size)
+                e[i] = steps[i]
+                forward = bool(x[i] + steps[i] <= upper[i])
+                backward = bool(x[i] - steps[i] >= lower[i])
+                kinds = ("+" if forward else "") + ("-" if backward else "")
+                plan.append(kinds)
+                points += [x + e] * forward + [x - e] * backward
+            f = objectives(points)
+            checkpoint()
+            grad, j = np.zeros(x.size), 1
+            for i, kinds in enumerate(plan):
+                if kinds == "+-":
+                    grad[i] = (f[j] - f[j + 1]) / (2 * steps[i])
+                elif kinds == "+":
+                    grad[i] = (f[j] - f[0]) / steps[i]
+                elif kinds == "-":
+                    grad[i] = (f[0] - f[j]) / steps[i]
+                j += len(kinds)
+            # the cost is -objective, of the scaled variable u = x / scale
+            return AutoDiffXd(self.cost(f[0]), (-grad * scale) @ ExtractGradient(u))
+
+        prog = MathematicalProgram()
+        u = prog.NewContinuousVariables(len(v.names), "u")
+        prog.AddBoundingBoxConstraint(lower / scale, upper / scale, u)
+        prog.AddCost(cost, u, description="negative apex height (m)")
+        options = SolverOptions()
+        sid = IpoptSolver.id()
+        for name, value in (
+            ("print_level", 0),
+            ("tol", float(ip.tol)),
+            ("max_iter", int(ip.max_iterations)),
+            ("hessian_approximation", "limited-memory"),
+            ("acceptable_tol", float(10 * ip.tol)),
+            ("acceptable_iter", 5),
+            # start at the warm start itself (a bang-bang optimum lies on its bounds)
+            ("bound_push", 1e-10),
+            ("bound_frac", 1e-10),
+            # the apex's gradients are mm per unit: a small barrier, the cost in mm
+            ("mu_init", float(ip.mu_init)),
+            ("obj_scaling_factor", 1000.0),
+        ):
+            options.SetOption(sid, name, value)
+        try:
+            result = IpoptSolver().Solve(prog, record.start / scale, options)
+            s.stop_reason["ipopt"] = result.get_solution_result().name
+        except _BudgetSpent:
+            s.stop_reason["budget"] = budget
+        last_entry = s.history[-1]["evaluations"] if s.history else None
+        if last_entry != s.evaluations:
+            self.record_history({"generation_best_apex_m": s.best_apex_m})
+        s.phase = "done"
+        self.save()
+
     def status(self, interrupted: bool) -> str:
         """``interrupted``, ``budget``, ``failed`` (NLopt gave up) or ``converged``."""
         reasons = self.state.stop_reason
@@ -624,6 +775,11 @@ class _Run:
             return "interrupted"
         if "budget" in reasons or nlopt_reason in NLOPT_BUDGET:
             return "budget"
+        ipopt_reason = reasons.get("ipopt")
+        if ipopt_reason == "kIterationLimit":
+            return "budget"
+        if ipopt_reason is not None and ipopt_reason != "kSolutionFound":
+            return "failed"  # IPOPT gave up; the best point found so far is still reported
         if (
             nlopt_reason is not None
             and nlopt_reason not in NLOPT_CONVERGED
@@ -736,9 +892,11 @@ def _optimize(
             run.run_cmaes()
         if s.phase == "nlopt":
             run.run_nlopt()
+        if s.phase == "ipopt":
+            run.run_ipopt()
     except KeyboardInterrupt:
         interrupted = True
-        if s.phase == "nlopt" and s.nlopt is not None:
+        if s.phase in ("nlopt", "ipopt") and s.nlopt is not None:
             run.save()  # the NLopt record holds only finished evaluations: keep them all
     finally:
         run.close(cancel=interrupted)
