@@ -334,17 +334,17 @@ def _module_level(function, role: str) -> tuple[str, str]:
 def compiled_sources(functions) -> dict[str, Path]:
     """Source files of the modules whose code the compiled ``functions`` take in: each
     function's module, the modules of the numba functions it calls (by name or as
-    ``module.name``), recursively, and the package modules those modules import (for
-    their constants). numba's cache does not notice a change in any of them, so
+    ``module.name``), recursively, and the modules of this package those modules import
+    (for their constants). numba's cache does not notice a change in any of them, so
     :func:`jump_module` hashes them all."""
     files: dict[str, Path] = {}
     seen: set[int] = set()
     stack = list(functions)
 
-    def note(module_name: str | None) -> None:
+    def note(module_name: str | None, package_only: bool = True) -> None:
         module = sys.modules.get(module_name or "")
         file = getattr(module, "__file__", None)
-        if file and module_name.split(".")[0] == "drake_jump":
+        if file and (not package_only or module_name.split(".")[0] == "drake_jump"):
             files.setdefault(module_name, Path(file))
 
     while stack:
@@ -353,7 +353,7 @@ def compiled_sources(functions) -> dict[str, Path]:
         if py_func is None or id(py_func) in seen:
             continue
         seen.add(id(py_func))
-        note(py_func.__module__)
+        note(py_func.__module__, package_only=False)
         module_globals = py_func.__globals__
         for value in module_globals.values():
             if isinstance(value, types.ModuleType):

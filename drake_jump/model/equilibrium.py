@@ -9,18 +9,23 @@ length the SE law implies for that F_SE, under q0 <= q <= 1.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
+import os
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from importlib.metadata import version
+from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.optimize import minimize
 
 from drake_jump.model import physics
 from drake_jump.model.params import MUSCLE_NAMES, HeelContactParameters, ModelParameters
 from drake_jump.model.skeleton import geometry_angles, posture_to_positions
 from drake_jump.util.errors import EquilibriumError, InputError
+from drake_jump.util.files import atomic_write_text
 
 N = physics.N_MUSCLES
 
@@ -147,9 +152,46 @@ def _muscle_state_from_force(f_se, l_oi, table, const):
     return l_ce, f_isom, f_pe, q
 
 
-# extreme parameters (l_OI coefficients near the largest float) overflow on the way to
-# an EquilibriumError: that error says it, numpy's warnings would only add lines
-@np.errstate(over="ignore", invalid="ignore", divide="ignore")
+_SOLVER_SOURCES = (Path(__file__), Path(physics.__file__))
+"""The code a solved equilibrium depends on besides its inputs (its on-disk cache key)."""
+
+
+def _cache_file(table: np.ndarray, const: np.ndarray, posture_phi, gravity) -> Path | None:
+    """The cache file of an equilibrium: a hash of everything it is computed from (the
+    packed parameters, the posture and the generalized gravity, bit for bit, this
+    solver's and the muscle model's source, the versions of SciPy and NumPy), in
+    ``$DRAKE_JUMP_CACHE/equilibrium`` (default ``~/.cache/drake_jump``); None if the
+    folder cannot be made."""
+    h = hashlib.sha256()
+    for path in _SOLVER_SOURCES:
+        h.update(path.read_bytes())
+    h.update(f"scipy {version('scipy')} numpy {np.__version__}".encode())
+    for array in (table, const, posture_phi, gravity):
+        h.update(np.ascontiguousarray(array, dtype=float).tobytes())
+    root = os.environ.get("DRAKE_JUMP_CACHE") or Path.home() / ".cache" / "drake_jump"
+    folder = Path(root) / "equilibrium"
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return None
+    return folder / f"{h.hexdigest()[:32]}.json"
+
+
+_CACHED_FIELDS = ("posture_phi", "stim0", "lce_rel0", "gamma0", "tendon_force")
+
+
+def _read_cached(path: Path | None) -> InitialState | None:
+    """The equilibrium stored at ``path``; None if missing or unreadable in any way."""
+    if path is None:
+        return None
+    try:
+        data = json.loads(path.read_text())
+        fields = {k: tuple(float(v) for v in data[k]) for k in _CACHED_FIELDS}
+        return InitialState(source="equilibrium", **fields)
+    except (OSError, ValueError, TypeError, KeyError, InputError):
+        return None
+
+
 def solve_equilibrium(
     params: ModelParameters,
     posture_phi,
@@ -161,9 +203,34 @@ def solve_equilibrium(
     ``generalized_gravity`` (4,) is the plant's gravity generalized force at the posture
     (toe, ankle, knee, hip); the MTC moments must cancel its last three entries.
     Raises EquilibriumError when no admissible state exists.
-    """
 
+    A solved equilibrium is stored on disk (:func:`_cache_file`; its floats exactly), so
+    a later process reads it instead of solving again (SLSQP, about 0.3 s).
+    """
     table, const = physics.pack(params)
+    phi = np.asarray(posture_phi, dtype=float)
+    path = _cache_file(table, const, phi, generalized_gravity)
+    cached = _read_cached(path)
+    if cached is not None and cached.posture_phi == tuple(float(v) for v in posture_phi):
+        return cached
+    init = _solve(table, const, posture_phi, generalized_gravity, posture_name)
+    if path is not None:
+        record = {k: list(getattr(init, k)) for k in _CACHED_FIELDS}
+        try:
+            atomic_write_text(path, json.dumps(record))
+        except (OSError, InputError):
+            pass  # a cache that cannot be written only costs time
+    return init
+
+
+# extreme parameters (l_OI coefficients near the largest float) overflow on the way to
+# an EquilibriumError: that error says it, numpy's warnings would only add lines
+@np.errstate(over="ignore", invalid="ignore", divide="ignore")
+def _solve(table, const, posture_phi, generalized_gravity, posture_name) -> InitialState:
+    # imported here: SciPy's optimize takes 0.3 s to import, and a cached equilibrium
+    # does not need it
+    from scipy.optimize import minimize
+
     angles = geometry_angles(posture_to_positions(posture_phi))
     grad = np.zeros((N, 3))
     l_oi = np.zeros(N)

@@ -1,0 +1,232 @@
+"""The fast path's on-disk caches: compiled once per machine, not once per process.
+
+The generated modules (skeleton terms, right-hand side and integrator per stimulation
+kernel) and the solved equilibria live in ``$DRAKE_JUMP_CACHE``; these tests point it
+at a fresh folder and check that a second process compiles nothing, that a change to
+what a module compiles in gives a new module, that processes generating the same
+module at once are safe, and that a damaged file is made again.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import multiprocessing
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from drake_jump.control.base import StimulationKernel
+from drake_jump.control.switch_time import SwitchTimeControl
+from drake_jump.fast import codegen
+from drake_jump.fast.evaluator import CompiledEvaluator
+from drake_jump.fast.integrator import _muscles_and_dynamics
+from drake_jump.model import equilibrium
+
+JUMP = textwrap.dedent(
+    """
+    import json, sys
+    import drake_jump
+    from drake_jump.fast.evaluator import CompiledEvaluator
+from drake_jump.fast.integrator import _muscles_and_dynamics
+    model = drake_jump.load_model("revised")
+    init = model.equilibrium()
+    control = drake_jump.SwitchTimeControl.create([0.111, 0.109, 0.098, 0.101, 0.096, 0.088])
+    evaluator = CompiledEvaluator(model)
+    outcome = evaluator(control, init)
+    module = evaluator.compiled(control.kernel)
+    stats = {
+        name: [sum(getattr(module, name).stats.cache_hits.values()),
+               sum(getattr(module, name).stats.cache_misses.values())]
+        for name in ("integrate", "rhs", "dopri_step", "skeleton_terms")
+    }
+    print(json.dumps({
+        "apex": outcome.apex_height_m.hex(),
+        "stats": stats,
+        "sympy": "sympy" in sys.modules,
+        "scipy.optimize": "scipy.optimize" in sys.modules,
+        "module": module.__file__,
+    }))
+    """
+)
+
+
+def _run_jump(cache: Path) -> subprocess.Popen:
+    env = dict(os.environ, DRAKE_JUMP_CACHE=str(cache))
+    return subprocess.Popen(
+        [sys.executable, "-c", JUMP], env=env, stdout=subprocess.PIPE, text=True
+    )
+
+
+def _result(process: subprocess.Popen) -> dict:
+    out, _ = process.communicate(timeout=600)
+    assert process.returncode == 0
+    return json.loads(out)
+
+
+def test_two_cold_processes_at_once_then_a_warm_one_that_compiles_nothing(
+    tmp_path, model, run_a_switch_times
+):
+    cache = tmp_path / "cache"
+    first = [_result(p) for p in [_run_jump(cache), _run_jump(cache)]]
+    warm = _result(_run_jump(cache))
+    # the same module, the same apex, bit for bit, as this process's own
+    control = SwitchTimeControl.create([0.111, 0.109, 0.098, 0.101, 0.096, 0.088])
+    here = CompiledEvaluator(model)(control, model.equilibrium()).apex_height_m
+    assert {r["apex"] for r in [*first, warm]} == {here.hex()}
+    assert len({r["module"] for r in [*first, warm]}) == 1
+    # the cold processes generated the skeleton (SymPy) and solved the equilibrium
+    assert any(r["sympy"] for r in first)
+    assert any(r["stats"]["integrate"][1] > 0 for r in first)
+    # the warm process: nothing compiled (what it called came from numba's cache; the
+    # right-hand side is linked into the integrator and not loaded by itself), no SymPy,
+    # no solve
+    for name, (_, misses) in warm["stats"].items():
+        assert misses == 0, name
+    assert warm["stats"]["integrate"][0] >= 1
+    assert warm["stats"]["skeleton_terms"][0] >= 1
+    assert not warm["sympy"]
+    assert not warm["scipy.optimize"]
+    compiled = cache / "compiled"
+    assert len(list(compiled.glob("jump_*.py"))) == 1
+    assert len(list(compiled.glob("skeleton_*.py"))) == 1
+    assert not [p for p in compiled.iterdir() if p.name.endswith(".tmp")]
+
+
+def test_a_changed_kernel_module_gives_a_new_module(tmp_path, monkeypatch, model):
+    source = textwrap.dedent(
+        """
+        import numba
+
+        @numba.njit(cache=True)
+        def stimulation(t, p, phase, out):
+            for i in range(6):
+                out[i] = p[i]
+
+        @numba.njit(cache=True)
+        def segment(t, p, phase):
+            phase[:] = 0.0
+        """
+    )
+    package = tmp_path / "kernels"
+    package.mkdir()
+    (package / "family_under_test.py").write_text(source)
+    monkeypatch.syspath_prepend(str(package))
+    import family_under_test as family
+
+    kernel = StimulationKernel(family.stimulation, family.segment, 6)
+    skeleton, _ = codegen.skeleton_source(model.plant, heel=False)
+    before = codegen.jump_source(skeleton, kernel)
+    assert "from family_under_test import stimulation as stimulation" in before
+    assert codegen.jump_source(skeleton, kernel) == before
+    (package / "family_under_test.py").write_text(source + "# changed\n")
+    assert codegen.jump_source(skeleton, kernel) != before
+
+
+def test_the_module_records_every_source_it_compiles_in(model):
+    kernel = SwitchTimeControl.create([0.1] * 6).kernel
+    skeleton, _ = codegen.skeleton_source(model.plant, heel=True)
+    text = codegen.jump_source(skeleton, kernel)
+    assert "drake_jump.control.switch_time" in codegen.compiled_sources([kernel.stimulation])
+    # the muscles' part of the right-hand side calls physics as ``physics.name``
+    assert "drake_jump.model.physics" in codegen.compiled_sources([_muscles_and_dynamics])
+    files = {
+        name: Path(sys.modules[name].__file__)
+        for name in (
+            "drake_jump.control.switch_time",
+            "drake_jump.model.physics",
+            "drake_jump.fast.integrator",
+            "drake_jump.fast.codegen",
+        )
+    }
+    files["drake_jump.fast.integrator_template"] = codegen.TEMPLATE
+    for name, path in files.items():
+        digest = hashlib.sha256(path.read_bytes()).hexdigest()
+        assert f"# {name} sha256 {digest}" in text
+
+
+def test_a_kernel_that_is_not_module_level_is_refused(model):
+    import numba
+
+    @numba.njit
+    def stimulation(t, p, phase, out):
+        out[:] = 0.0
+
+    kernel = StimulationKernel(stimulation, SwitchTimeControl.create([0.1] * 6).kernel.segment, 6)
+    skeleton, _ = codegen.skeleton_source(model.plant, heel=True)
+    with pytest.raises(TypeError, match="module-level"):
+        codegen.jump_source(skeleton, kernel)
+
+
+def test_the_plant_fingerprint_keys_the_skeleton(model):
+    with_heel = codegen.plant_fingerprint(model.plant, heel=True)
+    assert codegen.plant_fingerprint(model.plant, heel=True) == with_heel
+    assert codegen.plant_fingerprint(model.plant, heel=False) != with_heel
+    other = model.with_heel_contact()  # the same skeleton: the same key
+    assert codegen.plant_fingerprint(other.plant, heel=True) == with_heel
+
+
+def test_a_corrupt_skeleton_file_is_generated_again(tmp_path, monkeypatch, model):
+    monkeypatch.setenv("DRAKE_JUMP_CACHE", str(tmp_path))
+    source, path = codegen.skeleton_source(model.plant, heel=False)
+    assert source == codegen.generate_skeleton_source(model.plant, heel=False)
+    good = path.read_text()
+    for damaged in (good[: len(good) // 2], good.replace("q0", "q1", 1), ""):
+        path.write_text(damaged)
+        again, same_path = codegen.skeleton_source(model.plant, heel=False)
+        assert same_path == path
+        assert again == source
+        assert path.read_text() == good
+
+
+def _create_in_process(args):
+    path, text = args
+    codegen._create(Path(path), text)
+    return Path(path).read_text() == text
+
+
+def test_concurrent_creation_of_one_file_is_safe(tmp_path):
+    path = tmp_path / "jump_x.py"
+    text = "x = 1\n" * 10000
+    with multiprocessing.get_context("spawn").Pool(4) as pool:
+        assert all(pool.map(_create_in_process, [(str(path), text)] * 16))
+    assert path.read_text() == text
+    assert [p.name for p in tmp_path.iterdir()] == ["jump_x.py"]
+
+
+def test_a_file_with_its_content_is_left_alone_and_a_corrupt_one_replaced(tmp_path):
+    path = tmp_path / "jump_y.py"
+    codegen._create(path, "y = 2\n")
+    stamp = path.stat().st_mtime_ns
+    os.utime(path, ns=(stamp - 10**9, stamp - 10**9))
+    codegen._create(path, "y = 2\n")
+    assert path.stat().st_mtime_ns == stamp - 10**9  # numba's cache key kept
+    path.write_text("y = ")
+    codegen._create(path, "y = 2\n")
+    assert path.read_text() == "y = 2\n"
+
+
+def test_the_cached_equilibrium_is_the_solved_one_bit_for_bit(tmp_path, monkeypatch, model):
+    monkeypatch.setenv("DRAKE_JUMP_CACHE", str(tmp_path))
+    phi = model.resolve_posture(None)[1]
+    gravity = model.gravity_generalized_forces(phi)
+    solved = equilibrium.solve_equilibrium(model.parameters, phi, gravity)
+    files = list((tmp_path / "equilibrium").glob("*.json"))
+    assert len(files) == 1
+    cached = equilibrium.solve_equilibrium(model.parameters, phi, gravity)
+    for name in ("posture_phi", "stim0", "lce_rel0", "gamma0", "tendon_force"):
+        assert np.array_equal(getattr(cached, name), getattr(solved, name)), name
+    assert cached.source == "equilibrium"
+    # another posture, another file; a damaged file is solved again and rewritten
+    other = tuple(v + 0.01 for v in phi)
+    equilibrium.solve_equilibrium(model.parameters, other, model.gravity_generalized_forces(other))
+    assert len(list((tmp_path / "equilibrium").glob("*.json"))) == 2
+    files[0].write_text('{"stim0": [')
+    again = equilibrium.solve_equilibrium(model.parameters, phi, gravity)
+    assert again.stim0 == solved.stim0
+    assert json.loads(files[0].read_text())["stim0"] == list(solved.stim0)
