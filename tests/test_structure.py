@@ -19,10 +19,10 @@ def test_subsystem_names(model):
         "muscles",
         "controller",
         "ground_reaction",
-        "mtc_work",
-        "ce_work",
     } | {f"log_{p}" for p in LOGGED_MUSCLE_PORTS}
     assert expected <= names
+    # the work integrals are muscle states, not Integrator systems
+    assert not names & {"mtc_work", "ce_work"}
 
 
 def test_muscle_ports_and_state(model):
@@ -41,9 +41,11 @@ def test_muscle_ports_and_state(model):
         ("ce_length", 6),
         ("mtc_power", 6),
         ("ce_power", 6),
+        ("mtc_work", 6),
+        ("ce_work", 6),
     ]
     context = muscles.CreateDefaultContext()
-    assert context.num_continuous_states() == 12
+    assert context.num_continuous_states() == 24  # calcium, CE length, MTC and CE work
     assert context.num_discrete_state_groups() == 0
 
 
@@ -73,7 +75,7 @@ def test_plant_and_diagram_state(model):
     ]
     assert plant.num_positions() == 4 and plant.num_velocities() == 4
     assert plant.num_actuators() == 0  # muscles act through the generalized-force port
-    # 8 plant states + 12 muscle states + 2 x 6 work integrals
+    # 8 plant states + 12 muscle states + their 2 x 6 work integrals
     assert model.context.num_continuous_states() == 32
 
 

@@ -41,8 +41,6 @@ class JumperDiagram:
     muscles: MuscleTendonSystem
     controller: StimulationController
     ground_reaction: GroundReaction
-    mtc_work: Integrator
-    ce_work: Integrator
     loggers: dict[str, VectorLogSink]
     """Per-step recordings: ``multibody_state``, ``stimulation``, ``ground_reaction_force``,
     ``mtc_work``, ``ce_work`` and the muscle outputs of :data:`LOGGED_MUSCLE_PORTS`; with
@@ -62,12 +60,12 @@ def build_jumper_diagram(
     log: bool = True,
     kernel: StimulationKernel = SwitchTimeControl.kernel,
 ) -> JumperDiagram:
-    """Plant (from the SDF) + muscles + controller + ground reaction + work integrals.
+    """Plant (from the SDF) + muscles + controller + ground reaction.
 
     ``controller.stimulation -> muscles.stimulation``; ``plant.state ->
     muscles.multibody_state``; ``muscles.generalized_force -> plant.applied_generalized_force``;
-    ``plant.generalized_acceleration -> ground_reaction``; ``muscles.mtc_power`` and
-    ``ce_power`` feed two integrators whose states are the cumulative work (J). With
+    ``plant.generalized_acceleration -> ground_reaction``. The cumulative MTC and CE work
+    (J) are states of the muscles (their ``mtc_work`` and ``ce_work`` outputs). With
     ``log`` the quantities an analysis needs are recorded at every step. ``kernel`` is
     the stimulation family's (:attr:`~drake_jump.control.base.Control.kernel`) that the
     controller computes STIM with.
@@ -86,10 +84,6 @@ def build_jumper_diagram(
     controller = builder.AddSystem(StimulationController(kernel))
     with_heel = params.heel_contact.enabled
     ground = builder.AddSystem(GroundReaction(plant, heel=with_heel))
-    mtc_work = builder.AddSystem(Integrator(6))
-    mtc_work.set_name("mtc_work")
-    ce_work = builder.AddSystem(Integrator(6))
-    ce_work.set_name("ce_work")
 
     builder.Connect(controller.get_output_port(), muscles.GetInputPort("stimulation"))
     builder.Connect(plant.get_state_output_port(), muscles.GetInputPort("multibody_state"))
@@ -116,8 +110,6 @@ def build_jumper_diagram(
         plant.get_generalized_acceleration_output_port(),
         ground.GetInputPort("generalized_acceleration"),
     )
-    builder.Connect(muscles.GetOutputPort("mtc_power"), mtc_work.get_input_port())
-    builder.Connect(muscles.GetOutputPort("ce_power"), ce_work.get_input_port())
 
     loggers: dict[str, VectorLogSink] = {}
     if log:
@@ -125,8 +117,8 @@ def build_jumper_diagram(
             "multibody_state": plant.get_state_output_port(),
             "stimulation": controller.get_output_port(),
             "ground_reaction_force": ground.GetOutputPort("ground_reaction_force"),
-            "mtc_work": mtc_work.get_output_port(),
-            "ce_work": ce_work.get_output_port(),
+            "mtc_work": muscles.GetOutputPort("mtc_work"),
+            "ce_work": muscles.GetOutputPort("ce_work"),
         }
         sources.update({name: muscles.GetOutputPort(name) for name in LOGGED_MUSCLE_PORTS})
         if heel is not None:
@@ -145,8 +137,6 @@ def build_jumper_diagram(
         muscles,
         controller,
         ground,
-        mtc_work,
-        ce_work,
         loggers,
         heel,
         heel_work,

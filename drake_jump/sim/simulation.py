@@ -184,8 +184,9 @@ def set_initial_context(jumper: JumperDiagram, context, init: InitialState, cont
 
 
 def set_initial_body_state(jumper: JumperDiagram, context, init: InitialState) -> None:
-    """Write time 0, the posture at rest, the muscle state and zero work integrals into a
-    root context (everything but the controller's parameters)."""
+    """Write time 0, the posture at rest, the muscle state with zero work and a zero
+    heel work integral into a root context (everything but the controller's
+    parameters)."""
     context.SetTime(0.0)
     plant = jumper.plant
     pc = plant.GetMyMutableContextFromRoot(context)
@@ -197,8 +198,6 @@ def set_initial_body_state(jumper: JumperDiagram, context, init: InitialState) -
         init.gamma0,
         np.asarray(init.lce_rel0) * lopt,
     )
-    for integ in (jumper.mtc_work, jumper.ce_work):
-        integ.set_integral_value(integ.GetMyMutableContextFromRoot(context), np.zeros(N))
     if jumper.heel_work is not None:
         jumper.heel_work.set_integral_value(
             jumper.heel_work.GetMyMutableContextFromRoot(context), np.zeros(1)

@@ -32,12 +32,13 @@ N = physics.N_MUSCLES
 
 @dataclass
 class MuscleStateView:
-    """Named view of the MuscleTendonSystem's 12 continuous states.
+    """Named view of the MuscleTendonSystem's 24 continuous states.
 
-    The states are stored scaled so that all are of order one, which the integrator's
-    error control needs (gamma is ~1e-5 mol/l): free calcium in units of its maximum
-    c (``relative_calcium`` = gamma / c, which equals STIM at steady state) and CE
-    length in units of its optimum (``ce_length_rel``).
+    The physiological states are stored scaled so that all are of order one, which the
+    integrator's error control needs (gamma is ~1e-5 mol/l): free calcium in units of
+    its maximum c (``relative_calcium`` = gamma / c, which equals STIM at steady state)
+    and CE length in units of its optimum (``ce_length_rel``). Then the cumulative MTC
+    and CE work of each MTC, J (``mtc_work``, ``ce_work``): the integrals of the powers.
     """
 
     vector: np.ndarray
@@ -53,6 +54,16 @@ class MuscleStateView:
         return self.vector[N : 2 * N]
 
     @property
+    def mtc_work(self) -> np.ndarray:
+        """Cumulative MTC work per MTC, J (6,): the integral of ``mtc_power``."""
+        return self.vector[2 * N : 3 * N]
+
+    @property
+    def ce_work(self) -> np.ndarray:
+        """Cumulative CE work per MTC, J (6,): the integral of ``ce_power``."""
+        return self.vector[3 * N : 4 * N]
+
+    @property
     def calcium(self) -> np.ndarray:
         """Free calcium gamma per MTC, mol/l (6,)."""
         return self.vector[:N] * self.max_calcium
@@ -66,33 +77,40 @@ class MuscleStateView:
 class MtcEvaluation:
     """Cache value: the kernel's per-MTC outputs and joint moments for one context, and
     what the derivatives and output ports read of them: the generalized force on the
-    plant (nq), the time derivatives of the scaled states (12) and the MTC and CE
-    powers (6 each)."""
+    plant (nq) and the time derivatives of the states (24), whose last twelve are the
+    MTC and CE powers (``mtc_power``, ``ce_power``)."""
 
-    __slots__ = ("out", "torque", "generalized_force", "derivatives", "mtc_power", "ce_power")
+    __slots__ = ("out", "torque", "generalized_force", "derivatives")
 
     def __init__(self, num_positions: int = 4) -> None:
         self.out = np.zeros((N, physics.N_OUTPUTS))
         self.torque = np.zeros(physics.N_JOINTS)
         self.generalized_force = np.zeros(num_positions)
-        self.derivatives = np.zeros(2 * N)
-        self.mtc_power = np.zeros(N)
-        self.ce_power = np.zeros(N)
+        self.derivatives = np.zeros(4 * N)
+
+    # views taken on access: the cache copies its value deeply, which would part stored
+    # views from their base
+    @property
+    def mtc_power(self) -> np.ndarray:
+        return self.derivatives[2 * N : 3 * N]
+
+    @property
+    def ce_power(self) -> np.ndarray:
+        return self.derivatives[3 * N :]
 
 
 @physics.jit
-def evaluate_muscle_system(
-    qv, x, stim, nq, table, const, c, lopt, ev_out, torque, tau, xdot, mtc_power, ce_power
-):
+def evaluate_muscle_system(qv, x, stim, nq, table, const, c, lopt, ev_out, torque, tau, xdot):
     """One evaluation of the MuscleTendonSystem in one compiled call: the kernel
     :func:`~drake_jump.model.physics.evaluate_mtcs` on the plant's state ``qv`` (2 nq) and
-    the scaled muscle state ``x`` (12), then the generalized force ``tau`` (nq; zero on the
-    toe), the scaled state derivatives ``xdot`` and the MTC and CE powers, in place."""
+    the muscle state ``x`` (24), then the generalized force ``tau`` (nq; zero on the toe)
+    and the state derivatives ``xdot`` (24: the scaled states', then the MTC and CE
+    powers), in place."""
     physics.evaluate_mtcs(
         qv[1:nq],
         qv[nq + 1 : 2 * nq],
         x[:N] * c,
-        x[N:] * lopt,
+        x[N : 2 * N] * lopt,
         stim,
         table,
         const,
@@ -104,8 +122,8 @@ def evaluate_muscle_system(
     for i in range(N):
         xdot[i] = ev_out[i, physics.OUT_DGAMMA] / c
         xdot[N + i] = ev_out[i, physics.OUT_V_CE] / lopt[i]
-        mtc_power[i] = -ev_out[i, physics.OUT_F_SE] * ev_out[i, physics.OUT_V_OI]
-        ce_power[i] = -ev_out[i, physics.OUT_F_CE] * ev_out[i, physics.OUT_V_CE]
+        xdot[2 * N + i] = -ev_out[i, physics.OUT_F_SE] * ev_out[i, physics.OUT_V_OI]
+        xdot[3 * N + i] = -ev_out[i, physics.OUT_F_CE] * ev_out[i, physics.OUT_V_CE]
 
 
 class MuscleTendonSystem(LeafSystem):
@@ -130,14 +148,20 @@ class MuscleTendonSystem(LeafSystem):
         - mtc_velocity
         - mtc_power
         - ce_power
+        - mtc_work
+        - ce_work
 
-    Continuous state (12): free calcium gamma of the six MTCs in units of its maximum
-    c, then their CE lengths in units of l_CE,opt; see :class:`MuscleStateView`.
+    Continuous state (24): free calcium gamma of the six MTCs in units of its maximum
+    c, their CE lengths in units of l_CE,opt, then their cumulative MTC and CE work (J);
+    see :class:`MuscleStateView`. The work integrals are states of this system (not
+    Integrators fed by the power ports), so that a derivative evaluation is one
+    kernel call and no port of it is evaluated for them.
     ``multibody_state`` is the plant's [q; v] (8); ``generalized_force`` (4, N m)
     goes to the plant's applied generalized force input: zero on the toe,
     ``-sum F_SE dl_OI/dx`` on ankle, knee and hip.
     All per-MTC outputs have six entries in SI units; ``mtc_power`` = F_SE (-dl_OI/dt)
-    and ``ce_power`` = F_CE (-dl_CE/dt), W, whose integrals are MTC and CE work.
+    and ``ce_power`` = F_CE (-dl_CE/dt), W, whose integrals ``mtc_work`` and
+    ``ce_work`` (J, from the state) are MTC and CE work.
     """
 
     def __init__(self, params: ModelParameters, num_positions: int = 4) -> None:
@@ -149,7 +173,7 @@ class MuscleTendonSystem(LeafSystem):
         self._lopt = self._table[:, physics.LCE_OPT].copy()
         self.DeclareVectorInputPort("stimulation", N)
         self.DeclareVectorInputPort("multibody_state", 2 * num_positions)
-        self.DeclareContinuousState(2 * N)
+        self.DeclareContinuousState(4 * N)
         self._cache = self.DeclareCacheEntry(
             "mtc_evaluation",
             ValueProducer(
@@ -192,6 +216,18 @@ class MuscleTendonSystem(LeafSystem):
         )
         self.DeclareVectorOutputPort("mtc_power", N, self._calc_mtc_power, {self._cache.ticket()})
         self.DeclareVectorOutputPort("ce_power", N, self._calc_ce_power, {self._cache.ticket()})
+        self.DeclareVectorOutputPort(
+            "mtc_work",
+            N,
+            lambda c, o: o.SetFromVector(self.state(c).mtc_work),
+            {self.xc_ticket()},
+        )
+        self.DeclareVectorOutputPort(
+            "ce_work",
+            N,
+            lambda c, o: o.SetFromVector(self.state(c).ce_work),
+            {self.xc_ticket()},
+        )
 
     # -- state helpers
     def state(self, context) -> MuscleStateView:
@@ -200,10 +236,19 @@ class MuscleTendonSystem(LeafSystem):
             context.get_continuous_state_vector().CopyToVector(), self._c, self._lopt
         )
 
-    def set_state(self, context, calcium, ce_length) -> None:
-        """Write gamma (mol/l) and CE length (m) per MTC into ``context``."""
+    def set_state(self, context, calcium, ce_length, mtc_work=None, ce_work=None) -> None:
+        """Write gamma (mol/l), CE length (m) and the work done so far (J, default zero)
+        per MTC into ``context``."""
+        zero = np.zeros(N)
         context.SetContinuousState(
-            np.concatenate([np.asarray(calcium) / self._c, np.asarray(ce_length) / self._lopt])
+            np.concatenate(
+                [
+                    np.asarray(calcium) / self._c,
+                    np.asarray(ce_length) / self._lopt,
+                    zero if mtc_work is None else np.asarray(mtc_work, dtype=float),
+                    zero if ce_work is None else np.asarray(ce_work, dtype=float),
+                ]
+            )
         )
 
     def evaluate(self, context) -> MtcEvaluation:
@@ -215,7 +260,7 @@ class MuscleTendonSystem(LeafSystem):
         ev = value.get_mutable_value()
         evaluate_muscle_system(
             self._multibody_state.EvalBasicVector(context).value(),
-            context.get_continuous_state_vector().CopyToVector(),
+            context.get_continuous_state_vector().value(),
             self._stimulation.EvalBasicVector(context).value(),
             self._nq,
             self._table,
@@ -226,8 +271,6 @@ class MuscleTendonSystem(LeafSystem):
             ev.torque,
             ev.generalized_force,
             ev.derivatives,
-            ev.mtc_power,
-            ev.ce_power,
         )
 
     def DoCalcTimeDerivatives(self, context, derivatives) -> None:
