@@ -1,0 +1,74 @@
+"""The folder of ``drake-jump demo efficacy``: table, JSON, figures."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+from drake_jump.analysis.figures import save_figure
+from drake_jump.demo.figures import stick_figure, sweep_figure, wire_label
+from drake_jump.demo.jump import Sweep
+
+TABLE_COLUMNS: tuple[tuple[str, str, str], ...] = (
+    ("wire_length_m", "wire length (m)", "{:.4f}"),
+    ("apex_height_m", "apex (m)", "{:.4f}"),
+    ("efficacy_ratio", "efficacy", "{:.3f}"),
+    ("spring_energy_released_J", "spring released (J)", "{:.2f}"),
+    ("effective_energy_gain_J", "effective gain (J)", "{:.2f}"),
+    ("rotational_energy_J", "rotational (J)", "{:.2f}"),
+    ("cm_horizontal_kinetic_energy_J", "horizontal (J)", "{:.2f}"),
+    ("relative_motion_energy_J", "relative (J)", "{:.2f}"),
+    ("wire_energy_J", "in wire (J)", "{:.3f}"),
+    ("energy_residual_fraction", "residual / released", "{:.1e}"),
+)
+
+
+def markdown_table(result: Sweep) -> str:
+    """The sweep as a Markdown table (one row per wire length)."""
+    lines = [
+        "| " + " | ".join(c[1] for c in TABLE_COLUMNS) + " | left the floor |",
+        "|" + "---|" * (len(TABLE_COLUMNS) + 1),
+    ]
+    for row in result.table():
+        cells = []
+        for key, _, fmt in TABLE_COLUMNS:
+            value = row[key]
+            cells.append(
+                "none" if key == "wire_length_m" and math.isinf(value) else fmt.format(value)
+            )
+        lines.append("| " + " | ".join(cells) + f" | {'yes' if row['took_off'] else 'no'} |")
+    return "\n".join(lines) + "\n"
+
+
+def figure_jumps(result: Sweep) -> list:
+    """The best jump and two worse ones: the shortest and the longest wire that left the
+    floor (or the model without a wire)."""
+    flying = [j for j in result.jumps if j.took_off]
+    best = result.best()
+    others = [j for j in (flying[0], flying[-1]) if j is not best]
+    return [best, *others][:3]
+
+
+def write_demo(result: Sweep, out: Path) -> list[Path]:
+    """Write ``sweep.json``, ``sweep.md``, ``efficacy.png/svg`` and ``sticks.png/svg``."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    data = result.to_dict()
+    text = json.dumps(data, indent=2, default=lambda v: None)
+    text = text.replace("Infinity", "null")
+    (out / "sweep.json").write_text(text + "\n", encoding="utf-8")
+    paths.append(out / "sweep.json")
+    best = result.best()
+    md = (
+        "# Demonstration model: efficacy ratio against wire length\n\n"
+        f"Spring energy at release {result.params.spring_energy:.2f} J; wire just taut at "
+        f"{result.initial_wire_distance:.4f} m. Best: {wire_label(best)}, apex "
+        f"{best.numbers['apex_height_m']:.4f} m.\n\n" + markdown_table(result)
+    )
+    (out / "sweep.md").write_text(md, encoding="utf-8")
+    paths.append(out / "sweep.md")
+    paths += save_figure(sweep_figure(result), out / "efficacy")
+    paths += save_figure(stick_figure(figure_jumps(result)), out / "sticks")
+    return paths
