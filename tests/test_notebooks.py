@@ -26,6 +26,8 @@ from nbclient import NotebookClient
 
 import drake_jump
 from drake_jump import MUSCLE_NAMES
+from drake_jump.demo.jump import simulate_demo
+from drake_jump.demo.model import build_demo_diagram
 
 from .conftest import DATA
 
@@ -339,6 +341,27 @@ def check_06_countermovement(out: Executed) -> None:
             assert apex - rise == pytest.approx(standing_cm, abs=1.5e-4), row["condition"]
 
 
+def check_07_demo_efficacy(out: Executed) -> None:
+    """The demonstration sweep: every energy residual below 1e-6 of the spring energy, the
+    best wire length interior and above the model without a wire, the apex of the best
+    re-simulated here, and the same energy released at every length that left the floor."""
+    assert out.number(r"largest energy residual: (\S+) of the spring") < 1e-6
+    rows = out.table("wire length (m)")
+    wired = [r for r in rows if r["wire length (m)"] != "none"]
+    apex = [float(r["apex (m)"]) for r in wired]
+    best = max(range(len(apex)), key=apex.__getitem__)
+    assert 0 < best < len(apex) - 1
+    none = [r for r in rows if r["wire length (m)"] == "none"]
+    assert none and apex[best] > float(none[0]["apex (m)"])
+    released = [float(r["spring released (J)"]) for r in wired]
+    assert max(released) - min(released) < 0.005 * max(released)
+    length = out.number(r"best wire length ([\d.]+) m")
+    jump = simulate_demo(build_demo_diagram(), length)
+    assert out.number(r"best wire length [\d.]+ m: apex ([\d.]+) m") == pytest.approx(
+        jump.numbers["apex_height_m"], abs=5e-5
+    )
+
+
 CHECKS = {
     "01_model": check_01_model,
     "02_one_jump": check_02_one_jump,
@@ -346,6 +369,7 @@ CHECKS = {
     "04_strengthening": check_04_strengthening,
     "05_manipulations": check_05_manipulations,
     "06_countermovement": check_06_countermovement,
+    "07_demo_efficacy": check_07_demo_efficacy,
 }
 
 
