@@ -28,7 +28,8 @@ revised geometry):
   RevoluteSpring is linear on both sides of its reference: past the reference it
   would brake the knee, so the energy it releases by take-off would depend on the
   take-off posture. This one releases exactly ``k (f0 - f_free)^2 / 2`` once the knee
-  has opened past ``f_free``, whatever the wire length.
+  has opened past ``f_free``, whatever the wire length (in the default sweep the longest
+  wires take off with the knee up to 2.4 deg short of it: 0.2 % less is released).
 - **Wire.** A tension-only spring between the frames ``wire_thigh`` and ``wire_heel``:
   ``F = k_w max(d - L, 0)`` along the line between them (``L`` the wire length, a
   numeric parameter of the context, so one Diagram serves a whole sweep; ``L = inf`` is
