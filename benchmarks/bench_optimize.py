@@ -1,6 +1,7 @@
 """Benchmark: the optimiser back ends, evaluations and wall time to reach the optimum.
 
 Run: .venv/bin/python benchmarks/bench_optimize.py [--seeds 0 1 2] [--parallel] [--diagram]
+     .venv/bin/python benchmarks/bench_optimize.py --start-up [--repeat 3]   (start-up only)
 
 Problem: the default one (revised set, squat posture, equilibrium start, bang-bang,
 five free switch times, HAM fixed, bounds 0-0.5 s, start at the published run A).
@@ -14,6 +15,16 @@ Dask LocalCluster (2 workers each, started cold: the workers build and compile t
 evaluators); ``--diagram`` adds one CMA-ES run on the Diagram engine (minutes).
 The acceptance check closes the output: the optimum against the published run A's
 apex (1.4330 m) and the spread of the CMA-ES seeds.
+
+It opens with the start-up accounting: the wall time of the default ``drake-jump
+optimize --no-progress --json FILE`` in a fresh process, split into interpreter start,
+imports, model (SDF, plant, Diagram), equilibrium, the compiled path's code generation
+and module loading, the first jump (numba compiling, or loading its cache), simulation,
+the optimiser's own work, checkpoint writes, the progress bar, the final Diagram re-run
+of the optimum and the file writes; once with the disk caches warm and once with empty
+ones (``DRAKE_JUMP_CACHE`` and ``NUMBA_CACHE_DIR`` pointed at new folders: the first use
+on a new machine). Then the targets of the start-up work side by side with the figures
+before it, and the wall time of ``drake-jump study strengthening``.
 """
 
 from __future__ import annotations
@@ -21,9 +32,12 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import subprocess
 import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -39,6 +53,180 @@ SEED_AGREEMENT_M = 0.5e-3
 """m: the acceptance bar for the CMA-ES seeds."""
 THRESHOLDS_M = (1e-4, 1e-5)
 """m: 'reached the optimum' = best within this of the best of all runs."""
+
+
+PREVIOUS_S = {"warm": 11.0, "cold": 13.9, "study": 27.0}
+"""s: the wall times before the start-up work (the same commands, measured the same way
+on this machine): optimize with warm caches, with empty caches, and the study."""
+TARGET_S = {"warm": 3.0, "cold": 10.0, "study": 12.0}
+"""s: what the start-up work aimed at."""
+
+ACCOUNT = r"""
+import json, sys, time
+T0 = time.perf_counter()
+from drake_jump.cli.main import main as cli_main
+T_IMPORTS = time.perf_counter() - T0
+
+import drake_jump.cli.optimize as cli_optimize
+import drake_jump.fast.evaluator as fast_evaluator
+import drake_jump.ocp.optimizer as optimizer
+import drake_jump.ocp.parallel as parallel
+import drake_jump.ocp.problem as problem
+import drake_jump.sim.model as sim_model
+
+SPENT, STACK = {}, []
+
+def timed(owner, name, phase, static=None, first=None):
+    original = getattr(owner, name)
+    function = original.__func__ if static else original
+    calls = []
+
+    def wrapper(*args, **kwargs):
+        t = time.perf_counter()
+        STACK.append(0.0)
+        try:
+            return function(*args, **kwargs)
+        finally:
+            total = time.perf_counter() - t
+            nested = STACK.pop()
+            key = first if first is not None and not calls else phase
+            calls.append(1)
+            SPENT[key] = SPENT.get(key, 0.0) + total - nested
+            if STACK:
+                STACK[-1] += total
+
+    setattr(owner, name, static(wrapper) if static else wrapper)
+
+timed(cli_optimize, "jump_model", "model")
+timed(sim_model.Model, "equilibrium", "equilibrium")
+timed(problem.OptimalControlProblem, "create", "model", static=classmethod)
+timed(parallel.PopulationEvaluator, "__init__", "codegen + compiled load")
+timed(fast_evaluator.CompiledEvaluator, "compiled", "codegen + compiled load")
+timed(parallel, "evaluate_chunk", "simulation")
+FIRST = "first jump (compile or load)"
+timed(fast_evaluator.CompiledEvaluator, "takeoff", "simulation", first=FIRST)
+timed(cli_optimize, "optimize", "optimiser")
+timed(optimizer, "write_checkpoint", "checkpoint writes")
+timed(optimizer, "tqdm", "progress bar")
+timed(cli_optimize, "result_record", "Diagram re-run of the optimum")
+timed(cli_optimize, "emit_json", "file writes")
+code = cli_main(["optimize", "--no-progress", "--json", sys.argv[1]])
+total = time.perf_counter() - T0
+SPENT["imports"] = T_IMPORTS
+SPENT["rest of the command (parse, print)"] = total - sum(SPENT.values())
+record = json.load(open(sys.argv[1]))
+print(json.dumps({"code": code, "total": total, "spent": SPENT,
+                  "evaluations": record["evaluations"]}), file=sys.stderr)
+"""
+"""A fresh process: the default optimize command with each phase timed (exclusive of the
+phases nested in it); prints its accounting as JSON on stderr."""
+
+PHASES = (
+    "interpreter start",
+    "imports",
+    "model",
+    "equilibrium",
+    "codegen + compiled load",
+    "first jump (compile or load)",
+    "simulation",
+    "optimiser",
+    "checkpoint writes",
+    "progress bar",
+    "Diagram re-run of the optimum",
+    "file writes",
+    "rest of the command (parse, print)",
+)
+
+
+def cold_env(root: Path) -> dict[str, str]:
+    """The environment of a first use on a new machine: empty disk caches in ``root``."""
+    return dict(
+        os.environ,
+        DRAKE_JUMP_CACHE=str(root / "drake_jump"),
+        NUMBA_CACHE_DIR=str(root / "numba"),
+    )
+
+
+def account(env: dict[str, str] | None = None) -> dict:
+    """The accounting of one fresh-process optimize (:data:`ACCOUNT`), with its wall time
+    seen from outside (``interpreter start`` is the difference)."""
+    with tempfile.TemporaryDirectory() as folder:
+        out = Path(folder) / "result.json"
+        t0 = time.perf_counter()
+        done = subprocess.run(
+            [sys.executable, "-c", ACCOUNT, str(out)],
+            env=env,
+            cwd=folder,
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+        wall = time.perf_counter() - t0
+    data = json.loads(done.stderr.strip().splitlines()[-1])
+    data["wall"] = wall
+    data["spent"]["interpreter start"] = wall - data["total"]
+    return data
+
+
+def cli_wall(args: list[str], env: dict[str, str] | None = None) -> float:
+    """Wall time (s) of ``drake-jump ARGS`` in a fresh process."""
+    with tempfile.TemporaryDirectory() as folder:
+        t0 = time.perf_counter()
+        subprocess.run(
+            [sys.executable, "-m", "drake_jump.cli", *[a.replace("{tmp}", folder) for a in args]],
+            env=env,
+            cwd=folder,
+            check=True,
+            capture_output=True,
+        )
+        return time.perf_counter() - t0
+
+
+def start_up(repeat: int) -> None:
+    """Print the start-up accounting (warm and cold) and the targets' rows."""
+    account()  # the caches warm (the first run after a change compiles)
+    warm = [account() for _ in range(repeat)]
+    with tempfile.TemporaryDirectory() as root:
+        cold = [account(cold_env(Path(root) / str(i))) for i in range(repeat)]
+    print(
+        f"\nwall time of one `drake-jump optimize --no-progress --json FILE` in a fresh "
+        f"process, median of {repeat} (s):"
+    )
+    print(f"  {'phase':40s} {'warm caches':>12s} {'empty caches':>13s}")
+    for phase in PHASES:
+        w = statistics.median(r["spent"].get(phase, 0.0) for r in warm)
+        c = statistics.median(r["spent"].get(phase, 0.0) for r in cold)
+        print(f"  {phase:40s} {w:12.2f} {c:13.2f}")
+    w_wall = statistics.median(r["wall"] for r in warm)
+    c_wall = statistics.median(r["wall"] for r in cold)
+    print(f"  {'total (wall)':40s} {w_wall:12.2f} {c_wall:13.2f}")
+    jumps = {r["evaluations"] for r in warm + cold}
+    sim = statistics.median(r["spent"]["simulation"] for r in warm)
+    print(
+        f"  jumps per run: {', '.join(map(str, sorted(jumps)))}; simulation "
+        f"{sim / max(jumps) * 1e3:.2f} ms per jump (warm)"
+    )
+    study = []
+    for _ in range(max(1, repeat // 2)):
+        study.append(cli_wall(["study", "strengthening", "--out", "{tmp}/study"]))
+    s_wall = statistics.median(study)
+    plain = statistics.median(
+        cli_wall(["optimize", "--no-progress", "--json", "{tmp}/o.json"]) for _ in range(repeat)
+    )
+    print(f"  the plain command (no timers): {plain:.2f} s warm")
+    print(f"\n{'target':58s} {'previous':>9s} {'now':>7s} {'target':>7s}")
+    rows = (
+        ("`drake-jump optimize`, fresh process, disk caches warm", "warm", plain),
+        ("the same with empty caches (a new machine)", "cold", c_wall),
+        ("`drake-jump study strengthening --out DIR` (warm)", "study", s_wall),
+    )
+    for label, key, now in rows:
+        print(f"{label:58s} {PREVIOUS_S[key]:8.1f}s {now:6.1f}s {TARGET_S[key]:6.1f}s")
+    print(
+        f"study strengthening wall time: {s_wall:.1f} s "
+        f"(median of {len(study)}; {', '.join(f'{v:.1f}' for v in study)})",
+        flush=True,
+    )
 
 
 def reached(result, best: float, threshold: float) -> tuple[int, float] | None:
@@ -66,12 +254,18 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--parallel", action="store_true")
     parser.add_argument("--diagram", action="store_true")
+    parser.add_argument("--start-up", action="store_true", help="only the start-up accounting")
+    parser.add_argument("--repeat", type=int, default=3, help="start-up runs per row")
     args = parser.parse_args()
     print(
         f"drake_jump {drake_jump.__version__}; {os.cpu_count()} cores; load average "
         f"{', '.join(f'{v:.2f}' for v in os.getloadavg())}",
         flush=True,
     )
+    start_up(args.repeat)
+    print(f"load average {', '.join(f'{v:.2f}' for v in os.getloadavg())}", flush=True)
+    if args.start_up:
+        return
 
     cold_s, cold = cold_cli_run()
     print(
