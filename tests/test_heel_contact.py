@@ -65,9 +65,8 @@ def test_heel_contact_structure(heel_model):
         "heel_contact",
         "heel_work",
         "applied_generalized_force",
-        "log_heel_force",
-        "log_heel_work",
     } <= names
+    assert {"heel_force", "heel_work"} <= set(jumper.recorded)  # logged with the rest
     heel = jumper.heel_contact
     assert _ports(heel, "in") == [("multibody_state", 8)]
     assert _ports(heel, "out") == [

@@ -19,7 +19,9 @@ def test_subsystem_names(model):
         "muscles",
         "controller",
         "ground_reaction",
-    } | {f"log_{p}" for p in LOGGED_MUSCLE_PORTS}
+        "recorded_signals",  # a Multiplexer of every recorded signal
+        "log",  # its one logger
+    }
     assert expected <= names
     # the work integrals are muscle states, not Integrator systems
     assert not names & {"mtc_work", "ce_work"}
@@ -43,6 +45,7 @@ def test_muscle_ports_and_state(model):
         ("ce_power", 6),
         ("mtc_work", 6),
         ("ce_work", 6),
+        ("recorded", 60),
     ]
     context = muscles.CreateDefaultContext()
     assert context.num_continuous_states() == 24  # calcium, CE length, MTC and CE work
@@ -80,7 +83,9 @@ def test_plant_and_diagram_state(model):
 
 
 def test_loggers_cover_the_analysis_quantities(model):
-    assert set(model.jumper.loggers) == {
+    assert set(model.jumper.loggers) == {"recorded"}
+    recorded = model.jumper.recorded
+    assert set(recorded) == {
         "multibody_state",
         "stimulation",
         "ground_reaction_force",
@@ -88,3 +93,7 @@ def test_loggers_cover_the_analysis_quantities(model):
         "ce_work",
         *LOGGED_MUSCLE_PORTS,
     }
+    # the rows of the one logger: each quantity its own, all of them
+    rows = sorted((r.start, r.stop) for r in recorded.values())
+    assert rows[0][0] == 0 and all(a[1] == b[0] for a, b in zip(rows, rows[1:], strict=False))
+    assert rows[-1][1] == model.jumper.loggers["recorded"].get_input_port().size()

@@ -2,17 +2,18 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, Role
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import Adder, Integrator, VectorLogSink
+from pydrake.systems.primitives import Adder, Integrator, Multiplexer, VectorLogSink
 
 from drake_jump.control.base import StimulationKernel
 from drake_jump.control.switch_time import SwitchTimeControl
 from drake_jump.model.params import ModelParameters
 from drake_jump.model.skeleton import Skeleton, add_skeleton
 from drake_jump.sim.systems import (
+    RECORDED_MUSCLE_QUANTITIES,
     GroundReaction,
     HeelContact,
     MuscleTendonSystem,
@@ -29,7 +30,8 @@ LOGGED_MUSCLE_PORTS: tuple[str, ...] = (
     "ce_velocity",
     "mtc_length",
 )
-"""MuscleTendonSystem outputs recorded at every integrator step."""
+"""MuscleTendonSystem outputs recorded at every integrator step (with its work integrals,
+all through its ``recorded`` port)."""
 
 
 @dataclass
@@ -42,9 +44,13 @@ class JumperDiagram:
     controller: StimulationController
     ground_reaction: GroundReaction
     loggers: dict[str, VectorLogSink]
-    """Per-step recordings: ``multibody_state``, ``stimulation``, ``ground_reaction_force``,
-    ``mtc_work``, ``ce_work`` and the muscle outputs of :data:`LOGGED_MUSCLE_PORTS`; with
-    the heel contact also ``heel_force`` and ``heel_work``."""
+    """The per-step logger (``recorded``; none without logging): one VectorLogSink of a
+    Multiplexer of every recorded signal, so a step is logged by one event."""
+    recorded: dict[str, slice] = field(default_factory=dict)
+    """The rows of the ``recorded`` logger's data of each recorded quantity:
+    ``multibody_state``, ``stimulation``, ``ground_reaction_force``, the muscle outputs of
+    :data:`LOGGED_MUSCLE_PORTS`, ``mtc_work`` and ``ce_work``; with the heel contact also
+    ``heel_force`` and ``heel_work``."""
     heel_contact: HeelContact | None = None
     """The heel contact (None when the parameter set has it off)."""
     heel_work: Integrator | None = None
@@ -112,23 +118,30 @@ def build_jumper_diagram(
     )
 
     loggers: dict[str, VectorLogSink] = {}
+    recorded: dict[str, slice] = {}
     if log:
-        sources = {
-            "multibody_state": plant.get_state_output_port(),
-            "stimulation": controller.get_output_port(),
-            "ground_reaction_force": ground.GetOutputPort("ground_reaction_force"),
-            "mtc_work": muscles.GetOutputPort("mtc_work"),
-            "ce_work": muscles.GetOutputPort("ce_work"),
-        }
-        sources.update({name: muscles.GetOutputPort(name) for name in LOGGED_MUSCLE_PORTS})
+        sources = [
+            (("multibody_state",), plant.get_state_output_port()),
+            (("stimulation",), controller.get_output_port()),
+            (("ground_reaction_force",), ground.GetOutputPort("ground_reaction_force")),
+            (RECORDED_MUSCLE_QUANTITIES, muscles.GetOutputPort("recorded")),
+        ]
         if heel is not None:
-            sources["heel_force"] = heel.GetOutputPort("heel_force")
-            sources["heel_work"] = heel_work.get_output_port()
-        for name, port in sources.items():
-            logger = builder.AddSystem(VectorLogSink(port.size()))
-            logger.set_name(f"log_{name}")
-            builder.Connect(port, logger.get_input_port())
-            loggers[name] = logger
+            sources.append((("heel_force",), heel.GetOutputPort("heel_force")))
+            sources.append((("heel_work",), heel_work.get_output_port()))
+        mux = builder.AddSystem(Multiplexer([port.size() for _, port in sources]))
+        mux.set_name("recorded_signals")
+        row = 0
+        for i, (names, port) in enumerate(sources):
+            builder.Connect(port, mux.get_input_port(i))
+            width = port.size() // len(names)
+            for name in names:
+                recorded[name] = slice(row, row + width)
+                row += width
+        logger = builder.AddSystem(VectorLogSink(row))
+        logger.set_name("log")
+        builder.Connect(mux.get_output_port(), logger.get_input_port())
+        loggers["recorded"] = logger
     diagram = builder.Build()
     diagram.set_name("jumper")
     return JumperDiagram(
@@ -138,6 +151,7 @@ def build_jumper_diagram(
         controller,
         ground,
         loggers,
+        recorded,
         heel,
         heel_work,
     )

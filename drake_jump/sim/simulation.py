@@ -209,13 +209,13 @@ def collect(
 ) -> SimulationResult:
     """The logged samples of the last run on ``jumper``/``context`` as a result."""
     extra: dict[str, Any] = {}
-    logs = {k: lg.FindLog(context) for k, lg in jumper.loggers.items()}
-    time = logs["multibody_state"].sample_times().copy()
-    data = {k: log.data().T.copy() for k, log in logs.items()}
+    log = jumper.loggers["recorded"].FindLog(context)
+    time = log.sample_times().copy()
     # keep one sample per time (an event step can record the same instant twice)
     keep = np.concatenate([np.diff(time) > 0, [True]])
     time = time[keep]
-    data = {k: v[keep] for k, v in data.items()}
+    samples = log.data().T[keep]
+    data = {k: samples[:, rows].copy() for k, rows in jumper.recorded.items()}
     plant = jumper.plant
     pc = plant.CreateDefaultContext()
     nq = plant.num_positions()

@@ -126,6 +126,39 @@ def evaluate_muscle_system(qv, x, stim, nq, table, const, c, lopt, ev_out, torqu
         xdot[3 * N + i] = -ev_out[i, physics.OUT_F_CE] * ev_out[i, physics.OUT_V_CE]
 
 
+RECORDED_MUSCLE_QUANTITIES: tuple[str, ...] = (
+    "tendon_force",
+    "ce_force",
+    "pe_force",
+    "active_state",
+    "calcium",
+    "ce_length",
+    "ce_velocity",
+    "mtc_length",
+    "mtc_work",
+    "ce_work",
+)
+"""The per-MTC outputs the MuscleTendonSystem's ``recorded`` port holds, six entries
+each, in this order."""
+
+
+@physics.jit
+def record_muscle_system(ev_out, x, c, lopt, record):
+    """The ``recorded`` port's vector (:data:`RECORDED_MUSCLE_QUANTITIES`) from a kernel
+    evaluation ``ev_out`` and the state ``x`` (24), in place."""
+    for i in range(N):
+        record[i] = ev_out[i, physics.OUT_F_SE]
+        record[N + i] = ev_out[i, physics.OUT_F_CE]
+        record[2 * N + i] = ev_out[i, physics.OUT_F_PE]
+        record[3 * N + i] = ev_out[i, physics.OUT_Q]
+        record[4 * N + i] = x[i] * c
+        record[5 * N + i] = x[N + i] * lopt[i]
+        record[6 * N + i] = ev_out[i, physics.OUT_V_CE]
+        record[7 * N + i] = ev_out[i, physics.OUT_L_OI]
+        record[8 * N + i] = x[2 * N + i]
+        record[9 * N + i] = x[3 * N + i]
+
+
 class MuscleTendonSystem(LeafSystem):
     """Six Hill-type MTCs (SOL, GAS, VAS, RF, GLU, HAM) with Hatze excitation dynamics.
 
@@ -150,6 +183,7 @@ class MuscleTendonSystem(LeafSystem):
         - ce_power
         - mtc_work
         - ce_work
+        - recorded
 
     Continuous state (24): free calcium gamma of the six MTCs in units of its maximum
     c, their CE lengths in units of l_CE,opt, then their cumulative MTC and CE work (J);
@@ -161,7 +195,9 @@ class MuscleTendonSystem(LeafSystem):
     ``-sum F_SE dl_OI/dx`` on ankle, knee and hip.
     All per-MTC outputs have six entries in SI units; ``mtc_power`` = F_SE (-dl_OI/dt)
     and ``ce_power`` = F_CE (-dl_CE/dt), W, whose integrals ``mtc_work`` and
-    ``ce_work`` (J, from the state) are MTC and CE work.
+    ``ce_work`` (J, from the state) are MTC and CE work. ``recorded`` (60) holds the
+    outputs a simulation records at every step (:data:`RECORDED_MUSCLE_QUANTITIES`), so
+    that one port and one logger record them.
     """
 
     def __init__(self, params: ModelParameters, num_positions: int = 4) -> None:
@@ -228,6 +264,12 @@ class MuscleTendonSystem(LeafSystem):
             lambda c, o: o.SetFromVector(self.state(c).ce_work),
             {self.xc_ticket()},
         )
+        self.DeclareVectorOutputPort(
+            "recorded",
+            len(RECORDED_MUSCLE_QUANTITIES) * N,
+            self._calc_record,
+            {self._cache.ticket(), self.xc_ticket()},
+        )
 
     # -- state helpers
     def state(self, context) -> MuscleStateView:
@@ -284,6 +326,15 @@ class MuscleTendonSystem(LeafSystem):
             output.SetFromVector(self._cache.Eval(context).out[:, column])
 
         return calc
+
+    def _calc_record(self, context, output: BasicVector) -> None:
+        record_muscle_system(
+            self._cache.Eval(context).out,
+            context.get_continuous_state_vector().value(),
+            self._c,
+            self._lopt,
+            output.get_mutable_value(),
+        )
 
     def _calc_mtc_power(self, context, output: BasicVector) -> None:
         output.SetFromVector(self._cache.Eval(context).mtc_power)
@@ -545,6 +596,7 @@ class GroundReaction(LeafSystem):
 
 __all__ = [
     "MUSCLE_NAMES",
+    "RECORDED_MUSCLE_QUANTITIES",
     "GroundReaction",
     "HeelContact",
     "HeelEvaluation",
