@@ -33,7 +33,6 @@ JUMP = textwrap.dedent(
     import json, sys
     import drake_jump
     from drake_jump.fast.evaluator import CompiledEvaluator
-from drake_jump.fast.integrator import _muscles_and_dynamics
     model = drake_jump.load_model("revised")
     init = model.equilibrium()
     control = drake_jump.SwitchTimeControl.create([0.111, 0.109, 0.098, 0.101, 0.096, 0.088])
