@@ -124,3 +124,23 @@ def test_cli_writes_the_folder(tmp_path, capsys):
     assert main(["demo", "efficacy", "--wire-lengths", "none", "--out", str(tmp_path)]) == 0
     for name in ("sweep.json", "sweep.md", "efficacy.png", "sticks.png"):
         assert (tmp_path / name).is_file()
+
+
+def test_cli_refuses_a_foreign_folder_before_sweeping(tmp_path, capsys, monkeypatch):
+    foreign = tmp_path / "mine"
+    foreign.mkdir()
+    (foreign / "notes.txt").write_text("keep me")
+    swept = []
+    monkeypatch.setattr("drake_jump.cli.demo.sweep", lambda lengths: swept.append(lengths))
+    assert main(["demo", "efficacy", "--wire-lengths", "none", "--out", str(foreign)]) == 2
+    assert "not a demonstration folder" in capsys.readouterr().err
+    assert swept == [] and (foreign / "notes.txt").read_text() == "keep me"
+
+
+def test_cli_replaces_its_own_folder_whole(tmp_path, capsys):
+    out = tmp_path / "demo"
+    assert main(["demo", "efficacy", "--wire-lengths", "none", "--out", str(out)]) == 0
+    (out / "stale.txt").write_text("from before")
+    assert main(["demo", "efficacy", "--wire-lengths", "none", "--out", str(out)]) == 0
+    assert (out / "sweep.json").is_file() and not (out / "stale.txt").exists()
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temporaries

@@ -7,8 +7,9 @@ import math
 from pathlib import Path
 
 from drake_jump.demo.jump import sweep
-from drake_jump.demo.output import markdown_table, write_demo
+from drake_jump.demo.output import MARKER, markdown_table, write_demo
 from drake_jump.util.errors import InputError
+from drake_jump.util.files import check_folder_destination, write_folder_or_recover
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -62,11 +63,10 @@ def parse_lengths(text: str | None) -> list[float] | None:
 
 def run(args: argparse.Namespace) -> int:
     lengths = parse_lengths(args.wire_lengths)
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out {out}: exists and is not a folder")
+    out = Path(args.out).resolve()  # "." has no name for a recovered copy
+    check_folder_destination(out, MARKER, "demonstration folder")
     result = sweep(lengths)
-    write_demo(result, out)
+    write_folder_or_recover(out, lambda where: write_demo(result, where), "demonstration folder")
     print(markdown_table(result), end="")
     print(f"written to {out}")
     return 0

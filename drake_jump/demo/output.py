@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
 from drake_jump.analysis.figures import save_figure
 from drake_jump.demo.figures import stick_figure, sweep_figure, wire_label
 from drake_jump.demo.jump import Sweep
+from drake_jump.util.files import atomic_write_text, build_folder, json_text
+
+MARKER = "sweep.json"
+"""File that marks a folder as a demonstration sweep (so a new run may replace it)."""
 
 TABLE_COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("wire_length_m", "wire length (m)", "{:.4f}"),
@@ -51,15 +54,18 @@ def figure_jumps(result: Sweep) -> list:
 
 
 def write_demo(result: Sweep, out: Path) -> list[Path]:
-    """Write ``sweep.json``, ``sweep.md``, ``efficacy.png/svg`` and ``sticks.png/svg``."""
+    """Write ``sweep.json``, ``sweep.md``, ``efficacy.png/svg`` and ``sticks.png/svg`` into
+    the folder ``out``, built under a temporary name and swapped in whole (an old sweep
+    folder is replaced only when the new one is complete)."""
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    paths = []
+    with build_folder(out) as tmp:
+        names = _write_files(result, tmp)
+    return [out / name for name in names]
+
+
+def _write_files(result: Sweep, folder: Path) -> list[str]:
     data = result.to_dict()
-    text = json.dumps(data, indent=2, default=lambda v: None)
-    text = text.replace("Infinity", "null")
-    (out / "sweep.json").write_text(text + "\n", encoding="utf-8")
-    paths.append(out / "sweep.json")
+    atomic_write_text(folder / "sweep.json", json_text(data))
     best = result.best()
     md = (
         "# Demonstration model: efficacy ratio against wire length\n\n"
@@ -67,8 +73,8 @@ def write_demo(result: Sweep, out: Path) -> list[Path]:
         f"{result.initial_wire_distance:.4f} m. Best: {wire_label(best)}, apex "
         f"{best.numbers['apex_height_m']:.4f} m.\n\n" + markdown_table(result)
     )
-    (out / "sweep.md").write_text(md, encoding="utf-8")
-    paths.append(out / "sweep.md")
-    paths += save_figure(sweep_figure(result), out / "efficacy")
-    paths += save_figure(stick_figure(figure_jumps(result)), out / "sticks")
-    return paths
+    atomic_write_text(folder / "sweep.md", md)
+    paths = [folder / "sweep.json", folder / "sweep.md"]
+    paths += save_figure(sweep_figure(result), folder / "efficacy")
+    paths += save_figure(stick_figure(figure_jumps(result)), folder / "sticks")
+    return [p.name for p in paths]
