@@ -9,6 +9,11 @@ import math
 import numpy as np
 import pytest
 
+from drake_jump.analysis.free import (
+    node_convergence_figure,
+    stimulation_features,
+    stimulation_figure,
+)
 from drake_jump.cli.main import main
 from drake_jump.control.free import (
     DEFAULT_INITIAL_SWITCH_TIMES,
@@ -23,6 +28,7 @@ from drake_jump.fast.evaluator import CompiledEvaluator
 from drake_jump.ocp.optimizer import CmaesSettings, IpoptSettings, OptimizerSettings, optimize
 from drake_jump.ocp.problem import OptimalControlProblem
 from drake_jump.sim.evaluator import DiagramEvaluator
+from drake_jump.sim.simulation import simulate
 from drake_jump.util.errors import InputError
 
 STIM0 = [0.05, 0.06, 0.07, 0.08, 0.09, 0.1]
@@ -284,3 +290,26 @@ def test_cli_bad_free_input_is_one_line_and_exit_2(argv, message, capsys):
     err = capsys.readouterr().err.strip()
     assert message in err
     assert len(err.splitlines()) == 1
+
+
+# ----------------------------------------------------------------------------- analysis
+
+
+def test_features_and_figures_of_a_free_jump(model, tmp_path):
+    """An RF switched off early and a HAM dip are told from one switch; the figures are
+    written."""
+    nodes = 14  # 20 ms each
+    levels = np.ones((6, nodes))
+    levels[3, 7:] = 0.0  # RF off 140 ms after its switch (0.25 s, before take-off)
+    levels[5, 3:5] = 0.6  # HAM dips for 40 ms
+    free = FreeStimulationControl.create(DEFAULT_INITIAL_SWITCH_TIMES, levels, nodes=nodes)
+    jump = simulate(model, free)
+    one = simulate(model, SwitchTimeControl.create(DEFAULT_INITIAL_SWITCH_TIMES))
+    features = stimulation_features(jump)
+    assert features["SOL"] == features["VAS"] == "one switch"
+    assert "early switch-off" in features["RF"] and "down to 0.00" in features["RF"]
+    assert "1 dip" in features["HAM"] and "down to 0.60" in features["HAM"]
+    assert stimulation_features(one) == {m: "one switch" for m in features}
+    assert stimulation_figure(jump, one, tmp_path / "stim.png").stat().st_size > 10_000
+    path = node_convergence_figure([5, 10, 20], [0.0, 0.1, 0.2], tmp_path / "nodes.png")
+    assert path.stat().st_size > 5_000

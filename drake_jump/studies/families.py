@@ -30,6 +30,7 @@ import numpy as np
 
 from drake_jump.control.base import Control, DecisionVariables
 from drake_jump.control.countermovement import CountermovementControl, CountermovementVariables
+from drake_jump.control.free import FreeStimulationControl, FreeStimulationVariables
 from drake_jump.control.switch_time import SwitchTimeControl, SwitchTimeVariables
 from drake_jump.util.checks import MUSCLES
 from drake_jump.util.errors import InputError
@@ -113,10 +114,13 @@ _CM_NAMES: tuple[str, ...] = tuple(f"{m}.{k}" for k in ("off", "on") for m in MU
 
 
 def _countermovement_start(options: Mapping[str, Any], control: Control) -> dict[str, Any]:
-    """Initial off times and on-delays: those of ``control`` (a countermovement control)."""
-    x = CountermovementVariables.create(**options).decision_vector(control)
+    """Initial switch-off and switch-on times: those of ``control`` (a countermovement
+    control), within the bounds of the variables of ``options``."""
+    probe = CountermovementVariables.create(**options)
+    x = np.clip(probe.decision_vector(control), probe.lower, probe.upper)
+    times = probe.switch_times(x)
     n = len(MUSCLES)
-    return {**options, "initial_off_s": list(x[:n]), "initial_on_delay_s": list(x[n:])}
+    return {**options, "initial_off_s": list(times[:n]), "initial_on_s": list(times[n:])}
 
 
 def _countermovement_times(control: CountermovementControl) -> tuple[tuple[str, ...], np.ndarray]:
@@ -131,6 +135,36 @@ def _countermovement_with(
         drop_rate=control.drop_rate,
         rise_rate=control.rise_rate_per_s,
         minimum_stimulation=control.minimum_stimulation,
+    )
+
+
+# ----------------------------------------------------------------------------- free
+
+
+def _free_start(options: Mapping[str, Any], control: Control) -> dict[str, Any]:
+    """Start at ``control``: a one-switch optimum (every level 1, its ramp rate the rate
+    limit unless ``max_rate`` is given) or a free control (its levels, its nodes unless
+    ``nodes`` or ``node_times`` are given)."""
+    out = dict(options)
+    on = np.asarray(control.switch_on_times, dtype=float)
+    out["initial_switch_times"] = list(on - on.min())
+    out.setdefault("max_rate", control.rise_rate)
+    if isinstance(control, FreeStimulationControl):
+        if "nodes" not in out and "node_times" not in out:
+            out["node_times"] = list(control.node_times)
+        nodes = len(out["node_times"]) if out.get("node_times") is not None else out.get("nodes")
+        if nodes == control.nodes:
+            out["initial_levels"] = [list(row) for row in control.levels]
+    return out
+
+
+def _free_times(control: FreeStimulationControl) -> tuple[tuple[str, ...], np.ndarray]:
+    return MUSCLES, np.asarray(control.switch_times, dtype=float)
+
+
+def _free_with(control: FreeStimulationControl, times: np.ndarray) -> FreeStimulationControl:
+    return FreeStimulationControl.create(
+        times, control.levels, control.node_times, control.max_rate
     )
 
 
@@ -150,6 +184,14 @@ OPTIMISATION: dict[type[Control], FamilyOptimisation] = {
         warm_start=_countermovement_start,
         times=_countermovement_times,
         with_times=_countermovement_with,
+    ),
+    FreeStimulationControl: FamilyOptimisation(
+        variables=FreeStimulationVariables,
+        rate_option="max_rate",
+        starts_from=(SwitchTimeControl, FreeStimulationControl),
+        warm_start=_free_start,
+        times=_free_times,
+        with_times=_free_with,
     ),
 }
 """What a study needs of each family, keyed by the family's Control class."""

@@ -42,6 +42,9 @@ the condition)::
             minimum_cm_height: squat    #   the depth limit: m, a posture, null (none);
                                         #   default: the family's
             initial: other_cmj          #   start from another condition's optimum
+            seeds: 3                    #   optimise with seeds s, s+1, s+2 (s: the
+                                        #   settings' seed); keep the best, report the
+                                        #   spread of their optima (default 1)
       - name: sj
         start:
           lowest_posture_of: cmj        # start at rest in the posture of the lowest CM
@@ -137,6 +140,7 @@ BUILTIN_STUDIES: tuple[str, ...] = (
     "compliance",
     "squat-depth",
     "countermovement",
+    "free-stimulation",
 )
 """Studies shipped with the package (``sdf/study_NAME.yaml``), runnable by name."""
 
@@ -165,7 +169,7 @@ _PUBLISHED_VALUE_KEYS = ("mtc_work_J", "total_J", "efficacy_ratio")
 _CONDITION_KEYS = ("name", "description", "manipulations", "start", "control")
 _START_KEYS = ("lowest_posture_of",)
 _CONTROL_KEYS = ("optimise", "optimize", "reuse", "switch_times")
-_OPTIMISE_KEYS = ("family", "minimum_cm_height", "initial")
+_OPTIMISE_KEYS = ("family", "minimum_cm_height", "initial", "seeds")
 """Keys of an ``optimise`` mapping besides the family's own options."""
 _COMPARISON_KEYS = (
     "name",
@@ -205,6 +209,9 @@ class ConditionControl:
     ``"default"``: the family's default)."""
     initial: str | None = None
     """For OPTIMISE: the condition whose optimal control is the initial guess."""
+    seeds: int = 1
+    """For OPTIMISE: optimisations with consecutive seeds from the settings' seed; the
+    best is the condition's control, the spread of their optima shows convergence."""
 
     @property
     def needs(self) -> tuple[str, ...]:
@@ -227,6 +234,8 @@ class ConditionControl:
             out["minimum_cm_height"] = self.minimum_cm_height
         if self.initial is not None:
             out["initial"] = self.initial
+        if self.seeds != 1:
+            out["seeds"] = self.seeds
         return {"optimise": out} if out else OPTIMISE
 
 
@@ -781,8 +790,16 @@ def _optimise(value: Any, where: str) -> ConditionControl:
     initial = value.get("initial")
     if initial is not None and not isinstance(initial, str):
         raise InputError(f"{where}: initial needs a condition name, got {initial!r}")
+    seeds = value.get("seeds", 1)
+    if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
+        raise InputError(f"{where}: seeds must be a whole number >= 1, got {seeds!r}")
     return ConditionControl(
-        OPTIMISE, family=fam, options=dict(options), minimum_cm_height=limit, initial=initial
+        OPTIMISE,
+        family=fam,
+        options=dict(options),
+        minimum_cm_height=limit,
+        initial=initial,
+        seeds=seeds,
     )
 
 

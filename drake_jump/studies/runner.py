@@ -76,6 +76,7 @@ from drake_jump.studies.comparisons import (
 )
 from drake_jump.studies.families import control_times, optimisation, with_times
 from drake_jump.studies.format import OPTIMISE, REUSE, Condition, Study, load_study
+from drake_jump.studies.free import write_free_stimulation
 from drake_jump.studies.numbers import COMPARABLE, propulsion_numbers
 from drake_jump.util.checks import MUSCLES
 from drake_jump.util.errors import DrakeJumpError, EquilibriumError, InputError
@@ -222,6 +223,8 @@ class ConditionOutcome:
         if self.optimization is not None:
             out["evaluations"] = self.optimization["evaluations"]
             out["wall_time_s"] = self.optimization["wall_time_s"]
+            if "seeds" in self.optimization:
+                out["seeds"] = self.optimization["seeds"]
         if self.sensitivity is not None:
             out["sensitivity_mm_per_5ms"] = self.sensitivity
         return out
@@ -238,6 +241,8 @@ class ConditionOutcome:
             out["evaluations"] = self.optimization["evaluations"]
             out["wall_time_s"] = self.optimization["wall_time_s"]
             out["optimization"] = self.optimization["describe"]
+            if "seeds" in self.optimization:
+                out["seeds"] = self.optimization["seeds"]
         if self.sensitivity is not None:
             out["sensitivity_mm_per_5ms"] = self.sensitivity
         return out
@@ -297,6 +302,25 @@ def optimise_task(task: Mapping[str, Any]) -> dict[str, Any]:
         "wall_time_s": result.wall_time_s,
         "status": result.status,
         "describe": result.describe(),
+    }
+
+
+def seed_runs(runs: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """What the optimisations of one condition with several seeds found: per seed its
+    optimum, status and jumps, and the spread of the optima (mm; max - min)."""
+    apexes = [r["apex_height_m"] for r in runs]
+    return {
+        "runs": [
+            {
+                "seed": r["seed"],
+                "apex_height_m": r["apex_height_m"],
+                "status": r["status"],
+                "evaluations": r["evaluations"],
+                "wall_time_s": r["wall_time_s"],
+            }
+            for r in runs
+        ],
+        "spread_mm": (max(apexes) - min(apexes)) * 1000.0,
     }
 
 
@@ -454,19 +478,23 @@ class _Run:
                 self.fail(condition.name, "invalid", str(err))
                 continue
             model = self.models[condition.name]
-            tasks.append(
-                {
-                    "parameters": model.parameters.to_dict(),
-                    "parameter_source": model.parameters.source,
-                    "manipulations": list(model.manipulations),
-                    "variables": variables,
-                    "posture": outcome.posture,
-                    "minimum_cm_height": condition.control.minimum_cm_height,
-                    "settings": self.settings,
-                    "workers": inner_workers,
-                }
-            )
-            todo.append(condition.name)
+            for k in range(condition.control.seeds):
+                settings = self.settings
+                if k:
+                    settings = replace(settings, seed=settings.seed + k)
+                tasks.append(
+                    {
+                        "parameters": model.parameters.to_dict(),
+                        "parameter_source": model.parameters.source,
+                        "manipulations": list(model.manipulations),
+                        "variables": variables,
+                        "posture": outcome.posture,
+                        "minimum_cm_height": condition.control.minimum_cm_height,
+                        "settings": settings,
+                        "workers": inner_workers,
+                    }
+                )
+                todo.append(condition.name)
         if executor is not None and tasks:
             # compile the fast path here first: numba's on-disk cache then serves the
             # workers, instead of every worker compiling the same code at the same time
@@ -476,13 +504,21 @@ class _Run:
                 results = map(_safe_optimise_task, tasks)
             else:
                 results = executor.map(_safe_optimise_task, tasks)
-            for name, found in zip(todo, results, strict=True):
+            runs: dict[str, list[dict[str, Any]]] = {}
+            for name, task, found in zip(todo, tasks, results, strict=True):
                 if "error" in found:
                     self.fail(name, "invalid", found["error"])
                     self.note(f"{name}: invalid")
                     continue
                 if found["status"] == "interrupted":
                     raise KeyboardInterrupt
+                runs.setdefault(name, []).append({**found, "seed": task["settings"].seed})
+            for name, found_runs in runs.items():
+                if self.outcomes[name].status != "ok":
+                    continue
+                found = max(found_runs, key=lambda f: f["apex_height_m"])
+                if len(found_runs) > 1:
+                    found = {**found, "seeds": seed_runs(found_runs)}
                 self.found[name] = found
                 self.outcomes[name].optimization = found
                 self.note(f"{name}: optimised, apex {found['apex_height_m']:.4f} m")
@@ -649,7 +685,34 @@ def summary_tables(outcome: StudyOutcome) -> tuple[str, str]:
     md = markdown_table(SUMMARY_HEADER, md_rows) + (
         "\n" + "\n".join(errors) + "\n" if errors else ""
     )
-    return md, csv_table(SUMMARY_HEADER, rows)
+    return md + seed_table(outcome), csv_table(SUMMARY_HEADER, rows)
+
+
+def seed_table(outcome: StudyOutcome) -> str:
+    """Markdown: the optimum of each seed of the conditions optimised with several, and
+    their spread (empty when there are none)."""
+    rows = []
+    for name, c in outcome.conditions.items():
+        seeds = (c.optimization or {}).get("seeds")
+        if seeds is None:
+            continue
+        runs = seeds["runs"]
+        rows.append(
+            [
+                name,
+                ", ".join(str(r["seed"]) for r in runs),
+                ", ".join(f"{r['apex_height_m']:.5f}" for r in runs),
+                f"{seeds['spread_mm']:.3f}",
+                ", ".join(f"{r['status']} ({r['evaluations']})" for r in runs),
+            ]
+        )
+    if not rows:
+        return ""
+    header = ("condition", "seeds", "optimum per seed (m)", "spread (mm)", "status (jumps)")
+    return (
+        "\nOptimisations with several seeds (the best is the condition's control; the "
+        "spread of their optima shows how well they converged):\n\n" + markdown_table(header, rows)
+    )
 
 
 def timing_change(before: np.ndarray, after: np.ndarray) -> np.ndarray:
@@ -900,6 +963,7 @@ def write_study_folder(outcome: StudyOutcome, out: Path, options: StudyOptions) 
                 up=(f"study {outcome.study.name}", ".."),
             )
         compared = write_comparisons(outcome, tmp, options)
+        free = write_free_stimulation(outcome.study, outcome.conditions, tmp)
         settings = outcome.optimizer
         study_json = {
             "study": outcome.study.name,
@@ -916,11 +980,16 @@ def write_study_folder(outcome: StudyOutcome, out: Path, options: StudyOptions) 
             ),
         }
         atomic_write_text(tmp / STUDY_MARKER, json_text(study_json))
-        _write_index(outcome, tmp, published is not None, bool(valid), compared)
+        _write_index(outcome, tmp, published is not None, bool(valid), compared, free)
 
 
 def _write_index(
-    outcome: StudyOutcome, folder: Path, published: bool, report: bool, compared: list[str]
+    outcome: StudyOutcome,
+    folder: Path,
+    published: bool,
+    report: bool,
+    compared: list[str],
+    free: str = "",
 ) -> None:
     study = outcome.study
     parts = [
@@ -954,6 +1023,8 @@ def _write_index(
                 + (": the report of each pair's two jumps." if comparison.report else ".")
                 + "\n"
             )
+    if free:
+        parts += ["\n## Free stimulation\n\n", free]
     if published:
         parts += ["\n## Published figures\n", (folder / "published.md").read_text()]
     parts += [
