@@ -230,36 +230,73 @@ def test_diagram_evaluator_matches_the_logged_simulation(cmj_model, cmj):
 # ----------------------------------------------------------------------------- optimisation
 
 
-def test_variables_keep_every_switch_on_after_its_switch_off():
+def test_variables_round_trip_and_keep_every_switch_on_after_its_switch_off():
+    """The decision vector: free switch-off times (SOL, GAS) and six switch-on times on a
+    clock on which GLU switches off at 0.1 s; every vector in the bounds is a valid
+    control (a switch-on before its switch-off means no drop), and a control maps back
+    to its vector."""
     v = CountermovementVariables.create()
-    assert len(v.names) == 12 and v.names[0] == "SOL.off" and v.names[-1] == "HAM.on_delay"
+    assert v.names == (
+        "SOL.off", "GAS.off", "SOL.on", "GAS.on", "VAS.on", "RF.on", "GLU.on", "HAM.on"
+    )  # fmt: skip
+    assert v.free_off == ("SOL", "GAS") and v.reference_muscle == "GLU"
     rng = np.random.default_rng(0)
-    for _ in range(20):
+    for _ in range(50):
         x = rng.uniform(v.lower, v.upper)
         times = v.simulated_switch_times(x)
         assert np.all(times[N:] >= times[:N]) and times[:N].min() == 0.0
-        np.testing.assert_allclose(v.decision_vector(v.switch_times(x)), x, atol=1e-15)
         control = v.control(x)
         assert np.array_equal(control.vector(), times)
-    with pytest.raises(InputError, match="unknown variable 'SOL.on'"):
-        CountermovementVariables.create(bounds={"SOL.on": (0.0, 0.1)})
-    with pytest.raises(InputError, match="bounds of GAS.on_delay are inverted"):
-        CountermovementVariables.create(bounds={"GAS.on_delay": (0.3, 0.1)})
-    with pytest.raises(InputError, match=r"initial value of VAS.off \(0.5 s\) lies outside"):
-        CountermovementVariables.create(initial_off_s=[0, 0, 0.5, 0, 0, 0])
+        CountermovementControl.create(control.off_times, control.on_times)  # valid
+        # VAS, RF and HAM switch off with GLU (or at their switch-on, if that is earlier)
+        raw = v.switch_times(x)
+        for m in ("VAS", "RF", "HAM"):
+            i = family.MUSCLES.index(m)
+            assert raw[i] == min(v.reference_off_s, raw[N + i])
+        if np.all(raw[N:] >= v.reference_off_s) and np.all(x[:2] <= x[[2, 3]]):
+            np.testing.assert_allclose(v.decision_vector(control), x, atol=1e-12)
+    # any clock: the initial times are shifted so that GLU switches off at 0.1 s
+    shifted = CountermovementVariables.create(
+        initial_off_s=[0.32, 0.3, 0.3, 0.3, 0.3, 0.3], initial_on_s=[0.7] * 6
+    )
+    np.testing.assert_allclose(shifted.initial, [0.12, 0.1] + [0.5] * 6, atol=1e-12)
+    with pytest.raises(InputError, match="unknown variable 'VAS.off'"):
+        CountermovementVariables.create(bounds={"VAS.off": (0.0, 0.1)})
+    with pytest.raises(InputError, match="bounds of GAS.on are inverted"):
+        CountermovementVariables.create(bounds={"GAS.on": (0.3, 0.1)})
+    with pytest.raises(InputError, match=r"initial value of SOL.off \(0.6 s\) lies outside"):
+        CountermovementVariables.create(initial_off_s=[0.5, 0, 0, 0, 0, 0])
+    with pytest.raises(InputError, match="free switch-off times: unknown muscle 'TA'"):
+        CountermovementVariables.create(free_off=["TA"])
+    everyone = CountermovementVariables.create(free_off=family.MUSCLES, reference_muscle="SOL")
+    assert len(everyone.names) == 11 and "SOL.off" not in everyone.names
 
 
-def test_population_evaluator_takes_twelve_times(cmj_model):
+def test_tied_switch_offs_change_nothing_in_standing(cmj_model):
+    """The MTCs whose switch-off is tied to GLU's are those without stimulation in
+    standing (a switch-off to the minimum level changes nothing for them), and those
+    with a free one are stimulated."""
+    stim0 = dict(zip(family.MUSCLES, cmj_model.equilibrium("standing").stim0, strict=True))
+    v = CountermovementVariables.create()
+    for m in family.MUSCLES:
+        if m in v.free_off or m == v.reference_muscle:
+            assert stim0[m] > 0.01, m
+        else:
+            assert stim0[m] < 1e-6, m
+
+
+def test_population_evaluator_takes_eight_variables(cmj_model):
     variables = CountermovementVariables.create(drop_rate=5.0)
     problem = OptimalControlProblem.create(cmj_model, variables)
     spec = problem.spec()
-    assert spec.variables.family is CountermovementControl and spec.size == 12
+    assert spec.variables.family is CountermovementControl and spec.size == 8
     control = CountermovementControl.create(*PLAIN_CMJ, drop_rate=5.0)
     x = variables.decision_vector(control)
-    assert variables.control(x) == control
+    np.testing.assert_allclose(variables.control(x).vector(), control.vector(), atol=1e-15)
+    control = variables.control(x)
     with PopulationEvaluator(spec) as evaluate:
         (outcome,) = evaluate(x[np.newaxis])
-        with pytest.raises(InputError, match=r"expected \(n, 12\)"):
+        with pytest.raises(InputError, match=r"expected \(n, 8\)"):
             evaluate(np.zeros((1, 6)))
     direct = CompiledEvaluator(cmj_model)(control, problem.initial_state)
     assert outcome == direct

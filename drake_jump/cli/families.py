@@ -22,11 +22,11 @@ from drake_jump.analysis.report import record_control
 from drake_jump.cli.common import parse_interval, parse_rate, parse_times
 from drake_jump.control.base import Control, DecisionVariables
 from drake_jump.control.countermovement import (
-    DEFAULT_INITIAL_OFF_S,
-    DEFAULT_INITIAL_ON_DELAY_S,
+    DEFAULT_INITIAL_ON_S,
     DEFAULT_MINIMUM_STIMULATION,
     DEFAULT_OFF_BOUNDS_S,
-    DEFAULT_ON_DELAY_BOUNDS_S,
+    DEFAULT_ON_BOUNDS_S,
+    DEFAULT_REFERENCE_OFF_S,
     CountermovementControl,
     CountermovementVariables,
 )
@@ -245,8 +245,8 @@ def _countermovement_lines(control: Mapping[str, Any]) -> list[str]:
 
 
 _PLAIN_ON_TIMES = [
-    DEFAULT_INITIAL_OFF_S + d for d in DEFAULT_INITIAL_ON_DELAY_S
-]  # s: the optimiser's starting countermovement
+    round(t - DEFAULT_REFERENCE_OFF_S, 6) for t in DEFAULT_INITIAL_ON_S
+]  # s: the optimiser's starting countermovement, its switch-offs at t = 0
 
 COUNTERMOVEMENT = FamilyCommandLine(
     family=CountermovementControl,
@@ -254,8 +254,8 @@ COUNTERMOVEMENT = FamilyCommandLine(
     options=(
         Option(
             ("--off-times",),
-            [DEFAULT_INITIAL_OFF_S] * len(MUSCLE_NAMES),
-            f"switch-off time of each MTC, s (default {DEFAULT_INITIAL_OFF_S:g})",
+            [0.0] * len(MUSCLE_NAMES),
+            "switch-off time of each MTC, s (default 0)",
             type=parse_times,
             metavar=TIMES_METAVAR,
             commands=(SIMULATE,),
@@ -295,16 +295,19 @@ COUNTERMOVEMENT = FamilyCommandLine(
         Option(
             ("--off-bounds",),
             DEFAULT_OFF_BOUNDS_S,
-            "bounds of every switch-off time, s (default {:g}:{:g})".format(*DEFAULT_OFF_BOUNDS_S),
+            "bounds of every free switch-off time (SOL, GAS), s, on a clock on which GLU "
+            "switches off at {:g} s (default {:g}:{:g})".format(
+                DEFAULT_REFERENCE_OFF_S, *DEFAULT_OFF_BOUNDS_S
+            ),
             type=parse_interval,
             metavar="LO:HI",
             commands=(OPTIMIZE,),
         ),
         Option(
-            ("--on-delay-bounds",),
-            DEFAULT_ON_DELAY_BOUNDS_S,
-            "bounds of every on-delay (switch-on minus switch-off), s (default {:g}:{:g})".format(
-                *DEFAULT_ON_DELAY_BOUNDS_S
+            ("--on-bounds",),
+            DEFAULT_ON_BOUNDS_S,
+            "bounds of every switch-on time, s, on the same clock (default {:g}:{:g})".format(
+                *DEFAULT_ON_BOUNDS_S
             ),
             type=parse_interval,
             metavar="LO:HI",
@@ -320,7 +323,7 @@ COUNTERMOVEMENT = FamilyCommandLine(
     ),
     make_variables=lambda v, **shared: CountermovementVariables.create(
         off_bounds_s=v["off_bounds"],
-        on_delay_bounds_s=v["on_delay_bounds"],
+        on_bounds_s=v["on_bounds"],
         drop_rate=v["drop_rate"],
         rise_rate=v["rise_rate"],
         minimum_stimulation=v["minimum_stimulation"],
@@ -328,7 +331,7 @@ COUNTERMOVEMENT = FamilyCommandLine(
     ),
     ramp_rate_option="rise_rate",
     bounds_name="NAME",
-    bounds_example="GAS.on_delay=0.1:0.4",
+    bounds_example="GAS.on=0.3:0.7",
     describe=_countermovement_lines,
 )
 

@@ -7,9 +7,10 @@ switched *off* (its STIM drops to a minimum level), the body sinks, and later sw
 *on* (its STIM rises to maximal); both changes are instant or ramps at a rate dSTIM/dt
 (Bobbert & Casius 2005, MSSE 37:440-446).
 
-The decision variables (:class:`CountermovementVariables`) are each MTC's switch-off
-time and its *on-delay* (switch-on minus switch-off, >= 0), so that "a switch-on never
-precedes its switch-off" is a bound every optimiser back end keeps.
+The decision variables (:class:`CountermovementVariables`) are the switch-off times of
+the MTCs stimulated in standing (GLU's fixed, SOL's and GAS's free; the others switch
+off with GLU) and the six switch-on times; a switch-on before its switch-off means no
+drop, so every vector within the bounds is a valid control.
 
 >>> control = CountermovementControl.create(off_times=[0.0] * 6, on_times=[0.25] * 6)
 >>> result = drake_jump.simulate(load_model("revised").with_heel_contact(), control)
@@ -264,20 +265,43 @@ class CountermovementControl(Control):
 
 # ----------------------------------------------------------------------------- variables
 
-OFF, ON_DELAY = "off", "on_delay"
-"""The two kinds of variable per MTC: ``SOL.off`` (switch-off time, s) and
-``SOL.on_delay`` (switch-on minus switch-off, s)."""
-DEFAULT_INITIAL_OFF_S = 0.0
-"""s: every MTC switched off at the start (Bobbert & Casius 2005: the model relaxes)."""
-DEFAULT_INITIAL_ON_DELAY_S = (0.26, 0.26, 0.25, 0.26, 0.23, 0.23)
-"""s, SOL..HAM: initial on-delays; a plain countermovement jump (hip extensors first) that
-sinks about 0.15 m and takes off; our choice, from trial runs."""
-DEFAULT_OFF_BOUNDS_S = (0.0, 0.3)
-"""s: bounds of every switch-off time (only their differences matter)."""
-DEFAULT_ON_DELAY_BOUNDS_S = (0.0, 0.6)
-"""s: bounds of every on-delay: from no drop at all to a long relaxation."""
-DEFAULT_SCALE_S = 0.03
-"""s: default scale of every variable (CMA-ES's initial standard deviation with sigma0 1)."""
+OFF, ON = "off", "on"
+"""The two kinds of variable: ``SOL.off`` (a switch-off time) and ``SOL.on`` (a switch-on
+time), both s on the variables' clock, on which the reference MTC switches off at
+:data:`DEFAULT_REFERENCE_OFF_S`."""
+DEFAULT_REFERENCE_MUSCLE = "GLU"
+"""The MTC whose switch-off time is fixed: the first to switch off in every optimum we
+found (the hip extensors let go first, SOL 5-75 ms later)."""
+DEFAULT_REFERENCE_OFF_S = 0.1
+"""s: the fixed switch-off time of the reference MTC, so that another MTC may switch off
+up to 0.1 s before it with every variable >= 0. Only differences matter: each candidate is
+simulated with its first switch-off at t = 0."""
+DEFAULT_FREE_OFF = ("SOL", "GAS")
+"""MTCs besides the reference whose switch-off time is a variable: those stimulated in
+standing. The others switch off with the reference: in the standing equilibrium of the
+revised set VAS and RF have STIM0 = 0 and HAM 1e-8, so their switch-off changes nothing
+and its time would be a variable the apex does not depend on (CMA-ES wanders along such
+directions)."""
+DEFAULT_INITIAL_OFF_S = DEFAULT_REFERENCE_OFF_S
+"""s: every MTC switched off at once (Bobbert & Casius 2005: the model relaxes)."""
+DEFAULT_INITIAL_ON_S = tuple(
+    DEFAULT_REFERENCE_OFF_S + d for d in (0.26, 0.26, 0.25, 0.26, 0.23, 0.23)
+)
+"""s, SOL..HAM: initial switch-on times, 0.23-0.26 s after the switch-off; a plain
+countermovement jump (hip extensors first) that sinks about 0.15 m and takes off; our
+choice, from trial runs."""
+DEFAULT_OFF_BOUNDS_S = (0.0, 0.5)
+"""s: bounds of every free switch-off time (the reference's is at 0.1 s)."""
+DEFAULT_ON_BOUNDS_S = (0.0, 1.2)
+"""s: bounds of every switch-on time (a switch-on before its MTC's switch-off means no
+drop: the MTC stays at STIM0 until its switch-on)."""
+DEFAULT_OFF_SCALE_S = 0.005
+"""s: default scale of a switch-off time (CMA-ES's initial standard deviation with
+sigma0 1). The depth of the countermovement moves 3.7 mm per ms of SOL's switch-off
+relative to GLU's (at the dSTIM/dt inf optimum), so the off times need a finer scale
+than the on times."""
+DEFAULT_ON_SCALE_S = 0.01
+"""s: default scale of a switch-on time."""
 DEFAULT_DEPTH_LIMIT = "squat"
 """The CM may not go below its height in the set's squat posture (0.736 m in the revised
 set; "grid point 22", the deepest start of the published squat jumps). Our choice:
@@ -294,13 +318,30 @@ def _bounds(value: Any, what: str) -> tuple[float, float]:
 
 @dataclass(frozen=True)
 class CountermovementVariables(DecisionVariables):
-    """The twelve decision variables: a switch-off time and an on-delay per MTC.
+    """The decision variables of a countermovement jump: free switch-off times and the
+    six switch-on times, on a clock on which the reference MTC switches off at
+    :attr:`reference_off_s`.
 
-    A decision vector ``x`` is the six off times then the six on-delays (s), in the
-    order of :attr:`names`. The rates and minimum levels of every candidate are fixed.
+    A decision vector ``x`` is the free switch-off times (``SOL.off``, ``GAS.off`` by
+    default, SOL..HAM order) then the six switch-on times (``SOL.on`` .. ``HAM.on``), s,
+    in the order of :attr:`names`. Every other MTC switches off with the reference. An
+    MTC whose switch-on comes before its switch-off is simply never switched off
+    (its off time becomes its on time), so every vector within the bounds is a valid
+    control and the control is continuous in ``x``. The rates and minimum levels of every
+    candidate are fixed.
+
+    Why not on-delays or twelve times: with a switch-off time per MTC, those that are
+    not stimulated in standing (VAS, RF, HAM) have a switch-off that does nothing, and
+    with on-delays (switch-on minus switch-off) their on time hides in a sum of two
+    variables; the twelve times also have a common shift that changes nothing. Both
+    are directions CMA-ES wanders along; here the reference's fixed time removes the
+    shift and the tied switch-offs remove the rest.
     """
 
     time_variables: tuple[Variable, ...]
+    reference_muscle: str = DEFAULT_REFERENCE_MUSCLE
+    reference_off_s: float = DEFAULT_REFERENCE_OFF_S
+    """s, >= 0: the fixed switch-off time of the reference MTC."""
     first_switch_at_zero: bool = True
     """Simulate each candidate with its first switch-off at t = 0 (all twelve times
     shifted alike; the standing start is static, so only the shift's cost in simulated
@@ -316,77 +357,130 @@ class CountermovementVariables(DecisionVariables):
     default_minimum_cm_height: ClassVar[str | None] = DEFAULT_DEPTH_LIMIT
 
     def __post_init__(self) -> None:
-        expected = tuple(f"{m}.{k}" for k in (OFF, ON_DELAY) for m in MUSCLES)
-        if tuple(v.name for v in self.time_variables) != expected:
-            raise InputError(f"countermovement variables: expected {expected} in this order")
+        if self.reference_muscle not in MUSCLES:
+            raise InputError(
+                f"reference muscle {self.reference_muscle!r}: use one of {', '.join(MUSCLES)}"
+            )
+        where = f"switch-off time of the reference {self.reference_muscle}"
+        if number(self.reference_off_s, where) < 0:
+            raise InputError(f"{where}: must be >= 0 s, got {self.reference_off_s}")
+        names = [v.name for v in self.time_variables]
+        off = [n for n in names if n.endswith("." + OFF)]
+        expected_off = [f"{m}.{OFF}" for m in MUSCLES if f"{m}.{OFF}" in off]
+        expected = expected_off + [f"{m}.{ON}" for m in MUSCLES]
+        if names != expected or f"{self.reference_muscle}.{OFF}" in off:
+            raise InputError(
+                "countermovement variables: expected free switch-off times (SOL..HAM order, "
+                f"not the reference {self.reference_muscle}) then {', '.join(expected[-N:])}"
+            )
 
     @classmethod
     def create(
         cls,
         initial_off_s: float | Sequence[float] | Mapping[str, float] = DEFAULT_INITIAL_OFF_S,
-        initial_on_delay_s: float | Sequence[float] | Mapping[str, float] = (
-            DEFAULT_INITIAL_ON_DELAY_S
-        ),
+        initial_on_s: float | Sequence[float] | Mapping[str, float] = DEFAULT_INITIAL_ON_S,
+        reference_muscle: str = DEFAULT_REFERENCE_MUSCLE,
+        free_off: Sequence[str] = DEFAULT_FREE_OFF,
         off_bounds_s: tuple[float, float] = DEFAULT_OFF_BOUNDS_S,
-        on_delay_bounds_s: tuple[float, float] = DEFAULT_ON_DELAY_BOUNDS_S,
+        on_bounds_s: tuple[float, float] = DEFAULT_ON_BOUNDS_S,
         bounds: Mapping[str, tuple[float, float]] | None = None,
-        scale_s: float | Mapping[str, float] = DEFAULT_SCALE_S,
+        scale_s: Mapping[str, float] | None = None,
+        off_scale_s: float = DEFAULT_OFF_SCALE_S,
+        on_scale_s: float = DEFAULT_ON_SCALE_S,
         first_switch_at_zero: bool = True,
         drop_rate: float = math.inf,
         rise_rate: float | None = None,
         minimum_stimulation: float | Sequence[float] = DEFAULT_MINIMUM_STIMULATION,
     ) -> CountermovementVariables:
-        """Variables from initial off times and on-delays (a number, six numbers SOL..HAM
-        or a mapping by MTC; s). ``off_bounds_s``/``on_delay_bounds_s`` bound every off
-        time / on-delay; ``bounds`` overrides single variables by name
-        (``{"GAS.on_delay": (0.1, 0.4)}``); ``scale_s`` is one number or a mapping by
-        variable name. ``rise_rate`` defaults to ``drop_rate``."""
-        off = list(by_muscle(initial_off_s, "initial switch-off time", scalar=True))
-        delay = list(by_muscle(initial_on_delay_s, "initial on-delay", scalar=True))
+        """Variables from initial switch-off and switch-on times (a number, six numbers
+        SOL..HAM or a mapping by MTC; s, on any clock: they are shifted so that the
+        reference MTC's switch-off is at :data:`DEFAULT_REFERENCE_OFF_S`). ``free_off``
+        names the MTCs besides ``reference_muscle`` whose switch-off time is a variable
+        (the others switch off with the reference). ``off_bounds_s``/``on_bounds_s``
+        bound every free switch-off / switch-on time; ``bounds`` overrides single
+        variables by name (``{"GAS.on": (0.3, 0.7)}``); ``off_scale_s``/``on_scale_s``
+        are the scales of each kind, ``scale_s`` overrides them by name. ``rise_rate``
+        defaults to ``drop_rate``."""
+        if reference_muscle not in MUSCLES:
+            raise InputError(
+                f"reference muscle {reference_muscle!r}: use one of {', '.join(MUSCLES)}"
+            )
+        if isinstance(free_off, (str, bytes)):
+            free_off = [free_off]
+        for name in free_off:
+            if name not in MUSCLES:
+                raise InputError(f"free switch-off times: unknown muscle {name!r}")
+        off = by_muscle(initial_off_s, "initial switch-off time", scalar=True)
+        on = by_muscle(initial_on_s, "initial switch-on time", scalar=True)
+        shift = DEFAULT_REFERENCE_OFF_S - off[MUSCLES.index(reference_muscle)]
+        off, on = off + shift, on + shift
         default = {
             OFF: _bounds(off_bounds_s, "off bounds"),
-            ON_DELAY: _bounds(on_delay_bounds_s, "on-delay bounds"),
+            ON: _bounds(on_bounds_s, "on bounds"),
         }
-        names = [f"{m}.{k}" for k in (OFF, ON_DELAY) for m in MUSCLES]
+        free = [m for m in MUSCLES if m in free_off and m != reference_muscle]
+        names = [f"{m}.{OFF}" for m in free] + [f"{m}.{ON}" for m in MUSCLES]
+        initial = [off[MUSCLES.index(m)] for m in free] + list(on)
         bounds = dict(bounds or {})
         for name in bounds:
             if name not in names:
                 raise InputError(
-                    f"bounds: unknown variable {name!r} (use e.g. 'SOL.off', 'HAM.on_delay')"
+                    f"bounds: unknown variable {name!r} (variables: {', '.join(names)})"
                 )
-        scales = dict(scale_s) if isinstance(scale_s, Mapping) else {}
+        scales = dict(scale_s or {})
         for name in scales:
             if name not in names:
                 raise InputError(f"scales: unknown variable {name!r}")
+        kind_scale = {
+            OFF: number(off_scale_s, "off scale"),
+            ON: number(on_scale_s, "on scale"),
+        }
         out = []
-        for name, x0 in zip(names, off + delay, strict=True):
+        for name, x0 in zip(names, initial, strict=True):
             kind = name.split(".")[1]
             lo, hi = _bounds(bounds[name], f"bounds of {name}") if name in bounds else default[kind]
-            scale = scales.get(name, DEFAULT_SCALE_S) if isinstance(scale_s, Mapping) else scale_s
-            out.append(Variable(name, float(x0), scale, lo, hi))
+            out.append(Variable(name, float(x0), scales.get(name, kind_scale[kind]), lo, hi))
         drop = rate(drop_rate)
         rise = drop if rise_rate is None else rate(rise_rate)
         low = by_muscle(minimum_stimulation, "minimum stimulation", scalar=True, low=0, high=1)
-        return cls(tuple(out), bool(first_switch_at_zero), drop, rise, tuple(map(float, low)))
+        return cls(
+            tuple(out),
+            reference_muscle,
+            DEFAULT_REFERENCE_OFF_S,
+            bool(first_switch_at_zero),
+            drop,
+            rise,
+            tuple(map(float, low)),
+        )
 
     @classmethod
     def around(cls, control: CountermovementControl, **options: Any) -> CountermovementVariables:
         """Variables whose initial values, rates and minimum levels are those of ``control``."""
-        off = np.asarray(control.off_times)
         options.setdefault("drop_rate", control.drop_rate)
         options.setdefault("rise_rate", control.rise_rate_per_s)
         options.setdefault("minimum_stimulation", control.minimum_stimulation)
-        return cls.create(off, np.asarray(control.on_times) - off, **options)
+        return cls.create(np.asarray(control.off_times), np.asarray(control.on_times), **options)
 
     @property
     def variables(self) -> tuple[Variable, ...]:
         return self.time_variables
 
+    @property
+    def free_off(self) -> tuple[str, ...]:
+        """The MTCs whose switch-off time is a variable."""
+        return tuple(v.name.split(".")[0] for v in self.time_variables if v.name.endswith(OFF))
+
     def switch_times(self, x: Sequence[float]) -> np.ndarray:
-        """The twelve times (off SOL..HAM, then on SOL..HAM; s) of a decision vector."""
+        """The twelve times (off SOL..HAM, then on SOL..HAM; s, on the variables' clock)
+        of a decision vector: the tied MTCs switch off with the reference, and an MTC
+        switched on before its switch-off is switched off at its switch-on."""
         x = self.check_vector(x)
-        off = x[:N]
-        return np.concatenate([off, off + np.maximum(x[N:], 0.0)])
+        free = self.free_off
+        off = np.full(N, float(self.reference_off_s))
+        for k, m in enumerate(free):
+            off[MUSCLES.index(m)] = x[k]
+        on = x[len(free) :]
+        return np.concatenate([np.minimum(off, on), on])
 
     def simulated_switch_times(self, x: Sequence[float]) -> np.ndarray:
         """The twelve times a candidate is simulated with: :meth:`switch_times`, shifted
@@ -405,16 +499,23 @@ class CountermovementVariables(DecisionVariables):
         )
 
     def decision_vector(self, control: Control | Sequence[float]) -> np.ndarray:
-        """The decision vector (off times, on-delays; s) of a control or twelve times."""
+        """The decision vector of a control or of twelve times (off then on, s): the times
+        shifted so that the reference's switch-off is at :attr:`reference_off_s`, the free
+        switch-off times, then the switch-on times. (A tied MTC's own switch-off time is
+        not kept: the control of the vector switches it off with the reference.)"""
         if isinstance(control, CountermovementControl):
             t = control.vector()
         else:
             t = np.asarray(control, dtype=float)
-        return np.concatenate([t[:N], t[N:] - t[:N]])
+        t = t + (self.reference_off_s - t[MUSCLES.index(self.reference_muscle)])
+        off = [t[MUSCLES.index(m)] for m in self.free_off]
+        return np.concatenate([off, t[N:]])
 
     def to_dict(self) -> dict[str, Any]:
         return {
             "family": CountermovementControl.family,
+            "reference_muscle": self.reference_muscle,
+            "reference_off_s": self.reference_off_s,
             "first_switch_at_zero": self.first_switch_at_zero,
             "drop_rate_per_s": rate_to_json(self.drop_rate),
             "rise_rate_per_s": rate_to_json(self.rise_rate),

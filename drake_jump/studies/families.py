@@ -114,10 +114,13 @@ _CM_NAMES: tuple[str, ...] = tuple(f"{m}.{k}" for k in ("off", "on") for m in MU
 
 
 def _countermovement_start(options: Mapping[str, Any], control: Control) -> dict[str, Any]:
-    """Initial off times and on-delays: those of ``control`` (a countermovement control)."""
-    x = CountermovementVariables.create(**options).decision_vector(control)
+    """Initial switch-off and switch-on times: those of ``control`` (a countermovement
+    control), within the bounds of the variables of ``options``."""
+    probe = CountermovementVariables.create(**options)
+    x = np.clip(probe.decision_vector(control), probe.lower, probe.upper)
+    times = probe.switch_times(x)
     n = len(MUSCLES)
-    return {**options, "initial_off_s": list(x[:n]), "initial_on_delay_s": list(x[n:])}
+    return {**options, "initial_off_s": list(times[:n]), "initial_on_s": list(times[n:])}
 
 
 def _countermovement_times(control: CountermovementControl) -> tuple[tuple[str, ...], np.ndarray]:
