@@ -13,8 +13,8 @@ $(VENV)/.installed: pyproject.toml
 	  echo "Using $$py ($$($$py --version))"; \
 	  [ -x $(PY) ] || $$py -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip 2>&1 | grep -v '^WARNING: Location' || true
-	$(PY) -m pip install --quiet -e ".[test]" 2>&1 | grep -v '^WARNING: Location' || true
-	$(PY) -c "import drake_jump, pydrake, numba, cma" 
+	$(PY) -m pip install --quiet -e ".[test,opensim]" 2>&1 | grep -v '^WARNING: Location' || true
+	$(PY) -c "import drake_jump, drake_jump.export, pydrake, numba, cma"
 	touch $@
 
 venv: $(VENV)/.installed
