@@ -374,6 +374,11 @@ class StimulationController(LeafSystem):
             "stimulation", N, self._calc, {self.time_ticket(), self.all_parameters_ticket()}
         )
 
+    def DoCalcTimeDerivatives(self, context, derivatives) -> None:
+        """No continuous state. Defined so that the Diagram's derivative evaluation,
+        which calls this on every subsystem, finds a Python method: without one
+        pydrake's lookup of it raises and catches a C++ exception at every evaluation."""
+
     def set_control(self, context, control, initial_stimulation) -> None:
         """Write a control (started from the levels ``initial_stimulation``) into
         ``context``, with the phase of its first segment (t = 0)."""
@@ -460,6 +465,11 @@ class HeelContact(LeafSystem):
         self.DeclareVectorOutputPort("heel_force", 2, self._calc_force, ticket)
         self.DeclareVectorOutputPort("heel_power", 1, self._calc_power, ticket)
         self.DeclareVectorOutputPort("heel_height", 1, self._calc_height, ticket)
+
+    def DoCalcTimeDerivatives(self, context, derivatives) -> None:
+        """No continuous state. Defined so that the Diagram's derivative evaluation,
+        which calls this on every subsystem, finds a Python method: without one
+        pydrake's lookup of it raises and catches a C++ exception at every evaluation."""
 
     def evaluate(self, context) -> HeelEvaluation:
         """The cached heel evaluation for ``context``."""
@@ -552,6 +562,11 @@ class GroundReaction(LeafSystem):
             self.vertical_force,
             PublishEvent(self._on_takeoff),
         )
+
+    def DoCalcTimeDerivatives(self, context, derivatives) -> None:
+        """No continuous state. Defined so that the Diagram's derivative evaluation,
+        which calls this on every subsystem, finds a Python method: without one
+        pydrake's lookup of it raises and catches a C++ exception at every evaluation."""
 
     def DoGetWitnessFunctions(self, context):
         return [self._witness]
