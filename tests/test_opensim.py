@@ -1,0 +1,263 @@
+"""The OpenSim export, checked in the real OpenSim 4.6 (``pip install drake_jump[opensim]``).
+
+Every comparison is of OpenSim's own computed values (muscle lengths and moment arms, mass
+centre, inverse dynamics) against drake_jump's plant and physics.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import drake_jump
+from drake_jump.cli.main import main
+from drake_jump.control.switch_time import SwitchTimeControl
+from drake_jump.export.opensim import (
+    COORDINATE_RANGES,
+    COORDINATES,
+    INSTALL_HINT,
+    import_opensim,
+    path_polynomial,
+    polynomial_terms,
+    simulate_in_opensim,
+    to_opensim,
+    write_opensim_jump,
+)
+from drake_jump.model import physics
+from drake_jump.model.params import MUSCLE_NAMES
+from drake_jump.model.skeleton import GRAVITY, posture_to_positions
+from drake_jump.util.errors import InputError
+
+osim = pytest.importorskip("opensim", reason="OpenSim is not installed (pip install .[opensim])")
+
+DATA = Path(__file__).parent / "data"
+TOL = 1e-9
+
+
+@pytest.fixture(scope="module")
+def model():
+    return drake_jump.load_model("revised")
+
+
+@pytest.fixture(scope="module")
+def exported(model, tmp_path_factory):
+    path = tmp_path_factory.mktemp("opensim") / "jumper.osim"
+    assert to_opensim(model, path) == path
+    return path
+
+
+@pytest.fixture(scope="module")
+def loaded(exported):
+    om = osim.Model(str(exported))
+    state = om.initSystem()
+    return om, state
+
+
+def set_q(om, state, q):
+    coords = om.getCoordinateSet()
+    for i, name in enumerate(COORDINATES):
+        coords.get(name).setValue(state, float(q[i]), False)
+        coords.get(name).setSpeedValue(state, 0.0)
+    om.realizeVelocity(state)
+
+
+def test_mass_and_mass_centre_at_three_postures(model, loaded):
+    om, state = loaded
+    assert abs(om.getTotalMass(state) - model.total_mass) < TOL
+    plant = model.plant
+    pc = plant.CreateDefaultContext()
+    for name in ("squat", "original", "standing"):
+        q = posture_to_positions(model.parameters.posture(name))
+        set_q(om, state, q)
+        p = om.calcMassCenterPosition(state)
+        plant.SetPositions(pc, q)
+        ours = plant.CalcCenterOfMassPositionInWorld(pc)
+        # our (x, y, z) is OpenSim's (x, z, -y)
+        theirs = np.array([p.get(0), p.get(1), p.get(2)])
+        np.testing.assert_allclose(theirs, [ours[0], ours[2], -ours[1]], rtol=0, atol=TOL)
+
+
+def test_lengths_and_moment_arms_at_random_postures(model, loaded):
+    om, state = loaded
+    table, _ = physics.pack(model.parameters)
+    coords = om.getCoordinateSet()
+    rng = np.random.default_rng(1)
+    worst_length = worst_arm = 0.0
+    for _ in range(50):
+        q = np.array([rng.uniform(*COORDINATE_RANGES[c]) for c in COORDINATES])
+        set_q(om, state, q)
+        for i, name in enumerate(MUSCLE_NAMES):
+            muscle = om.getMuscles().get(name)
+            coefs = table[i, physics.COEF : physics.COEF + 9]
+            grad = np.zeros(3)
+            physics.mtc_length_gradient(coefs, q[1:], grad)
+            worst_length = max(
+                worst_length, abs(muscle.getLength(state) - physics.mtc_length(coefs, q[1:]))
+            )
+            assert abs(muscle.computeMomentArm(state, coords.get("q_toe"))) < TOL
+            for j, c in enumerate(COORDINATES[1:]):
+                arm = muscle.computeMomentArm(state, coords.get(c))
+                worst_arm = max(worst_arm, abs(arm - (-grad[j])))  # moment arm = -dl/dq
+    print(
+        f"\nlargest residual over 50 postures: length {worst_length:.2e} m, "
+        f"moment arm {worst_arm:.2e} m"
+    )
+    assert worst_length < TOL and worst_arm < TOL
+
+
+def test_polynomial_terms_are_opensims_order():
+    for dim, order in ((1, 2), (2, 2), (3, 2), (2, 1)):
+        f = osim.MultivariatePolynomialFunction()
+        f.setDimension(dim)
+        f.setOrder(order)
+        terms = polynomial_terms(dim, order)
+        f.setCoefficients(osim.Vector(len(terms), 0.0))
+        x = [1.7, -0.6, 2.3][:dim]
+        v = osim.Vector(dim, 0.0)
+        for i, xi in enumerate(x):
+            v.set(i, xi)
+        values = f.getTermValues(v)
+        ours = [math.prod(xi**e for xi, e in zip(x, ex, strict=True)) for ex in terms]
+        np.testing.assert_allclose([values.get(k) for k in range(values.size())], ours)
+
+
+def test_path_polynomial_spans_only_the_muscles_joints(model):
+    spans = {m: path_polynomial(model.parameters.muscle(m)).coordinates for m in MUSCLE_NAMES}
+    assert spans == {
+        "SOL": ("q_ankle",),
+        "GAS": ("q_ankle", "q_knee"),
+        "VAS": ("q_knee",),
+        "RF": ("q_knee", "q_hip"),
+        "GLU": ("q_hip",),
+        "HAM": ("q_knee", "q_hip"),
+    }
+
+
+def test_gravity_joint_moments_in_the_squat(model, exported):
+    om = osim.Model(str(exported))
+    for i in range(om.getMuscles().getSize()):
+        om.getMuscles().get(i).set_appliesForce(False)
+    state = om.initSystem()
+    phi = model.parameters.posture("squat")
+    set_q(om, state, posture_to_positions(phi))
+    om.realizeDynamics(state)
+    residual = osim.InverseDynamicsSolver(om).solve(state, osim.Vector(4, 0.0))
+    # at rest the mobility forces needed are minus gravity's generalized force
+    theirs = -np.array([residual.get(i) for i in range(4)])
+    np.testing.assert_allclose(theirs, model.gravity_generalized_forces(phi), rtol=0, atol=TOL)
+
+
+def test_coordinates_and_muscle_parameters(model, loaded):
+    om, state = loaded
+    q0 = posture_to_positions(model.parameters.posture("squat"))
+    coords = om.getCoordinateSet()
+    for i, name in enumerate(COORDINATES):
+        c = coords.get(name)
+        assert c.getDefaultValue() == q0[i]
+        assert c.getRangeMin() <= q0[i] <= c.getRangeMax()
+    ce = model.parameters.contractile
+    for name in MUSCLE_NAMES:
+        ours = model.parameters.muscle(name)
+        m = osim.DeGrooteFregly2016Muscle.safeDownCast(om.getMuscles().get(name))
+        assert m.get_max_isometric_force() == ours.max_isometric_force
+        assert m.get_optimal_fiber_length() == ours.optimal_ce_length
+        assert m.get_tendon_slack_length() == ours.tendon_slack_length
+        assert m.get_tendon_strain_at_one_norm_force() == ours.tendon_strain_at_max_force
+        assert m.get_max_contraction_velocity() == ce.hill_b_rel / ce.hill_a_rel
+        assert m.get_pennation_angle_at_optimal() == 0.0
+
+
+@pytest.fixture(scope="module")
+def optimal_jump(model):
+    times = json.loads((DATA / "redesign_baseline.json").read_text())["optimize"]["seed_0"]
+    control = SwitchTimeControl.create([times["switch_times_s"][m] for m in MUSCLE_NAMES])
+    return control, drake_jump.simulate(model, control)
+
+
+def test_forward_simulation_in_opensim(model, exported, optimal_jump):
+    control, ours = optimal_jump
+    t_to = ours.summary["takeoff_time_s"]
+    run = simulate_in_opensim(exported, model, control, ours.initial_state, t_to)
+    for values in (run.q, run.cm_position, run.cm_velocity, run.vertical_force):
+        assert np.all(np.isfinite(values))
+    assert run.time[-1] == pytest.approx(t_to, abs=1e-12)
+    # the start is the same static state: OpenSim's tendon forces are ours
+    np.testing.assert_allclose(run.initial_tendon_force, ours.initial_state.tendon_force, rtol=1e-6)
+    assert run.vertical_force[0] == pytest.approx(ours.ground_reaction_force[0, 1], rel=1e-5)
+    # it extends (knee and hip open, the foot plantar-flexes) and the CM rises
+    assert run.q[-1, 2] < run.q[0, 2] - 1.0
+    assert run.q[-1, 3] > run.q[0, 3] + 1.0
+    assert run.q[-1, 0] < run.q[0, 0]
+    assert run.cm_position[-1, 1] > run.cm_position[0, 1] + 0.2
+    assert run.cm_velocity[-1, 1] > 1.0
+    apex = ours.summary["apex_height_m"]
+    print(
+        f"\napex: drake_jump {apex:.4f} m, OpenSim at drake_jump's take-off ({t_to:.4f} s) "
+        f"{run.apex_height_m:.4f} m ({(run.apex_height_m - apex) * 1000:+.1f} mm); "
+        f"OpenSim {run.wall_time_s * 1000:.0f} ms"
+    )
+
+
+def test_jump_files(model, optimal_jump, tmp_path):
+    _, ours = optimal_jump
+    files = write_opensim_jump(ours, tmp_path / "jump")
+    keep = np.concatenate([np.diff(ours.time) > 0, [True]])
+    coords = osim.TimeSeriesTable(str(files["coordinates"]))
+    assert list(coords.getColumnLabels()) == list(COORDINATES)
+    assert coords.getTableMetaDataAsString("inDegrees") == "no"
+    q = coords.getMatrix().to_numpy()
+    # the STO writer prints 16 significant digits
+    np.testing.assert_allclose(q, ours.q[keep], rtol=1e-15, atol=1e-15)
+    excitations = osim.TimeSeriesTable(str(files["excitations"]))  # kept: it owns the matrix
+    stim = excitations.getMatrix().to_numpy()
+    np.testing.assert_allclose(stim, ours.stim[keep], rtol=1e-15, atol=1e-15)
+    grf = osim.TimeSeriesTable(str(files["grf"]))
+    fy = grf.getDependentColumn("ground_force_vy").to_numpy()
+    np.testing.assert_allclose(fy, ours.ground_reaction_force[keep, 1], rtol=1e-15, atol=1e-12)
+    loads = osim.ExternalLoads(str(files["external_loads"]), True)
+    assert loads.getDataFileName() == files["grf"].name
+    assert loads.get(0).get_applied_to_body() == "foot"
+
+
+def test_cli_export_and_its_errors(tmp_path, capsys):
+    out = tmp_path / "jumper.osim"
+    assert main(["export", "opensim", "--model", "original", "--out", str(out)]) == 0
+    om = osim.Model(str(out))
+    assert om.getName() == "drake_jump_original"
+    capsys.readouterr()
+    assert main(["export", "opensim", "--model", "nosuch", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "nosuch" in err
+    bad = tmp_path / "missing" / "jumper.osim"
+    assert main(["export", "opensim", "--out", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "missing" in err and not bad.parent.exists()
+    locked = tmp_path / "locked"
+    locked.mkdir(mode=0o500)
+    try:
+        code = main(["export", "opensim", "--out", str(locked / "jumper.osim")])
+        err = capsys.readouterr().err
+        if code == 0:  # root writes anywhere
+            assert (locked / "jumper.osim").is_file()
+        else:
+            assert code == 2 and err.count("\n") == 1 and "cannot write" in err
+    finally:
+        locked.chmod(0o700)
+
+
+def test_missing_opensim_is_one_line(monkeypatch):
+    monkeypatch.setitem(sys.modules, "opensim", None)
+    with pytest.raises(InputError, match=r"pip install drake_jump\[opensim\]") as info:
+        import_opensim()
+    assert "\n" not in str(info.value) and INSTALL_HINT in str(info.value)
+
+
+def test_gravity_is_ours(loaded):
+    om, _ = loaded
+    g = om.get_gravity()
+    assert (g.get(0), g.get(1), g.get(2)) == (0.0, -GRAVITY, 0.0)
