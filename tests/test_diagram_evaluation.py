@@ -156,3 +156,19 @@ def test_derivative_evaluations_are_counted_over_every_segment():
     assert evaluator.derivative_evaluations == result.derivative_evaluations
     # six switches: the last segment (from the last switch to take-off) is a part
     assert 0 < last_segment < evaluator.derivative_evaluations
+
+
+@pytest.mark.parametrize("heel", [False, True])
+def test_every_python_system_defines_its_derivatives(heel):
+    """The Diagram calls DoCalcTimeDerivatives on every subsystem at every derivative
+    evaluation; a Python system that does not define it costs a C++ exception there
+    (pydrake's override lookup raises and catches one), so each defines it."""
+    params = drake_jump.load_model("revised").with_heel_contact(heel).parameters
+    jumper = build_jumper_diagram(params)
+    python_systems = [
+        s for s in jumper.diagram.GetSystems() if type(s).__module__.startswith("drake_jump")
+    ]
+    assert len(python_systems) == (4 if heel else 3)
+    for system in python_systems:
+        defined = [k for k in type(system).__mro__ if "DoCalcTimeDerivatives" in vars(k)]
+        assert defined and defined[0].__module__.startswith("drake_jump"), type(system)
