@@ -449,7 +449,10 @@ class OpenSimJump:
     initial_tendon_force: np.ndarray
     """N (6,): OpenSim's tendon forces at the start."""
     wall_time_s: float
-    """s: OpenSim's initialisation and integration (not the model's loading)."""
+    """s: loading the model with its controller, initSystem, the start state and the
+    integration (not the search of the initial activations)."""
+    integration_time_s: float
+    """s: the Manager's initialisation and integration alone."""
 
     @property
     def apex_height_m(self) -> float:
@@ -562,13 +565,14 @@ def simulate_in_opensim(
     om.equilibrateMuscles(state)
     om.realizeDynamics(state)
     f0 = np.array([muscles.get(n).getTendonForce(state) for n in MUSCLE_NAMES])
+    t1 = time.perf_counter()
     manager = osim.Manager(om)
     manager.setIntegratorAccuracy(accuracy)
     manager.setRecordStatesTrajectory(True)
     state.setTime(0.0)
     manager.initialize(state)
     manager.integrate(float(end_time))
-    wall = time.perf_counter() - t0
+    t2 = time.perf_counter()
     trajectory = manager.getStatesTrajectory()
     n = trajectory.getSize()
     times, qs, cm_p, cm_v = np.zeros(n), np.zeros((n, 4)), np.zeros((n, 2)), np.zeros((n, 2))
@@ -583,4 +587,4 @@ def simulate_in_opensim(
         p, v = om.calcMassCenterPosition(s), om.calcMassCenterVelocity(s)
         cm_p[k] = p.get(0), p.get(1)
         cm_v[k] = v.get(0), v.get(1)
-    return OpenSimJump(times, qs, cm_p, cm_v, grf, a0, f0, wall)
+    return OpenSimJump(times, qs, cm_p, cm_v, grf, a0, f0, t2 - t0, t2 - t1)
