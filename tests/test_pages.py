@@ -20,6 +20,7 @@ import io
 import logging
 import re
 import shutil
+import time
 from pathlib import Path
 from urllib.parse import unquote, urlparse
 
@@ -59,6 +60,8 @@ STUDY = {
     ],
 }
 WIDTH = 1400
+MOVE_WAIT_S = 20.0
+"""s: how long the replay test looks for a moved frame before calling the replay still."""
 CHROMIUM = next(
     (p for p in ("/usr/bin/chromium", shutil.which("chromium") or "") if p and Path(p).is_file()),
     None,
@@ -266,12 +269,17 @@ def test_replay_renders_and_plays_in_chromium(study, playwright):
         assert name in page.inner_text("#condition-label")
         page.wait_for_timeout(1500)
         first = _screenshot(page)
-        page.wait_for_timeout(1500)
-        second = _screenshot(page)
         # the scene renders: the picture is not one colour
         assert first.reshape(-1, first.shape[-1]).std(axis=0).max() > 5
-        # and moves: the two screenshots differ somewhere
-        changed = np.any(np.abs(first.astype(int) - second.astype(int)) > 16, axis=-1)
+        # and moves: a later screenshot differs somewhere. Software WebGL on a loaded
+        # machine may draw few frames a second, so look again for up to MOVE_WAIT_S.
+        deadline = time.monotonic() + MOVE_WAIT_S
+        while True:
+            page.wait_for_timeout(500)
+            second = _screenshot(page)
+            changed = np.any(np.abs(first.astype(int) - second.astype(int)) > 16, axis=-1)
+            if changed.mean() > 0.001 or time.monotonic() > deadline:
+                break
         assert changed.mean() > 0.001, changed.mean()
         assert not errors, errors
         assert not outside, outside
