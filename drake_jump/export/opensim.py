@@ -443,6 +443,10 @@ class OpenSimJump:
     vertical_force: np.ndarray
     """N, (n,): the vertical force of the floor on the toe, M (a_CM,z + g); OpenSim's pin
     pulls too, where ours would have taken off."""
+    excitation: np.ndarray
+    """(n, 6): the excitation OpenSim's controller gave each MTC."""
+    activation: np.ndarray
+    """(n, 6): OpenSim's activation of each MTC."""
     initial_activation: np.ndarray
     """(6,): the OpenSim activations (and excitations before each switch) whose tendon
     forces at the start equal ours."""
@@ -576,15 +580,18 @@ def simulate_in_opensim(
     trajectory = manager.getStatesTrajectory()
     n = trajectory.getSize()
     times, qs, cm_p, cm_v = np.zeros(n), np.zeros((n, 4)), np.zeros((n, 2)), np.zeros((n, 2))
-    grf = np.zeros(n)
+    grf, activation = np.zeros(n), np.zeros((n, len(MUSCLE_NAMES)))
+    excitation = np.zeros_like(activation)
     mass = om.getTotalMass(state)
     for k in range(n):
         s = trajectory.get(k)
         om.realizeAcceleration(s)
         grf[k] = mass * (om.calcMassCenterAcceleration(s).get(1) + GRAVITY)
+        activation[k] = [muscles.get(name).getActivation(s) for name in MUSCLE_NAMES]
+        excitation[k] = [muscles.get(name).getExcitation(s) for name in MUSCLE_NAMES]
         times[k] = s.getTime()
         qs[k] = [coords.get(c).getValue(s) for c in COORDINATES]
         p, v = om.calcMassCenterPosition(s), om.calcMassCenterVelocity(s)
         cm_p[k] = p.get(0), p.get(1)
         cm_v[k] = v.get(0), v.get(1)
-    return OpenSimJump(times, qs, cm_p, cm_v, grf, a0, f0, t2 - t0, t2 - t1)
+    return OpenSimJump(times, qs, cm_p, cm_v, grf, excitation, activation, a0, f0, t2 - t0, t2 - t1)
