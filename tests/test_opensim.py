@@ -261,3 +261,17 @@ def test_gravity_is_ours(loaded):
     om, _ = loaded
     g = om.get_gravity()
     assert (g.get(0), g.get(1), g.get(2)) == (0.0, -GRAVITY, 0.0)
+
+
+def test_cli_exports_a_jump(tmp_path, capsys):
+    record = tmp_path / "jump.json"
+    assert main(["simulate", "--json", str(record)]) == 0
+    out = tmp_path / "jumper.osim"
+    assert main(["export", "opensim", "--jump", str(record), "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    for name in ("jumper.osim", "jumper_coordinates.mot", "jumper_grf.mot"):
+        assert (tmp_path / name).is_file() and name in printed
+    code = main(
+        ["export", "opensim", "--jump", str(record), "--model", "original", "--out", str(out)]
+    )
+    assert code == 2 and capsys.readouterr().err.count("\n") == 1
