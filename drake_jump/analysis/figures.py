@@ -70,6 +70,9 @@ ARROW_LENGTH_PER_BODY_WEIGHT = 0.25
 
 REPLAY_SLOW_MOTION = 10.0
 """The 3-D replay runs this many times slower than real time."""
+REPLAY_REPETITIONS = 10_000
+"""The 3-D replay plays this many times over (hours): it loops like an animated figure, so
+a page opened late, or on a slow machine, still shows the jump moving."""
 
 MUSCLE_ROWS: tuple[str, ...] = ("active_state", "ce_velocity", "ce_force", "ce_work")
 """Rows of :func:`muscle_figure`, each plotted against CE length."""
@@ -696,6 +699,7 @@ def write_replay(
     meshcat.SetTransform("floor", RigidTransform([0.1, 0.0, -0.005]))
     meshcat.SetCameraPose(np.array([0.4, -3.2, 1.1]), np.array([0.1, 0.0, 0.8]))
     recording = replay.visualizer.StartRecording(False)
+    recording.set_repetitions(REPLAY_REPETITIONS)  # plays on like an animated figure
     root = MeshcatVisualizerParams().prefix  # build_replay_diagram's; all bodies under it
     for k, t in enumerate(shown):
         context.SetTime(float(t))
