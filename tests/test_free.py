@@ -29,6 +29,7 @@ from drake_jump.ocp.optimizer import CmaesSettings, IpoptSettings, OptimizerSett
 from drake_jump.ocp.problem import OptimalControlProblem
 from drake_jump.sim.evaluator import DiagramEvaluator
 from drake_jump.sim.simulation import simulate
+from drake_jump.studies.free import level_losses
 from drake_jump.util.errors import InputError
 
 STIM0 = [0.05, 0.06, 0.07, 0.08, 0.09, 0.1]
@@ -313,3 +314,16 @@ def test_features_and_figures_of_a_free_jump(model, tmp_path):
     assert stimulation_figure(jump, one, tmp_path / "stim.png").stat().st_size > 10_000
     path = node_convergence_figure([5, 10, 20], [0.0, 0.1, 0.2], tmp_path / "nodes.png")
     assert path.stat().st_size > 5_000
+
+
+def test_level_losses_at_the_one_switch_optimum(model):
+    """At the bang-bang optimum, lowering one node's level of VAS or RF costs height (the
+    levels sit on their upper bound for a reason); nodes after take-off are not probed."""
+    one = FreeStimulationControl.one_switch(DEFAULT_INITIAL_SWITCH_TIMES, nodes=4)
+    jump = simulate(model, one)
+    losses = level_losses(model, jump)
+    assert set(losses) == {"SOL", "GAS", "VAS", "RF", "GLU", "HAM"}
+    assert losses["VAS"][0] > 0.005 and losses["RF"][0] > 0.005
+    takeoff_ms = jump.summary["takeoff_time_s"] * 1000.0
+    for i, (_, node_ms) in enumerate(losses.values()):
+        assert node_ms + one.switch_times[i] * 1000.0 < takeoff_ms
