@@ -1,7 +1,7 @@
 # drake_jump: set-up and the two entry points of the README.
 #   make run    install into .venv and run the main job
 #   make test   install into .venv (with the test extras), Chromium where possible, and run
-#               the test suite
+#               the test suite, one pytest-xdist worker per core (the slowest tests listed)
 VENV ?= .venv
 PY := $(VENV)/bin/python
 OUT ?= results/strengthening
@@ -30,7 +30,7 @@ test: venv
 	    echo "Installing chromium (apt-get) for the browser test" && \
 	    { apt-get update -qq && DEBIAN_FRONTEND=noninteractive \
 	      apt-get install -y -qq --no-install-recommends chromium; } >/dev/null 2>&1; } || true
-	$(PY) -m pytest
+	$(PY) -m pytest -n auto --durations=15
 
 bench: venv
 	$(PY) benchmarks/bench_simulate.py
