@@ -370,8 +370,19 @@ class StimulationController(LeafSystem):
         self.kernel = kernel
         self.DeclareNumericParameter(BasicVector(np.zeros(kernel.n_parameters)))
         self.DeclareNumericParameter(BasicVector(np.zeros(N)))
+        # copies of the parameters, made when they change: the kernel takes the same
+        # arrays at every evaluation (fresh arrays cost a compiled call ~0.7 us each)
+        n = kernel.n_parameters
+        self._parameters = self.DeclareCacheEntry(
+            "parameters",
+            ValueProducer(
+                allocate=lambda: AbstractValue.Make((np.zeros(n), np.zeros(N), np.zeros(N))),
+                calc=self._copy_parameters,
+            ),
+            {self.all_parameters_ticket()},
+        )
         self.DeclareVectorOutputPort(
-            "stimulation", N, self._calc, {self.time_ticket(), self.all_parameters_ticket()}
+            "stimulation", N, self._calc, {self.time_ticket(), self._parameters.ticket()}
         )
 
     def DoCalcTimeDerivatives(self, context, derivatives) -> None:
@@ -393,14 +404,15 @@ class StimulationController(LeafSystem):
         self.kernel.segment(float(t), p, phase)
         context.get_mutable_numeric_parameter(self.PHASE).SetFromVector(phase)
 
+    def _copy_parameters(self, context, value) -> None:
+        p, phase, _ = value.get_mutable_value()
+        p[:] = context.get_numeric_parameter(self.PARAMETERS).value()
+        phase[:] = context.get_numeric_parameter(self.PHASE).value()
+
     def _calc(self, context, output: BasicVector) -> None:
-        # the kernel reads views of the parameters and writes the output in place
-        self.kernel.stimulation(
-            context.get_time(),
-            context.get_numeric_parameter(self.PARAMETERS).value(),
-            context.get_numeric_parameter(self.PHASE).value(),
-            output.get_mutable_value(),
-        )
+        p, phase, out = self._parameters.Eval(context)
+        self.kernel.stimulation(context.get_time(), p, phase, out)
+        output.SetFromVector(out)
 
 
 class HeelEvaluation:
