@@ -12,6 +12,7 @@ import argparse
 from drake_jump.cli.common import add_json_argument
 from drake_jump.studies.format import BUILTIN_STUDIES
 from drake_jump.studies.runner import study_command
+from drake_jump.studies.sweep import BUILTIN_SWEEPS, is_sweep, sweep_command
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -22,7 +23,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         "stimulation family) optimised, reused or given, the optimal jumps simulated, "
         "compared and reported. NAME is a built-in study ("
         + ", ".join(BUILTIN_STUDIES)
-        + ") or a YAML study file.",
+        + "), a built-in sweep ("
+        + ", ".join(BUILTIN_SWEEPS)
+        + ") or a YAML study file; a file with a sweep: section is a sensitivity sweep, "
+        "each point stored in DIR/sweep.sqlite as it finishes (run again to resume).",
     )
     p.add_argument("study", metavar="NAME|FILE")
     add_arguments(p)
@@ -78,6 +82,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if is_sweep(args.study):
+        sweep_command(
+            args.study,
+            args.out,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            seed=args.seed,
+            max_evaluations=args.max_evaluations,
+            fast=True if args.fast else None,
+            progress=not args.no_progress,
+            json=args.json,
+        )
+        return 0
     study_command(
         args.study,
         args.out,

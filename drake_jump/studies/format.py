@@ -611,6 +611,11 @@ def _flag(value: Any, where: str) -> bool:
 
 
 def _study_from_dict(data, source, base_dir, default_name) -> Study:
+    if isinstance(data, Mapping) and "sweep" in data:
+        raise InputError(
+            "a sweep (key 'sweep'): run it with drake-jump study FILE "
+            "(drake_jump.studies.sweep.load_sweep)"
+        )
     data = _keys(data, "top level", _STUDY_KEYS, ("conditions",))
     name = _name(data.get("name", default_name or "study"), "top level")
     description = data.get("description", "") or ""
