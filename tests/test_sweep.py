@@ -1,0 +1,444 @@
+"""Sensitivity sweeps: the format, the store, resuming after SIGKILL, a real Dask cluster
+(scheduler and workers as separate processes, one killed mid-sweep), equality with
+``drake-jump optimize`` of the same manipulation, and bad input."""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from drake_jump.studies.format import load_study
+from drake_jump.studies.sweep import (
+    BUILTIN_SWEEPS,
+    COLUMNS,
+    REFERENCE,
+    STORE_NAME,
+    load_sweep,
+    plan,
+    read_store,
+    sweep_command,
+)
+from drake_jump.util.errors import InputError
+
+VENV = Path(sys.executable).parent
+CLI = str(VENV / "drake-jump")
+DASK = str(VENV / "dask")
+SMALL = {"max_evaluations": 16, "popsize": 8, "seed": 0}
+TINY = {
+    "name": "tiny",
+    "model": "revised",
+    "optimizer": SMALL,
+    "fast": SMALL,
+    "sweep": {
+        "tornado": [{"property": "fmax", "muscles": ["VAS", "GAS"], "factors": [0.9, 1.1]}],
+        "grids": [
+            {
+                "name": "g",
+                "axes": [
+                    {"property": "fmax", "muscles": "VAS", "factors": [0.9, 1.0]},
+                    {"property": "se_strain", "muscles": "GAS", "factors": [1.0, 1.2]},
+                ],
+            }
+        ],
+    },
+}
+NUMBERS = (
+    "apex_m",
+    "apex_optimizer_m",
+    "fixed_apex_m",
+    "total_work_J",
+    "efficacy",
+    "evaluations",
+    *(c for c in COLUMNS if c.startswith("switch_")),
+)
+
+
+def _write(path: Path, data: dict) -> Path:
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def _env() -> dict:
+    env = dict(os.environ)
+    env.pop("DRAKE_JUMP_FAST", None)
+    return env
+
+
+def _count(store: Path) -> int:
+    try:
+        db = sqlite3.connect(f"file:{store}?mode=ro", uri=True, timeout=1.0)
+        try:
+            return db.execute("SELECT count(*) FROM points").fetchone()[0]
+        finally:
+            db.close()
+    except sqlite3.Error:
+        return 0
+
+
+def _wait_for_rows(store: Path, n: int, proc: subprocess.Popen, timeout: float) -> int:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        count = _count(store)
+        if count >= n:
+            return count
+        if proc.poll() is not None:
+            raise AssertionError(f"sweep ended (rc {proc.returncode}) before {n} rows")
+        time.sleep(0.05)
+    raise AssertionError(f"no {n} rows in {store} within {timeout} s")
+
+
+def _files(folder: Path) -> dict:
+    """Every file's bytes and mtime, but SQLite's shared-memory index (-shm), which any
+    reader of a WAL database updates."""
+    return {
+        p.name: (p.read_bytes(), p.stat().st_mtime_ns)
+        for p in folder.iterdir()
+        if p.is_file() and not p.name.endswith("-shm")
+    }
+
+
+def _by_id(rows):
+    return {r["id"]: r for r in rows}
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    """The tiny sweep run in this process (the numbers every other run must give)."""
+    folder = tmp_path_factory.mktemp("sweep")
+    path = _write(folder / "tiny.yaml", TINY)
+    out = folder / "inprocess"
+    outcome = sweep_command(path, out, workers=1, fast=False, progress=False, stream=io.StringIO())
+    return path, out, outcome
+
+
+# ---------------------------------------------------------------- format, store, tables
+
+
+def test_points_keys_and_store(tiny):
+    path, out, outcome = tiny
+    sweep = load_sweep(path)
+    points = sweep.points()
+    # reference + 2 muscles x 2 factors + 2 x 2 grid
+    assert len(points) == 9 == len(outcome.rows)
+    the_plan = plan(sweep, sweep.optimizer_settings())
+    keys = the_plan.keys
+    # factor 1 is the reference; a grid point that is a tornado point shares its key
+    assert keys["grid/g/VAS fmax=1,GAS se_strain=1"] == keys[REFERENCE]
+    assert keys["grid/g/VAS fmax=0.9,GAS se_strain=1"] == keys["tornado/VAS fmax/0.9"]
+    assert len(the_plan.tasks) == 7
+    rows = read_store(out / STORE_NAME)
+    assert {r["id"] for r in rows} == {p.id for p in points}
+    assert all(r["status"] == "ok" for r in rows)
+    by = _by_id(rows)
+    ref = by[REFERENCE]
+    assert ref["fixed_apex_m"] == ref["apex_m"]
+    for p in points:
+        r = by[p.id]
+        assert r["key"] == keys[p.id]
+        assert json.loads(r["provenance"])["manipulations"] == list(p.manipulations)
+        assert r["evaluations"] == 16
+        assert r["apex_m"] > 1.0 and 0.5 < r["efficacy"] < 1.0
+    # the stronger VAS jumps higher re-optimised than with the reference's control
+    vas = by["tornado/VAS fmax/1.1"]
+    assert vas["apex_m"] >= vas["fixed_apex_m"]
+    for f in (
+        "index.md",
+        "index.html",
+        "points.csv",
+        "tornado.md",
+        "tornado.csv",
+        "tornado.png",
+        "switch_times.png",
+        "grid_g.md",
+        "grid_g.csv",
+        "grid_g.png",
+        "sweep.json",
+    ):
+        assert (out / f).is_file(), f
+    assert "VAS fmax" in (out / "tornado.md").read_text()
+    # a second run computes nothing and changes no row
+    again = sweep_command(path, out, workers=1, fast=False, progress=False, stream=io.StringIO())
+    assert again.computed == 0
+    assert read_store(out / STORE_NAME) == rows
+
+
+def test_builtin_sweeps_load():
+    sensitivity = load_sweep("sensitivity")
+    assert len(sensitivity.points()) == 1 + 6 * 3 * 4
+    grid = load_sweep("vas-gas-fmax")
+    assert len(grid.points()) == 1 + 81
+    assert BUILTIN_SWEEPS == ("sensitivity", "vas-gas-fmax")
+    with pytest.raises(InputError, match="sweep"):
+        load_study(Path(__file__).parents[1] / "sdf" / "study_sensitivity.yaml")
+
+
+# ---------------------------------------------------------------- bad input
+
+BAD = [
+    (
+        {"tornado": [{"property": "stiffness", "muscles": "VAS", "factors": [1.1]}]},
+        "unknown property 'stiffness'",
+    ),
+    (
+        {"tornado": [{"property": "fmax", "muscles": "QUAD", "factors": [1.1]}]},
+        "unknown muscle 'QUAD'",
+    ),
+    ({"grids": [{"name": "g", "axes": []}]}, "empty grid"),
+    (
+        {
+            "grids": [
+                {
+                    "name": "g",
+                    "axes": [
+                        {"property": "fmax", "muscles": "VAS", "factors": []},
+                        {"property": "fmax", "muscles": "GAS", "factors": [1]},
+                    ],
+                }
+            ]
+        },
+        "empty grid",
+    ),
+    (
+        {"tornado": [{"property": "fmax", "muscles": "VAS", "factors": [0.0, 1.1]}]},
+        "a factor must be > 0",
+    ),
+    (
+        {"tornado": [{"property": "lce_opt", "muscles": "VAS", "factors": [-0.5]}]},
+        "a factor must be > 0",
+    ),
+    (
+        {"tornado": [{"property": "hatze_rate", "muscles": "VAS", "factors": [1.1]}]},
+        "property of the whole model",
+    ),
+]
+
+
+@pytest.mark.parametrize("section,message", BAD)
+def test_bad_sweep_is_one_line_and_exit_2(tmp_path, section, message):
+    path = _write(tmp_path / "bad.yaml", {**TINY, "sweep": section})
+    out = tmp_path / "out"
+    proc = subprocess.run(
+        [CLI, "study", str(path), "--out", str(out), "--no-progress"],
+        capture_output=True,
+        text=True,
+        env=_env(),
+        timeout=120,
+    )
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0], proc.stderr
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    "change",
+    [
+        {
+            "sweep": {
+                **TINY["sweep"],
+                "tornado": [{"property": "fmax", "muscles": ["VAS"], "factors": [0.9, 1.1]}],
+            }
+        },
+        {"optimizer": {**SMALL, "seed": 1}, "fast": {**SMALL, "seed": 1}},
+    ],
+)
+def test_store_of_another_definition_is_refused(tiny, tmp_path, change):
+    _, out, _ = tiny
+    before = _files(out)
+    path = _write(tmp_path / "other.yaml", {**TINY, **change})
+    proc = subprocess.run(
+        [CLI, "study", str(path), "--out", str(out), "--no-progress"],
+        capture_output=True,
+        text=True,
+        env=_env(),
+        timeout=120,
+    )
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "different sweep definition" in lines[0], proc.stderr
+    after = _files(out)
+    assert after == before
+
+
+# ---------------------------------------------------------------- killed and resumed
+
+
+def test_sigkilled_sweep_resumes_without_losing_or_repeating_a_point(tiny, tmp_path):
+    path, _, reference = tiny
+    out = tmp_path / "killed"
+    store = out / STORE_NAME
+    cmd = [CLI, "study", str(path), "--out", str(out), "--workers", "1", "--no-progress"]
+    proc = subprocess.Popen(cmd, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        _wait_for_rows(store, 3, proc, timeout=90)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    first = read_store(store)
+    total = len(reference.rows)
+    assert 3 <= len(first) < total  # killed mid-sweep
+    assert {r["run"] for r in first} == {1}
+    done = subprocess.run(cmd, capture_output=True, text=True, env=_env(), timeout=120)
+    assert done.returncode == 0, done.stderr
+    rows = read_store(store)
+    assert len(rows) == total == len({r["id"] for r in rows})
+    by = _by_id(rows)
+    for r in first:  # the rows of the killed run stay as they were
+        assert by[r["id"]] == r
+    assert sum(r["run"] == 2 for r in rows) == total - len(first)
+    db = sqlite3.connect(store)
+    runs = db.execute("SELECT run, missing, computed FROM runs ORDER BY run").fetchall()
+    db.close()
+    assert runs[1] == (2, total - len(first), total - len(first))
+    expected = _by_id(reference.rows)
+    for pid, r in by.items():
+        for c in NUMBERS:
+            assert r[c] == expected[pid][c], (pid, c)
+
+
+# ---------------------------------------------------------------- a real Dask cluster
+
+
+def _start(cmd, log):
+    return subprocess.Popen(
+        cmd, stdout=log, stderr=subprocess.STDOUT, env=_env(), start_new_session=True
+    )
+
+
+def test_real_dask_cluster_survives_a_sigkilled_worker(tiny, tmp_path):
+    path, _, reference = tiny
+    scheduler_file = tmp_path / "scheduler.json"
+    log = open(tmp_path / "dask.log", "w")
+    procs = []
+    try:
+        procs.append(
+            _start(
+                [
+                    DASK,
+                    "scheduler",
+                    "--host",
+                    "127.0.0.1",
+                    "--port",
+                    "0",
+                    "--no-dashboard",
+                    "--scheduler-file",
+                    str(scheduler_file),
+                ],
+                log,
+            )
+        )
+        end = time.monotonic() + 30
+        while not scheduler_file.is_file() and time.monotonic() < end:
+            time.sleep(0.1)
+        address = json.loads(scheduler_file.read_text())["address"]
+        workers = [
+            _start(
+                [
+                    DASK,
+                    "worker",
+                    "--scheduler-file",
+                    str(scheduler_file),
+                    "--host",
+                    "127.0.0.1",
+                    "--nthreads",
+                    "1",
+                    "--no-nanny",
+                    "--no-dashboard",
+                ],
+                log,
+            )
+            for _ in range(2)
+        ]
+        procs += workers
+        from distributed import Client
+
+        with Client(address, timeout=20) as client:
+            client.wait_for_workers(2, timeout=40)
+        out = tmp_path / "cluster"
+        proc = subprocess.Popen(
+            [CLI, "study", str(path), "--out", str(out), "--scheduler", address, "--no-progress"],
+            env=_env(),
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        procs.append(proc)
+        _wait_for_rows(out / STORE_NAME, 1, proc, timeout=60)
+        time.sleep(0.5)  # the other points are handed out to both workers
+        workers[0].send_signal(signal.SIGKILL)
+        workers[0].wait(timeout=10)
+        assert _count(out / STORE_NAME) < len(reference.rows)  # killed mid-sweep
+        _, err = proc.communicate(timeout=90)
+        assert proc.returncode == 0, err
+        rows = read_store(out / STORE_NAME)
+        assert len(rows) == len(reference.rows) == len({r["id"] for r in rows})
+        survivor = f":{workers[1].pid}"
+        assert any(r["worker"].endswith(survivor) for r in rows)
+        expected = _by_id(reference.rows)
+        for r in rows:
+            for c in NUMBERS:
+                assert r[c] == expected[r["id"]][c], (r["id"], c)
+    finally:
+        for p in reversed(procs):
+            if p.poll() is None:
+                p.send_signal(signal.SIGKILL)
+                p.wait(timeout=10)
+        log.close()
+
+
+# ---------------------------------------------------------------- one point alone
+
+
+def test_a_point_equals_the_same_manipulation_optimised_alone(tiny, tmp_path):
+    _, out, _ = tiny
+    row = _by_id(read_store(out / STORE_NAME))["tornado/VAS fmax/1.1"]
+    assert json.loads(row["manipulations"]) == ["strengthen:VAS:1.1"]
+    result = tmp_path / "alone.json"
+    proc = subprocess.run(
+        [
+            CLI,
+            "optimize",
+            "--manipulation",
+            "strengthen:VAS:1.1",
+            "--seed",
+            "0",
+            "--max-evaluations",
+            "16",
+            "--popsize",
+            "8",
+            "--workers",
+            "1",
+            "--no-progress",
+            "--json",
+            str(result),
+        ],
+        capture_output=True,
+        text=True,
+        env=_env(),
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stderr
+    alone = json.loads(result.read_text())
+    assert alone["apex_height_m"] == row["apex_m"]
+    assert alone["evaluations"] == row["evaluations"]
+    assert alone["efficacy_ratio"] == row["efficacy"]
+    assert alone["total_mtc_work_J"] == row["total_work_J"]
+    times = alone["switch_times_s"]
+    times = (
+        [times[m] for m in ("SOL", "GAS", "VAS", "RF", "GLU", "HAM")]
+        if isinstance(times, dict)
+        else times
+    )
+    assert times == [row[f"switch_{m}_s"] for m in ("SOL", "GAS", "VAS", "RF", "GLU", "HAM")]
