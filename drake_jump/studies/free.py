@@ -156,9 +156,9 @@ def write_free_stimulation(study: Study, conditions: Mapping[str, Any], folder: 
             *features,
             f"\nApex lost (mm) when one node's level comes down by {LEVEL_PROBE:g}, the "
             "smallest loss over each MTC's nodes before take-off (the node's start after "
-            "the switch; nodes beyond a ramp's reach skipped); every loss > 0: no single "
-            "level wants to come down from the optimum (the compiled apex is smooth to "
-            "about 0.001 mm):\n\n",
+            "the switch; nodes beyond a ramp's reach skipped). The compiled apex is smooth "
+            "to about 0.001 mm: no loss below -0.001 means no single level wants to come "
+            "down from the optimum:\n\n",
             feature_header,
             *losses,
             *convergence,
