@@ -110,7 +110,7 @@ timed(optimizer, "write_checkpoint", "checkpoint writes")
 timed(optimizer, "tqdm", "progress bar")
 timed(cli_optimize, "result_record", "Diagram re-run of the optimum")
 timed(cli_optimize, "emit_json", "file writes")
-code = cli_main(["optimize", "--no-progress", "--json", sys.argv[1]])
+code = cli_main(["optimize", "--no-progress", "--json", sys.argv[1], *sys.argv[2:]])
 total = time.perf_counter() - T0
 SPENT["imports"] = T_IMPORTS
 SPENT["rest of the command (parse, print)"] = total - sum(SPENT.values())
@@ -147,14 +147,16 @@ def cold_env(root: Path) -> dict[str, str]:
     )
 
 
-def account(env: dict[str, str] | None = None) -> dict:
+def account(env: dict[str, str] | None = None, checkpoint: bool = False) -> dict:
     """The accounting of one fresh-process optimize (:data:`ACCOUNT`), with its wall time
-    seen from outside (``interpreter start`` is the difference)."""
+    seen from outside (``interpreter start`` is the difference); with ``checkpoint`` the
+    run writes a checkpoint after every generation."""
     with tempfile.TemporaryDirectory() as folder:
         out = Path(folder) / "result.json"
+        extra = ["--checkpoint", str(Path(folder) / "run.ckpt")] if checkpoint else []
         t0 = time.perf_counter()
         done = subprocess.run(
-            [sys.executable, "-c", ACCOUNT, str(out)],
+            [sys.executable, "-c", ACCOUNT, str(out), *extra],
             env=env,
             cwd=folder,
             capture_output=True,
@@ -200,6 +202,9 @@ def start_up(repeat: int) -> None:
     w_wall = statistics.median(r["wall"] for r in warm)
     c_wall = statistics.median(r["wall"] for r in cold)
     print(f"  {'total (wall)':40s} {w_wall:12.2f} {c_wall:13.2f}")
+    for label, runs in (("warm", warm), ("empty caches", cold)):
+        overhead = statistics.median(r["wall"] - r["spent"]["simulation"] for r in runs)
+        print(f"  everything but simulation, {label}: {overhead:.2f} s")
     jumps = {r["evaluations"] for r in warm + cold}
     sim = statistics.median(r["spent"]["simulation"] for r in warm)
     print(
@@ -214,7 +219,15 @@ def start_up(repeat: int) -> None:
         cli_wall(["optimize", "--no-progress", "--json", "{tmp}/o.json"]) for _ in range(repeat)
     )
     print(f"  the plain command (no timers): {plain:.2f} s warm")
-    print(f"\n{'target':58s} {'previous':>9s} {'now':>7s} {'target':>7s}")
+    ckpt = account(checkpoint=True)
+    print(
+        f"  with --checkpoint FILE: {ckpt['spent'].get('checkpoint writes', 0.0):.2f} s of "
+        f"checkpoint writes (one per generation) in {ckpt['wall']:.2f} s wall"
+    )
+    print(
+        f"\n{'target':58s} {'previous':>9s} {'now':>7s} {'target':>7s}   (load average "
+        f"{', '.join(f'{v:.2f}' for v in os.getloadavg())})"
+    )
     rows = (
         ("`drake-jump optimize`, fresh process, disk caches warm", "warm", plain),
         ("the same with empty caches (a new machine)", "cold", c_wall),
