@@ -327,3 +327,23 @@ def test_level_losses_at_the_one_switch_optimum(model):
     takeoff_ms = jump.summary["takeoff_time_s"] * 1000.0
     for i, (_, node_ms) in enumerate(losses.values()):
         assert node_ms + one.switch_times[i] * 1000.0 < takeoff_ms
+
+
+def test_cli_warm_start_from_a_result_file(tmp_path):
+    """A one-switch jump's result file starts a free optimisation: its switch times, its
+    ramp rate as the rate limit, and a result never below it."""
+    start = tmp_path / "one.json"
+    times = ",".join(f"{t:g}" for t in DEFAULT_INITIAL_SWITCH_TIMES)
+    assert (
+        main(["simulate", "--switch-times", times, "--ramp-rate", "6", "--json", str(start)]) == 0
+    )
+    out = tmp_path / "free.json"
+    argv = ["optimize", "--control", "free", "--warm-start", str(start), "--nodes", "2",
+            "--max-evaluations", "9", "--popsize", "8", "--no-progress",
+            "--json", str(out)]  # fmt: skip
+    assert main(argv) == 0
+    one, free = json.loads(start.read_text()), json.loads(out.read_text())
+    assert free["control"]["max_rate_per_s"] == 6.0
+    initial = free["optimization"]["variables"]["free"]["SOL"]["initial_s"]
+    assert initial == pytest.approx(DEFAULT_INITIAL_SWITCH_TIMES[0], abs=1e-6)  # %g above
+    assert free["apex_height_m"] >= one["apex_height_m"] - 5e-5
