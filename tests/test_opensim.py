@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+import subprocess
 import sys
 from pathlib import Path
 
@@ -275,3 +276,16 @@ def test_cli_exports_a_jump(tmp_path, capsys):
         ["export", "opensim", "--jump", str(record), "--model", "original", "--out", str(out)]
     )
     assert code == 2 and capsys.readouterr().err.count("\n") == 1
+
+
+def test_opensim_leaves_no_log_file_in_the_working_folder(model, tmp_path):
+    """OpenSim opens ./opensim.log when it is imported (a file wherever the user is):
+    the package removes that sink. In a fresh process, since the sink is opened at import."""
+    path = to_opensim(model, tmp_path / "jumper.osim")
+    script = (
+        "import sys\n"
+        "from drake_jump.export.opensim import import_opensim\n"
+        "import_opensim().Model(sys.argv[1]).initSystem()  # loading logs an info line\n"
+    )
+    subprocess.run([sys.executable, "-c", script, str(path)], cwd=tmp_path, check=True)
+    assert not (tmp_path / "opensim.log").exists()

@@ -108,6 +108,8 @@ def import_opensim():
         import opensim
     except ImportError as err:
         raise InputError(f"OpenSim is not installed ({err}): {INSTALL_HINT}") from None
+    # OpenSim logs to ./opensim.log by default: a file in whatever folder the user is in
+    opensim.Logger.removeFileSink()
     return opensim
 
 
