@@ -12,12 +12,22 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from drake_jump.cli import countermovement, demo, export, optimize, report, scale, simulate, study
+from drake_jump.cli import (
+    countermovement,
+    demo,
+    export,
+    forceplate,
+    optimize,
+    report,
+    scale,
+    simulate,
+    study,
+)
 from drake_jump.cli.common import EXIT_INTERRUPTED, EXIT_USAGE, OneLineParser
 from drake_jump.util.errors import DrakeJumpError
 from drake_jump.util.version import __version__
 
-COMMANDS = (simulate, optimize, study, report, countermovement, demo, export, scale)
+COMMANDS = (simulate, optimize, study, report, countermovement, demo, export, scale, forceplate)
 """Modules of drake_jump.cli, in the order shown by --help."""
 
 

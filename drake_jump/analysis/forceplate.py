@@ -1,0 +1,606 @@
+"""Force-plate trials: reading a measured jump, its standard metrics, the model's jump as
+a force-plate file, and the two side by side.
+
+A *trial* is the vertical ground reaction force against time (:class:`ForcePlateTrial`),
+read from a CSV or a text export of a C3D file (:func:`read_trial`) or made from a
+simulated jump (:func:`simulated_trial`). :func:`analyse_trial` computes the standard
+squat-jump metrics by the impulse-momentum method (e.g. Owen et al. 2014, J Strength
+Cond Res 28:1552-1558; Linthorne 2001, Am J Phys 69:1198-1204), implemented here with
+tests on analytic cases (tests/test_forceplate.py):
+
+1. **Body weight** BW: the mean force over a quiet-standing phase (default the first
+   0.5 s; ``quiet_phase``); body mass m = BW / g unless given. A phase whose force
+   varies by more than 2.5 % of its mean (standard deviation) is no quiet standing.
+2. **Movement onset**: the first sample after the quiet phase where |F - BW| exceeds
+   max(5 SD of the quiet phase, 1 % of BW), moved back by 30 ms (Owen et al.).
+3. **Take-off**: the first sample after the onset that starts 10 ms below the flight
+   threshold (default the larger of 20 N and 5 SD of the quiet phase); the take-off
+   instant is where the line through the last two samples above it reaches zero force
+   (within a sample of that first one).
+4. **Landing**: the first sample after take-off that starts 10 ms above the threshold;
+   the instant where the line through it and the next sample leaves zero (within two
+   samples before it).
+5. **Velocity** of the CM from rest at the end of the quiet phase (so no impulse before
+   the detected onset is missed): v(t) = integral of (F - BW) / m dt (trapezoid rule,
+   exact for a force linear between samples), to the take-off instant.
+
+Metrics (:class:`JumpMetrics`): take-off velocity v_TO; jump height by impulse-momentum
+v_TO^2 / (2 g) and by flight time g T^2 / 8 (both the rise of the CM from take-off to
+the apex; the second assumes landing at the take-off CM height); peak force (N and BW)
+and peak power F v in the push-off; time from onset to take-off; net impulse
+integral (F - BW) dt = m v_TO; the CM's rise during the push-off (integral of v dt).
+
+The model's jump starts at rest in the squat, so its trial (:func:`simulated_trial`) is
+quiet standing at M g, the simulated vertical GRF from t = 0 to take-off (toe plus
+heel), flight (zero) for 2 v_TO / g and, optionally, a landing back to body weight.
+Its impulse-momentum height compares with the simulation's ``apex_height_m -
+takeoff_cm_height_m`` (not with its ``rise_m``, which is counted from the initial CM:
+that is the push-off rise plus this height).
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import re
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from drake_jump.model.skeleton import GRAVITY
+from drake_jump.sim.result import SimulationResult
+from drake_jump.util.errors import InputError
+from drake_jump.util.files import atomic_write_text
+from drake_jump.util.tables import csv_table, fmt, markdown_table
+
+MAX_TRIAL_BYTES = 64 << 20
+"""Largest trial file read, bytes."""
+
+QUIET_PHASE_S = 0.5
+"""Default quiet-standing phase: the first 0.5 s of the trial."""
+QUIET_MAX_VARIATION = 0.025
+"""A quiet phase's standard deviation may be at most this fraction of its mean force."""
+ONSET_SD = 5.0
+"""Onset threshold in standard deviations of the quiet phase (Owen et al. 2014)."""
+ONSET_MIN_FRACTION = 0.01
+"""Onset threshold at least this fraction of body weight (noise-free trials)."""
+ONSET_BACKUP_S = 0.030
+"""The onset is moved back by 30 ms from the threshold crossing (Owen et al. 2014)."""
+FLIGHT_THRESHOLD_N = 20.0
+"""Force below which the body is in flight, N, at least (else 5 SD of the quiet phase)."""
+MIN_PHASE_S = 0.010
+"""Flight and landing each start with a run of samples at least this long (so that noise
+crossing the threshold for a sample or two is neither)."""
+
+TIME_NAMES = ("time", "t", "time_s", "times", "seconds", "sec", "s")
+"""Header names of the time column (case and units in brackets ignored)."""
+FORCE_PATTERN = re.compile(r"^(fz|force|vertical ?force|grf|vgrf)")
+"""A header naming a vertical force column (after lower-casing): Fz, Fz1, fz_left, ..."""
+
+
+# ----------------------------------------------------------------------------- trials
+
+
+@dataclass(frozen=True)
+class ForcePlateTrial:
+    """Vertical ground reaction force against time."""
+
+    time: np.ndarray
+    """s, (n,), strictly increasing."""
+    force: np.ndarray
+    """Total vertical force of the floor on the body, N, (n,)."""
+    legs: np.ndarray | None = None
+    """Per plate (e.g. left and right leg), N, (n, k); their sum is ``force``."""
+    source: str = ""
+    """File or origin (provenance)."""
+
+    @property
+    def sample_rate(self) -> float:
+        """Hz: samples per second (median interval)."""
+        return float(1.0 / np.median(np.diff(self.time)))
+
+
+def trial_from_arrays(
+    time: Any, force: Any, legs: Any = None, source: str = "trial"
+) -> ForcePlateTrial:
+    """A checked trial: at least 10 finite samples, time strictly increasing."""
+    t = np.asarray(time, dtype=float)
+    f = np.asarray(force, dtype=float)
+    if t.ndim != 1 or f.shape != t.shape:
+        raise InputError(f"{source}: time and force must be equally long columns")
+    if t.size < 10:
+        raise InputError(f"{source}: a trial needs at least 10 samples, got {t.size}")
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(f))):
+        raise InputError(f"{source}: time and force must be finite numbers")
+    steps = np.diff(t)
+    if np.any(steps <= 0):
+        k = int(np.flatnonzero(steps <= 0)[0])
+        raise InputError(
+            f"{source}: time does not increase at sample {k + 1} ({t[k]:g} s, then {t[k + 1]:g} s)"
+        )
+    return ForcePlateTrial(t, f, None if legs is None else np.asarray(legs, float), source)
+
+
+def _split(line: str) -> list[str]:
+    for delimiter in (",", ";", "\t"):
+        if delimiter in line:
+            return [c.strip() for c in line.split(delimiter)]
+    return line.split()
+
+
+def _numbers(cells: list[str]) -> list[float] | None:
+    try:
+        return [float(c) for c in cells]
+    except ValueError:
+        return None
+
+
+def _column_name(cell: str) -> str:
+    name = re.sub(r"[\(\[].*?[\)\]]", "", cell).strip().strip('"').strip().lower()
+    return name
+
+
+def parse_trial(text: str, source: str = "trial") -> ForcePlateTrial:
+    """A trial from the text of a CSV (or tab-, semicolon- or space-separated) file:
+    lines starting with ``#`` are comments; the last non-numeric line before the data
+    is the header. Its time column is named ``time`` (or ``t``, ``time_s``, with any
+    unit in brackets); its force columns start with ``Fz``, ``force`` or ``GRF``
+    (case ignored): several (one per plate or leg) are summed. Without a header, two
+    columns are time and force, three time and two plates. A force whose mean is
+    negative is the plate's reaction (Vicon's sign) and is negated. Newtons and
+    seconds. One-line InputError naming ``source``."""
+    header: list[str] | None = None
+    rows: list[list[float]] = []
+    width = 0
+    for number, raw in enumerate(text.splitlines(), start=1):
+        line = raw.strip()
+        if not line or line.startswith("#"):
+            continue
+        cells = _split(line)
+        values = _numbers(cells)
+        if values is None:
+            if rows:
+                raise InputError(f"{source}: line {number} is not a row of numbers: {line[:60]!r}")
+            header = cells
+            continue
+        if not rows:
+            width = len(values)
+        elif len(values) != width:
+            raise InputError(f"{source}: line {number} has {len(values)} values, expected {width}")
+        rows.append(values)
+    if not rows:
+        raise InputError(f"{source}: no rows of numbers")
+    data = np.array(rows)
+    if header is not None:
+        names = [_column_name(c) for c in header]
+        if len(names) != width:
+            raise InputError(f"{source}: the header has {len(names)} columns, the data {width}")
+        time_cols = [i for i, n in enumerate(names) if n in TIME_NAMES]
+        force_cols = [i for i, n in enumerate(names) if FORCE_PATTERN.match(n)]
+        if not force_cols:
+            raise InputError(
+                f"{source}: no vertical force column (a column named Fz, force or GRF; "
+                f"the header has {', '.join(header)})"
+            )
+        if not time_cols:
+            raise InputError(
+                f"{source}: no time column (a column named time or t; the header has "
+                f"{', '.join(header)})"
+            )
+        t_col = time_cols[0]
+    else:
+        if width not in (2, 3):
+            raise InputError(
+                f"{source}: without a header a trial has 2 columns (time, force) or 3 "
+                f"(time, two plates), got {width}; name the columns (time, Fz)"
+            )
+        t_col, force_cols = 0, list(range(1, width))
+    legs = data[:, force_cols]
+    if np.mean(legs.sum(axis=1)) < 0:
+        legs = -legs
+    force = legs.sum(axis=1)
+    return trial_from_arrays(data[:, t_col], force, legs if len(force_cols) > 1 else None, source)
+
+
+def read_trial(path: str | Path) -> ForcePlateTrial:
+    """Read a trial file (:func:`parse_trial`); one-line InputError if it is missing,
+    unreadable or malformed."""
+    path = Path(path)
+    try:
+        if not path.exists():
+            raise InputError(f"{path}: force-plate file does not exist")
+        if path.is_dir():
+            raise InputError(f"{path}: is a folder, expected a force-plate file (CSV)")
+        with path.open("rb") as stream:
+            data = stream.read(MAX_TRIAL_BYTES + 1)
+    except OSError as err:
+        raise InputError(
+            f"{path}: cannot read the force-plate file ({err.strerror or err})"
+        ) from None
+    if len(data) > MAX_TRIAL_BYTES:
+        raise InputError(f"{path}: larger than {MAX_TRIAL_BYTES >> 20} MB, not a force-plate file")
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: not a text file (CSV) of a force-plate trial") from None
+    return parse_trial(text, str(path))
+
+
+def trial_text(trial: ForcePlateTrial, comment: str = "") -> str:
+    """CSV text of a trial: ``time_s,fz_n`` or, with two plates, ``time_s,fz_left_n,fz_right_n``
+    (time to the microsecond, force to the millinewton), after ``#`` comment lines."""
+    buf = io.StringIO()
+    for line in comment.splitlines():
+        buf.write(f"# {line}\n")
+    if trial.legs is not None and trial.legs.shape[1] == 2:
+        buf.write("time_s,fz_left_n,fz_right_n\n")
+        for t, (a, b) in zip(trial.time, trial.legs, strict=True):
+            buf.write(f"{t:.6f},{a:.3f},{b:.3f}\n")
+    else:
+        buf.write("time_s,fz_n\n")
+        for t, f in zip(trial.time, trial.force, strict=True):
+            buf.write(f"{t:.6f},{f:.3f}\n")
+    return buf.getvalue()
+
+
+def write_trial(trial: ForcePlateTrial, path: str | Path, comment: str = "") -> Path:
+    """Write :func:`trial_text` to ``path`` atomically; the path."""
+    atomic_write_text(path, trial_text(trial, comment))
+    return Path(path)
+
+
+# ----------------------------------------------------------------------------- simulated
+
+
+@dataclass(frozen=True)
+class SimulatedTrial:
+    """A simulated jump as a force-plate trial, with the truth to check metrics against."""
+
+    trial: ForcePlateTrial
+    takeoff_time_s: float
+    """The simulation's take-off, on the trial's time axis (0 = start of the push-off)."""
+    takeoff_index: int
+    """The first sample at or after take-off (the first in flight)."""
+    rise_after_takeoff_m: float
+    """The simulation's CM rise from take-off to apex, v_TO^2 / (2 g), m."""
+    body_mass_kg: float
+
+
+def vertical_grf(result: SimulationResult) -> np.ndarray:
+    """The simulated vertical force of the floor on the body (toe plus heel), N, (n,)."""
+    force = result.ground_reaction_force[:, 1].copy()
+    if result.heel_force is not None:
+        force += result.heel_force[:, 1]
+    return force
+
+
+def simulated_trial(
+    result: SimulationResult,
+    rate_hz: float = 1000.0,
+    quiet_s: float = 1.0,
+    landing: bool = True,
+    after_s: float = 0.5,
+    both_legs: bool = False,
+    noise_n: float = 0.0,
+    seed: int = 0,
+    landing_duration_s: float = 0.25,
+) -> SimulatedTrial:
+    """The simulated jump sampled like a force plate at ``rate_hz``: ``quiet_s`` of quiet
+    standing at body weight M g before t = 0, the push-off (the simulated vertical GRF,
+    linear between the integrator's samples), flight (0 N) for 2 v_TO / g and, with
+    ``landing``, a landing (a smooth rise from 0 whose impulse stops the body, over
+    ``landing_duration_s``) and ``after_s`` of standing; else the trial ends
+    ``after_s`` into the flight. ``both_legs``: two plates, each half the force (the
+    model lumps the legs). ``noise_n``: Gaussian noise of that standard deviation on
+    every sample (per plate), seeded."""
+    for value, what in ((rate_hz, "sampling rate"), (landing_duration_s, "landing duration")):
+        if not (math.isfinite(value) and value > 0):
+            raise InputError(f"{what}: must be > 0, got {value!r}")
+    for value, what in ((quiet_s, "quiet standing"), (after_s, "time after"), (noise_n, "noise")):
+        if not (math.isfinite(value) and value >= 0):
+            raise InputError(f"{what}: must be >= 0, got {value!r}")
+    mass = float(result.total_mass)
+    weight = mass * GRAVITY
+    t_to = float(result.time[-1])
+    v_to = max(float(result.cm_velocity[-1, 1]), 0.0)
+    flight = 2.0 * v_to / GRAVITY
+    end = t_to + flight + (landing_duration_s + after_s if landing else after_s)
+    dt = 1.0 / rate_hz
+    first = -round(quiet_s * rate_hz)
+    last = math.ceil(end * rate_hz)
+    time = np.arange(first, last + 1) * dt
+    force = np.zeros_like(time)
+    force[time < 0] = weight
+    push = (time >= 0) & (time < t_to)
+    force[push] = np.interp(time[push], result.time, vertical_grf(result))
+    if landing:
+        tau = time - (t_to + flight)
+        during = (tau >= 0) & (tau < landing_duration_s)
+        d = landing_duration_s
+        # impulse of (F - BW) over the landing equals m v_TO (the body comes to rest)
+        amplitude = (mass * v_to + weight * d / 2) * math.pi / (2 * d)
+        phase = math.pi * tau[during] / d
+        force[during] = weight * (1 - np.cos(phase)) / 2 + amplitude * np.sin(phase)
+        force[tau >= landing_duration_s] = weight
+    legs = None
+    if both_legs:
+        legs = np.column_stack([force / 2, force / 2])
+    rng = np.random.default_rng(seed)
+    if noise_n > 0:
+        if legs is not None:
+            legs = legs + rng.normal(0.0, noise_n, legs.shape)
+            force = legs.sum(axis=1)
+        else:
+            force = force + rng.normal(0.0, noise_n, force.shape)
+    trial = trial_from_arrays(time, force, legs, f"simulated {result.model}")
+    return SimulatedTrial(
+        trial=trial,
+        takeoff_time_s=t_to,
+        takeoff_index=int(np.searchsorted(time, t_to, side="left")),
+        rise_after_takeoff_m=v_to**2 / (2 * GRAVITY),
+        body_mass_kg=mass,
+    )
+
+
+# ----------------------------------------------------------------------------- metrics
+
+
+@dataclass(frozen=True)
+class JumpMetrics:
+    """The standard metrics of a jump on a force plate (see the module docstring)."""
+
+    body_weight_n: float
+    body_mass_kg: float
+    quiet_sd_n: float
+    """Standard deviation of the force in the quiet phase, N."""
+    onset_time_s: float
+    takeoff_time_s: float
+    takeoff_index: int
+    """The first sample of the flight (below the flight threshold)."""
+    landing_time_s: float | None
+    flight_time_s: float | None
+    takeoff_velocity_m_s: float
+    jump_height_impulse_m: float
+    """v_TO^2 / (2 g): the CM's rise from take-off to the apex."""
+    jump_height_flight_m: float | None
+    """g T^2 / 8 from the flight time T."""
+    peak_force_n: float
+    peak_force_bw: float
+    time_to_takeoff_s: float
+    peak_power_w: float
+    net_impulse_ns: float
+    pushoff_cm_rise_m: float
+    """CM displacement from the onset to take-off, m."""
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class TrialAnalysis:
+    """A trial with its metrics and the CM velocity and power of its push-off."""
+
+    trial: ForcePlateTrial
+    metrics: JumpMetrics
+    velocity: np.ndarray
+    """CM velocity, m/s, at the samples from ``start_index`` to the last before take-off."""
+    power: np.ndarray
+    """F v, W, at the same samples."""
+    start_index: int
+    """The sample the integration starts from (the last of the quiet phase)."""
+    onset_index: int
+
+
+def analyse_trial(
+    trial: ForcePlateTrial,
+    body_mass: float | None = None,
+    quiet_phase: tuple[float, float] | None = None,
+    flight_threshold: float | None = None,
+) -> TrialAnalysis:
+    """The metrics of a squat jump on a force plate (the module docstring gives the
+    method). ``quiet_phase`` (t0, t1) in s: where the subject stands still (default the
+    first :data:`QUIET_PHASE_S`). One-line InputError for a trial that has no quiet
+    phase, no movement, or never leaves the plate."""
+    t, f, where = trial.time, trial.force, trial.source or "trial"
+    if flight_threshold is not None and not (
+        math.isfinite(flight_threshold) and flight_threshold > 0
+    ):
+        raise InputError(f"flight threshold: must be > 0 N, got {flight_threshold!r}")
+    t0, t1 = (t[0], t[0] + QUIET_PHASE_S) if quiet_phase is None else quiet_phase
+    if not t1 > t0:
+        raise InputError(f"quiet phase {t0:g}-{t1:g} s: its end must come after its start")
+    quiet = (t >= t0) & (t <= t1)
+    if np.count_nonzero(quiet) < 5:
+        raise InputError(f"{where}: fewer than 5 samples in the quiet phase {t0:g}-{t1:g} s")
+    weight, sd = float(np.mean(f[quiet])), float(np.std(f[quiet]))
+    if weight <= FLIGHT_THRESHOLD_N:
+        raise InputError(
+            f"{where}: the mean force of the quiet phase {t0:g}-{t1:g} s is {weight:.1f} N: "
+            f"nobody stands on the plate"
+        )
+    if sd > QUIET_MAX_VARIATION * weight:
+        raise InputError(
+            f"{where}: no quiet standing in {t0:g}-{t1:g} s (force SD {sd:.1f} N, more than "
+            f"{QUIET_MAX_VARIATION:.1%} of its mean {weight:.0f} N); give the quiet phase"
+        )
+    if body_mass is None:
+        mass = weight / GRAVITY
+    elif math.isfinite(body_mass) and body_mass > 0:
+        mass = float(body_mass)
+    else:
+        raise InputError(f"body mass: must be > 0 kg, got {body_mass!r}")
+    last_quiet = int(np.flatnonzero(quiet)[-1])
+    threshold = max(ONSET_SD * sd, ONSET_MIN_FRACTION * weight)
+    moving = np.flatnonzero(np.abs(f[last_quiet + 1 :] - weight) > threshold)
+    if moving.size == 0:
+        raise InputError(
+            f"{where}: no movement after the quiet phase (the force stays at body weight)"
+        )
+    crossing = last_quiet + 1 + int(moving[0])
+    half_step = 0.5 * float(np.median(np.diff(t)))  # the sample nearest 30 ms before
+    onset = int(np.searchsorted(t, t[crossing] - ONSET_BACKUP_S - half_step, side="left"))
+    if flight_threshold is None:
+        flight_threshold = max(FLIGHT_THRESHOLD_N, ONSET_SD * sd)
+    run = max(2, round(MIN_PHASE_S / float(np.median(np.diff(t)))))
+    below = _runs(f[crossing:] < flight_threshold, run)
+    if below.size == 0:
+        raise InputError(
+            f"{where}: the trial never leaves the plate (the force never falls below "
+            f"{flight_threshold:g} N after the onset at {t[onset]:.3f} s)"
+        )
+    k = crossing + int(below[0])  # first sample in flight
+    # CM velocity from rest at the end of the quiet phase (the body is still there, so
+    # no impulse before the detected onset is missed), to the sample before take-off
+    acc = (f - weight) / mass
+    seg = slice(last_quiet, k)
+    dt = np.diff(t[seg])
+    velocity = np.concatenate([[0.0], np.cumsum((acc[seg][1:] + acc[seg][:-1]) / 2 * dt)])
+    # take-off: the force's fall, extrapolated from the last two samples on the plate,
+    # reaches zero (between the last sample on the plate and the first in flight)
+    t_to = _zero_crossing(t, f, k - 1, min(k + 1, t.size - 1), k - 2, k - 1)
+    a_to = -weight / mass
+    v_to = float(velocity[-1] + (acc[k - 1] + a_to) / 2 * (t_to - t[k - 1]))
+    rise = float(
+        np.sum((velocity[1:] + velocity[:-1]) / 2 * dt)
+        + (velocity[-1] + v_to) / 2 * (t_to - t[k - 1])
+    )
+    power = f[seg] * velocity
+    # landing: the rise of the first two samples above the threshold, extrapolated to zero
+    landing_time = None
+    above = _runs(f[k:] > flight_threshold, run)
+    if above.size:
+        j = k + int(above[0])
+        landing_time = (
+            _zero_crossing(t, f, max(j - 2, k), j, j + 1, j) if j + 1 < t.size else float(t[j])
+        )
+    flight = None if landing_time is None else landing_time - t_to
+    metrics = JumpMetrics(
+        body_weight_n=weight,
+        body_mass_kg=mass,
+        quiet_sd_n=sd,
+        onset_time_s=float(t[onset]),
+        takeoff_time_s=float(t_to),
+        takeoff_index=int(k),
+        landing_time_s=landing_time,
+        flight_time_s=flight,
+        takeoff_velocity_m_s=v_to,
+        jump_height_impulse_m=max(v_to, 0.0) ** 2 / (2 * GRAVITY),
+        jump_height_flight_m=None if flight is None else GRAVITY * flight**2 / 8,
+        peak_force_n=float(np.max(f[onset:k])),
+        peak_force_bw=float(np.max(f[onset:k]) / weight),
+        time_to_takeoff_s=float(t_to - t[onset]),
+        peak_power_w=float(np.max(power)),
+        net_impulse_ns=mass * v_to,
+        pushoff_cm_rise_m=rise,
+    )
+    return TrialAnalysis(trial, metrics, velocity, power, last_quiet, onset)
+
+
+def _runs(flags: np.ndarray, length: int) -> np.ndarray:
+    """Indices where ``flags`` starts a run of at least ``length`` True values."""
+    if flags.size < length:
+        return np.flatnonzero(flags[:1] & False)
+    window = np.convolve(flags.astype(int), np.ones(length, dtype=int), mode="valid")
+    return np.flatnonzero(window == length)
+
+
+def _zero_crossing(t: np.ndarray, f: np.ndarray, lo: int, hi: int, c: int, near: int) -> float:
+    """Where the line through the samples ``near`` and ``c`` (two on the plate) is at
+    zero force, clamped to [t[lo], t[hi]]."""
+    slope = (f[c] - f[near]) / (t[c] - t[near])
+    crossing = t[near] - f[near] / slope if slope != 0 else t[near]
+    return float(min(max(crossing, t[lo]), t[hi]))
+
+
+# ----------------------------------------------------------------------------- tables, figure
+
+METRIC_COLUMNS: tuple[tuple[str, str, str], ...] = (
+    ("body_mass_kg", "body mass (kg)", "{:.1f}"),
+    ("jump_height_impulse_m", "height, impulse (m)", "{:.4f}"),
+    ("jump_height_flight_m", "height, flight time (m)", "{:.4f}"),
+    ("takeoff_velocity_m_s", "take-off velocity (m/s)", "{:.3f}"),
+    ("peak_force_n", "peak force (N)", "{:.0f}"),
+    ("peak_force_bw", "peak force (BW)", "{:.2f}"),
+    ("time_to_takeoff_s", "onset to take-off (s)", "{:.3f}"),
+    ("peak_power_w", "peak power (W)", "{:.0f}"),
+    ("net_impulse_ns", "net impulse (N s)", "{:.1f}"),
+    ("pushoff_cm_rise_m", "push-off CM rise (m)", "{:.3f}"),
+    ("flight_time_s", "flight time (s)", "{:.3f}"),
+)
+"""Columns of the metrics tables: (JumpMetrics field, label, format)."""
+
+
+def metrics_tables(rows: Mapping[str, tuple[str, JumpMetrics]]) -> dict[str, str]:
+    """``forceplate.csv`` and ``forceplate.md``: one row per trial ``{name: (kind,
+    metrics)}`` (kind: simulated or measured), the columns of :data:`METRIC_COLUMNS`."""
+    keys = [k for k, _, _ in METRIC_COLUMNS]
+    csv_rows, md_rows = [], []
+    for name, (kind, m) in rows.items():
+        values = m.to_dict()
+        csv_rows.append([name, kind, *(values[k] for k in keys)])
+        md_rows.append([name, kind, *(fmt(values[k], spec) for k, _, spec in METRIC_COLUMNS)])
+    md = "# Force-plate metrics\n\n" + markdown_table(
+        ["trial", "kind", *(label for _, label, _ in METRIC_COLUMNS)], md_rows
+    )
+    md += (
+        "\nThe same method for both kinds (drake_jump.analysis.forceplate): body weight from "
+        "quiet standing, velocity by integrating (F - BW) / m, heights as the CM's rise "
+        "from take-off to the apex (impulse: v_TO^2 / 2g; flight time: g T^2 / 8). A "
+        "simulated jump is its vertical GRF sampled at 1 kHz after 1 s of quiet standing "
+        "at M g, with a landing, without noise.\n"
+    )
+    return {"forceplate.csv": csv_table(["trial", "kind", *keys], csv_rows), "forceplate.md": md}
+
+
+def forceplate_figure(
+    simulated: Mapping[str, SimulationResult],
+    measured: Mapping[str, TrialAnalysis],
+    before_s: float = 0.6,
+    after_s: float = 0.1,
+) -> Figure:
+    """Vertical GRF (N and body weights) of simulated jumps and measured trials against
+    time relative to take-off, overlaid."""
+    fig = Figure(figsize=(10, 4.2), layout="constrained")
+    ax_n, ax_bw = fig.subplots(1, 2, sharex=True)
+    k = 0
+    for name, r in simulated.items():
+        weight = r.total_mass * GRAVITY
+        t = np.concatenate([[-before_s], r.time - r.time[-1], [after_s]])
+        grf = np.concatenate([[weight], vertical_grf(r), [0.0]])
+        t[0] = min(t[0], t[1])
+        for ax, scale in ((ax_n, 1.0), (ax_bw, 1.0 / weight)):
+            ax.plot(t, grf * scale, color=f"C{k % 10}", lw=1.8, label=f"{name} (simulated)")
+        k += 1
+    for name, a in measured.items():
+        m = a.metrics
+        t = a.trial.time - m.takeoff_time_s
+        keep = (t >= -before_s) & (t <= after_s)
+        for ax, scale in ((ax_n, 1.0), (ax_bw, 1.0 / m.body_weight_n)):
+            ax.plot(
+                t[keep],
+                a.trial.force[keep] * scale,
+                color=f"C{k % 10}",
+                lw=1.0,
+                ls="--",
+                label=f"{name} (measured)",
+            )
+        k += 1
+    ax_n.set_ylabel("vertical GRF (N)")
+    ax_bw.set_ylabel("vertical GRF (body weights)")
+    for ax in (ax_n, ax_bw):
+        ax.set_xlabel("time relative to take-off (s)")
+        ax.axvline(0.0, color="0.6", lw=0.8)
+        ax.set_xlim(-before_s, after_s)
+    ax_n.legend(fontsize=8, loc="upper left")
+    fig.suptitle("Vertical ground reaction force, simulated and measured, aligned at take-off")
+    return fig
+
+
+def simulated_metrics(result: SimulationResult, rate_hz: float = 1000.0) -> JumpMetrics:
+    """The metrics of a simulated jump by the force-plate method, on its trial
+    (:func:`simulated_trial`: quiet standing, push-off, flight, landing; no noise)."""
+    return analyse_trial(simulated_trial(result, rate_hz=rate_hz).trial).metrics

@@ -1,0 +1,135 @@
+"""``drake-jump forceplate``: the metrics of a force-plate trial, or a simulated jump as one."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+from drake_jump.analysis.forceplate import (
+    FLIGHT_THRESHOLD_N,
+    METRIC_COLUMNS,
+    analyse_trial,
+    read_trial,
+    simulated_trial,
+    write_trial,
+)
+from drake_jump.analysis.report import load_result
+from drake_jump.cli.common import add_json_argument, check_json_destination, parse_interval
+from drake_jump.util.errors import InputError
+from drake_jump.util.files import check_output_file, emit_json
+from drake_jump.util.records import provenance
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "forceplate",
+        help="jump metrics of a force-plate trial, or write a simulated jump as a trial",
+        description=(
+            "Read a measured trial (CSV or a C3D file's text export: a time column and one "
+            "or more vertical force columns, N), take body weight from quiet standing, "
+            "detect the onset, take-off and landing, and print the standard metrics (jump "
+            "height by impulse-momentum and by flight time, take-off velocity, peak force, "
+            "time to take-off, peak power, net impulse). With --export, FILE is a result "
+            "file (simulate/optimize --json) and its jump is written as a force-plate "
+            "trial instead. Method: drake_jump/analysis/forceplate.py."
+        ),
+    )
+    p.add_argument("file", metavar="FILE", help="trial (CSV/text), or a result JSON with --export")
+    p.add_argument(
+        "--body-mass", type=float, default=None, metavar="KG", help="default: body weight / g"
+    )
+    p.add_argument(
+        "--quiet-phase",
+        default=None,
+        metavar="T0:T1",
+        help="quiet-standing phase, s (default the first 0.5 s)",
+    )
+    p.add_argument(
+        "--threshold",
+        type=float,
+        default=None,
+        metavar="N",
+        help=f"flight threshold, N (default the larger of {FLIGHT_THRESHOLD_N:g} N and 5 SD "
+        "of the force in quiet standing)",
+    )
+    add_json_argument(p)
+    p.add_argument(
+        "--export", default=None, metavar="OUT.csv", help="write the result's jump as a trial"
+    )
+    p.add_argument("--rate", type=float, default=1000.0, metavar="HZ", help="sampling rate (1000)")
+    p.add_argument("--both-legs", action="store_true", help="two plates (left, right), half each")
+    p.add_argument("--no-landing", action="store_true", help="end in flight, without a landing")
+    p.add_argument("--noise", type=float, default=0.0, metavar="N", help="noise SD per plate, N")
+    p.add_argument("--seed", type=int, default=0, help="seed of the noise")
+    p.add_argument(
+        "--quiet", type=float, default=1.0, metavar="S", help="quiet standing before, s (1)"
+    )
+    p.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.export is not None:
+        return export(args)
+    check_json_destination(args.json)
+    quiet = None
+    if args.quiet_phase is not None:
+        try:
+            quiet = parse_interval(args.quiet_phase)
+        except argparse.ArgumentTypeError as err:
+            raise InputError(f"--quiet-phase: {err}") from None
+    if args.body_mass is not None and not (math.isfinite(args.body_mass) and args.body_mass > 0):
+        raise InputError(f"--body-mass: must be > 0 kg, got {args.body_mass}")
+    analysis = analyse_trial(read_trial(args.file), args.body_mass, quiet, args.threshold)
+    m = analysis.metrics.to_dict()
+    print(
+        f"{args.file}: {analysis.trial.time.size} samples at {analysis.trial.sample_rate:.0f} Hz; "
+        f"body weight {m['body_weight_n']:.1f} N (SD {m['quiet_sd_n']:.1f} N in quiet standing)"
+    )
+    print(
+        f"onset {m['onset_time_s']:.3f} s, take-off {m['takeoff_time_s']:.4f} s, landing "
+        + ("-" if m["landing_time_s"] is None else f"{m['landing_time_s']:.4f} s")
+    )
+    for key, label, spec in METRIC_COLUMNS:
+        value = m[key]
+        print(f"  {label:28s} " + ("-" if value is None else spec.format(value)))
+    if args.json is not None:
+        emit_json(
+            {**m, "file": str(args.file), "provenance": provenance("measured trial")},
+            args.json,
+        )
+    return 0
+
+
+def export(args: argparse.Namespace) -> int:
+    out = Path(args.export)
+    check_output_file(out, "--export", stdout=False)
+    for value, what in ((args.rate, "--rate"),):
+        if not (math.isfinite(value) and value > 0):
+            raise InputError(f"{what}: must be > 0, got {value}")
+    loaded = load_result(args.file)
+    simulated = simulated_trial(
+        loaded.result,
+        rate_hz=args.rate,
+        quiet_s=args.quiet,
+        landing=not args.no_landing,
+        both_legs=args.both_legs,
+        noise_n=args.noise,
+        seed=args.seed,
+    )
+    comment = (
+        f"drake_jump simulated force-plate trial of {args.file} (model {loaded.result.model}): "
+        f"{args.rate:g} Hz, quiet standing {args.quiet:g} s at M g, push-off from t = 0, "
+        f"take-off at {simulated.takeoff_time_s:.6f} s, flight 2 v_TO / g"
+        + ("" if args.no_landing else ", landing")
+        + (f", noise SD {args.noise:g} N (seed {args.seed})" if args.noise else "")
+        + f"\nbody mass {simulated.body_mass_kg:.4f} kg; CM rise from take-off to apex "
+        f"{simulated.rise_after_takeoff_m:.5f} m"
+    )
+    write_trial(simulated.trial, out, comment)
+    print(
+        f"{out}: {simulated.trial.time.size} samples at {args.rate:g} Hz "
+        f"(take-off at {simulated.takeoff_time_s:.4f} s, rise after take-off "
+        f"{simulated.rise_after_takeoff_m:.4f} m)"
+    )
+    return 0
