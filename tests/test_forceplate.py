@@ -225,3 +225,36 @@ def test_missing_and_folder_are_one_line_errors(tmp_path, capsys):
     for path in (tmp_path / "none.csv", tmp_path):
         assert main(["forceplate", str(path)]) == 2
         assert "\n" not in capsys.readouterr().err.strip()
+
+
+# ----------------------------------------------------------------------------- the report
+
+
+def test_report_shows_measured_beside_simulated(tmp_path, jump, capsys):
+    result = save_result(jump, tmp_path / "jump.json")
+    trial = tmp_path / "athlete.csv"
+    write_trial(simulated_trial(jump, noise_n=4.0, seed=5).trial, trial)
+    out = tmp_path / "report"
+    argv = ["report", f"model={result}", f"measured={trial}", "--out", str(out)]
+    options = ["--no-animation", "--no-replay", "--formats", "png", "--figures", "work"]
+    assert main([*argv, *options]) == 0
+    assert {"forceplate.csv", "forceplate.md", "forceplate.png"} <= {p.name for p in out.iterdir()}
+    manifest = json.loads((out / "report.json").read_text())
+    rows = manifest["forceplate"]
+    assert {name: row["kind"] for name, row in rows.items()} == {
+        "model": "simulated",
+        "measured": "measured",
+    }
+    rise = jump.summary["apex_height_m"] - jump.summary["takeoff_cm_height_m"]
+    for row in rows.values():
+        assert abs(row["jump_height_impulse_m"] - rise) < 0.005
+    index = (out / "index.md").read_text()
+    assert "## Measured beside simulated" in index and "![forceplate](forceplate.png)" in index
+    assert "measured: " in capsys.readouterr().out
+    # a bad trial is one line before anything is written
+    bad = tmp_path / "bad.csv"
+    bad.write_text("time,fx\n0,1\n")
+    again = tmp_path / "again"
+    assert main(["report", str(result), f"measured={bad}", "--out", str(again), *options]) == 2
+    assert "no vertical force column" in capsys.readouterr().err
+    assert not again.exists()

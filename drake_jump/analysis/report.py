@@ -47,6 +47,14 @@ from drake_jump.analysis.figures import (
     write_animation,
     write_replay,
 )
+from drake_jump.analysis.forceplate import (
+    ForcePlateTrial,
+    TrialAnalysis,
+    analyse_trial,
+    forceplate_figure,
+    metrics_tables,
+    simulated_metrics,
+)
 from drake_jump.control.base import Control
 from drake_jump.control.registry import control_from_dict
 from drake_jump.control.switch_time import SwitchTimeControl
@@ -436,6 +444,7 @@ def write_report(
     stick_interval: float | None = None,
     figure_names: Sequence[str] = FIGURES,
     up: tuple[str, str] | None = None,
+    measured: Mapping[str, ForcePlateTrial | TrialAnalysis] | None = None,
 ) -> Report:
     """Write the report of the conditions ``{name: result}`` into the folder ``out_dir``.
 
@@ -447,7 +456,9 @@ def write_report(
     ``index.html`` / ``index.md`` showing them. ``models``: the Model of each condition
     if already built (else rebuilt from each result's parameters). ``up``: (title,
     relative path of its folder) of the page this report belongs to (a study's), linked
-    from the index pages. The folder is
+    from the index pages. ``measured``: force-plate trials ``{name: trial}`` shown beside
+    the simulated jumps (:data:`FORCEPLATE_FILES`: the vertical GRF overlaid at take-off,
+    both sets of metrics by one method in one table). The folder is
     written next to ``out_dir`` under a temporary name and renamed at the end; on any
     error nothing is left behind and an existing report is kept.
     """
@@ -463,6 +474,10 @@ def write_report(
         name: model_for(r, None if models is None else models.get(name)) for name, r in runs.items()
     }
     analyses = {name: analyse(r, models[name]) for name, r in runs.items()}
+    trials = {
+        name: t if isinstance(t, TrialAnalysis) else analyse_trial(t)
+        for name, t in (measured or {}).items()
+    }
     out = Path(out_dir).resolve()  # "." or "a/.." name a folder with a parent too
     check_folder_destination(out, MANIFEST, "drake_jump report")
     with build_folder(out) as tmp:
@@ -479,6 +494,7 @@ def write_report(
             stick_interval,
             chosen,
             up,
+            trials,
         )
     return Report(out, tuple(files), tuple(runs))
 
@@ -496,6 +512,7 @@ def _write_contents(
     stick_interval: float | None,
     chosen: tuple[str, ...],
     up: tuple[str, str] | None = None,
+    trials: Mapping[str, TrialAnalysis] | None = None,
 ) -> list[str]:
     files: list[str] = []
 
@@ -528,14 +545,58 @@ def _write_contents(
     tables = {**work_tables(analyses), **energy_tables(analyses)}
     for name in TABLES:
         text(name, tables[name])
+    forceplate_md = ""
+    if trials:
+        metrics = {name: ("simulated", simulated_metrics(r)) for name, r in runs.items()}
+        metrics.update({name: ("measured", a.metrics) for name, a in trials.items()})
+        fp_tables = metrics_tables(metrics)
+        for name in ("forceplate.csv", "forceplate.md"):
+            text(name, fp_tables[name])
+        files += [
+            p.name
+            for p in save_figure(forceplate_figure(runs, trials), folder / "forceplate", formats)
+        ]
+        forceplate_md = _forceplate_section(fp_tables["forceplate.md"], formats, trials)
     manifest = _manifest(runs, loaded, analyses, replays, title)
+    if trials:
+        manifest["forceplate"] = {
+            name: {
+                "kind": kind,
+                "source": trials[name].trial.source if kind == "measured" else None,
+                **m.to_dict(),
+            }
+            for name, (kind, m) in metrics.items()
+        }
     manifest["figures"] = [stem for stem in FIGURES if stem in chosen]
     manifest["files"] = sorted([*files, *INDEX_FILES, MANIFEST])
     text(MANIFEST, json_text(manifest))
     index = _indexmarkdown_table(manifest, tables, formats, animation, replays, up)
+    index += forceplate_md
     text("index.md", index)
     text("index.html", markdown_page(manifest["title"], index))
     return files
+
+
+FORCEPLATE_FILES: tuple[str, ...] = (
+    "forceplate.csv",
+    "forceplate.md",
+    *(f"forceplate.{fmt}" for fmt in FIGURE_FORMATS),
+)
+"""Files a report has besides :data:`REPORT_FILES` when measured trials are given."""
+
+
+def _forceplate_section(table_md: str, formats: Sequence[str], trials) -> str:
+    image = "png" if "png" in formats else formats[0]
+    links = ", ".join(f"[{f}](forceplate.{f})" for f in formats)
+    sources = ", ".join(f"{name}: {a.trial.source}" for name, a in trials.items())
+    return (
+        "\n## Measured beside simulated\n\n"
+        f"Measured trials ({sources}) beside the simulated jumps, the vertical ground "
+        "reaction force aligned at take-off:\n\n"
+        f"![forceplate](forceplate.{image})\n\n({links})\n\n"
+        + table_md.replace("# ", "### ", 1)
+        + "\nAs CSV: [forceplate.csv](forceplate.csv).\n"
+    )
 
 
 def _source(name: str, r: SimulationResult, loaded: dict[str, LoadedResult]) -> dict[str, Any]:

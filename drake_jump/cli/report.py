@@ -5,9 +5,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from drake_jump.analysis.forceplate import analyse_trial, read_trial
 from drake_jump.analysis.report import FIGURES, MANIFEST, load_result, write_report
 from drake_jump.util.errors import InputError
 from drake_jump.util.files import check_folder_destination, write_folder_or_recover
+
+TRIAL_SUFFIXES = (".csv", ".txt", ".tsv")
+"""File endings of force-plate trials among the report's arguments."""
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -27,7 +31,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "results",
         nargs="+",
         metavar="[NAME=]RESULT.json",
-        help="result files; the condition's name is NAME or else the file's stem",
+        help="result files; the condition's name is NAME or else the file's stem; a "
+        "force-plate trial (NAME=FILE.csv, .txt or .tsv: time and vertical force) is shown "
+        "beside the simulated jumps (GRF aligned at take-off, both sets of metrics)",
     )
     p.add_argument("--out", required=True, metavar="DIR", help="report folder to write")
     p.add_argument("--title", default="drake_jump report", help="title of the index page")
@@ -74,10 +80,18 @@ def run(args: argparse.Namespace) -> int:
     if args.interval is not None and not args.interval > 0:
         raise InputError(f"--interval: must be > 0 s, got {args.interval}")
     formats = [f.strip() for f in args.formats.split(",") if f.strip()]
-    names = FIGURES if args.figures is None else [f.strip() for f in args.figures.split(",")]
+    figures = FIGURES if args.figures is None else [f.strip() for f in args.figures.split(",")]
     out = Path(args.out).resolve()  # "." has no name for a recovered copy
     check_folder_destination(out, MANIFEST, "drake_jump report")
-    loaded = {name: load_result(path) for name, path in condition_names(args.results)}
+    names = condition_names(args.results)
+    measured = {
+        name: analyse_trial(read_trial(path))
+        for name, path in names
+        if Path(path).suffix.lower() in TRIAL_SUFFIXES
+    }
+    loaded = {name: load_result(path) for name, path in names if name not in measured}
+    if not loaded:
+        raise InputError("a report needs at least one result file beside measured trials")
     report = write_folder_or_recover(
         out,
         lambda out: write_report(
@@ -88,7 +102,8 @@ def run(args: argparse.Namespace) -> int:
             animation=not args.no_animation,
             replay=not args.no_replay,
             stick_interval=args.interval,
-            figure_names=names,
+            figure_names=figures,
+            measured=measured,
         ),
         "report folder",
     )
@@ -98,5 +113,12 @@ def run(args: argparse.Namespace) -> int:
         diff = item.apex_difference_m
         extra = f", {diff:+.2g} m from the file's" if diff is not None and item.rerun else ""
         print(f"{name}: {item.path} ({how}; apex {apex:.4f} m{extra})")
+    for name, a in measured.items():
+        m = a.metrics
+        print(
+            f"{name}: {a.trial.source} (measured; height by impulse "
+            f"{m.jump_height_impulse_m:.4f} m, "
+            f"take-off velocity {m.takeoff_velocity_m_s:.3f} m/s)"
+        )
     print(f"report: {report.index} ({len(report.files)} files)")
     return 0
