@@ -4,6 +4,7 @@ analytic trials, on synthetic trials made from the model's own GRF, and bad inpu
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -21,6 +22,8 @@ from drake_jump.analysis.report import save_result
 from drake_jump.cli.main import main
 from drake_jump.model.skeleton import GRAVITY
 from drake_jump.util.errors import InputError
+
+from .conftest import DATA
 
 RATE = 1000.0
 DT = 1.0 / RATE
@@ -258,3 +261,19 @@ def test_report_shows_measured_beside_simulated(tmp_path, jump, capsys):
     assert main(["report", str(result), f"measured={bad}", "--out", str(again), *options]) == 2
     assert "no vertical force column" in capsys.readouterr().err
     assert not again.exists()
+
+
+def test_the_shipped_synthetic_trial():
+    """tests/data/subject_trial.csv (made by tests/data/subject_trial.py): its take-off
+    within a sample and its impulse height within 5 mm of what its header states."""
+    path = DATA / "subject_trial.csv"
+    header = path.read_text().split("time_s")[0]
+    takeoff = float(re.search(r"simulated take-off ([\d.]+) s", header).group(1))
+    rise = float(re.search(r"rise from take-off to apex ([\d.]+) m", header).group(1))
+    trial = read_trial(path)
+    assert trial.legs.shape == (trial.time.size, 2)
+    m = analyse_trial(trial).metrics
+    first_in_flight = int(np.searchsorted(trial.time, takeoff))
+    assert abs(m.takeoff_index - first_in_flight) <= 1
+    assert abs(m.jump_height_impulse_m - rise) < 0.005
+    assert abs(m.jump_height_flight_m - rise) < 0.005

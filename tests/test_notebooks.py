@@ -26,6 +26,7 @@ from nbclient import NotebookClient
 
 import drake_jump
 from drake_jump import MUSCLE_NAMES
+from drake_jump.analysis.forceplate import analyse_trial, read_trial
 from drake_jump.demo.jump import simulate_demo
 from drake_jump.demo.model import build_demo_diagram
 
@@ -362,6 +363,34 @@ def check_07_demo_efficacy(out: Executed) -> None:
     )
 
 
+def check_08_subject(out: Executed) -> None:
+    """The subject's set as printed (total mass 75 kg, the agonists' moments at F_max
+    equal to the measured ones); the shipped trial's metrics as recomputed here, and
+    its impulse height within 5 mm of the rise its header states; the optimisation
+    within the fast budget; the model's impulse height within 5 mm of its simulated rise
+    after take-off; the table and the difference as printed."""
+    assert out.number(r"subject total mass ([\d.]+) kg") == pytest.approx(75.0, abs=5e-4)
+    for joint, value in (("ankle", 300.0), ("knee", 420.0), ("hip", 500.0)):
+        assert out.number(rf"{joint} ([\d.]+) N m") == pytest.approx(value, abs=0.05)
+    path = DATA / "subject_trial.csv"
+    m = analyse_trial(read_trial(path)).metrics
+    impulse = out.number(r"athlete: height by impulse ([\d.]+) m")
+    assert impulse == pytest.approx(m.jump_height_impulse_m, abs=5e-5)
+    assert out.number(r"by flight time ([\d.]+) m") == pytest.approx(
+        m.jump_height_flight_m, abs=5e-5
+    )
+    truth = float(re.search(r"rise from take-off to apex ([\d.]+) m", path.read_text()).group(1))
+    assert abs(m.jump_height_impulse_m - truth) < 0.005
+    assert 0 < out.number(r"optimum after (\d+) jumps") <= FAST_BUDGET_BOUND
+    model = out.number(r"model: height by impulse ([\d.]+) m")
+    assert abs(model - out.number(r"rise after take-off ([\d.]+) m")) < 0.005
+    rows = {r["trial"]: r for r in out.table("trial")}
+    assert float(rows["athlete"]["height, impulse (m)"]) == pytest.approx(impulse, abs=5e-5)
+    assert float(rows["model optimum"]["height, impulse (m)"]) == pytest.approx(model, abs=5e-5)
+    difference = out.number(r"model minus athlete: ([+-][\d.]+) mm")
+    assert difference == pytest.approx(1000 * (model - impulse), abs=0.15)
+
+
 CHECKS = {
     "01_model": check_01_model,
     "02_one_jump": check_02_one_jump,
@@ -370,6 +399,7 @@ CHECKS = {
     "05_manipulations": check_05_manipulations,
     "06_countermovement": check_06_countermovement,
     "07_demo_efficacy": check_07_demo_efficacy,
+    "08_subject": check_08_subject,
 }
 
 
