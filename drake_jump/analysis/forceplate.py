@@ -8,17 +8,19 @@ squat-jump metrics by the impulse-momentum method (e.g. Owen et al. 2014, J Stre
 Cond Res 28:1552-1558; Linthorne 2001, Am J Phys 69:1198-1204), implemented here with
 tests on analytic cases (tests/test_forceplate.py):
 
-1. **Body weight** BW: the mean force over a quiet-standing phase (default the first
-   0.5 s; ``quiet_phase``); body mass m = BW / g unless given. A phase whose force
-   varies by more than 2.5 % of its mean (standard deviation) is no quiet standing.
+1. **Body weight** BW: the mean force over a quiet-standing phase (``quiet_phase``;
+   by default the first 0.5 s, then extended to the first second as far as it ends
+   0.1 s before the onset found with the first estimate: the 1 s of Owen et al. where
+   the trial has it); body mass m = BW / g unless given. A phase whose force varies by
+   more than 2.5 % of its mean (standard deviation) is no quiet standing.
 2. **Movement onset**: the first sample after the quiet phase where |F - BW| exceeds
    max(5 SD of the quiet phase, 1 % of BW), moved back by 30 ms (Owen et al.).
 3. **Take-off**: the first sample after the onset that starts 10 ms below the flight
    threshold (default the larger of 20 N and 5 SD of the quiet phase); the take-off
    instant is where the line through the last two samples above it reaches zero force
-   (within a sample of that first one).
+   (at most two samples after the last).
 4. **Landing**: the first sample after take-off that starts 10 ms above the threshold;
-   the instant where the line through it and the next sample leaves zero (within two
+   the instant where the line through it and the next sample leaves zero (at most two
    samples before it).
 5. **Velocity** of the CM from rest at the end of the quiet phase (so no impulse before
    the detected onset is missed): v(t) = integral of (F - BW) / m dt (trapezoid rule,
@@ -62,6 +64,10 @@ MAX_TRIAL_BYTES = 64 << 20
 
 QUIET_PHASE_S = 0.5
 """Default quiet-standing phase: the first 0.5 s of the trial."""
+QUIET_LONGEST_S = 1.0
+"""The default quiet phase extends to at most the trial's first second ..."""
+QUIET_MARGIN_S = 0.1
+"""... and ends at least 0.1 s before the onset (the 30 ms before the threshold crossing)."""
 QUIET_MAX_VARIATION = 0.025
 """A quiet phase's standard deviation may be at most this fraction of its mean force."""
 ONSET_SD = 5.0
@@ -360,7 +366,7 @@ class JumpMetrics:
     onset_time_s: float
     takeoff_time_s: float
     takeoff_index: int
-    """The first sample of the flight (below the flight threshold)."""
+    """The first sample at or after the take-off instant (the first in flight)."""
     landing_time_s: float | None
     flight_time_s: float | None
     takeoff_velocity_m_s: float
@@ -403,8 +409,9 @@ def analyse_trial(
 ) -> TrialAnalysis:
     """The metrics of a squat jump on a force plate (the module docstring gives the
     method). ``quiet_phase`` (t0, t1) in s: where the subject stands still (default the
-    first :data:`QUIET_PHASE_S`). One-line InputError for a trial that has no quiet
-    phase, no movement, or never leaves the plate."""
+    first :data:`QUIET_PHASE_S`, extended towards the onset, see above). One-line
+    InputError for a trial that has no quiet phase, no movement, or never leaves the
+    plate."""
     t, f, where = trial.time, trial.force, trial.source or "trial"
     if flight_threshold is not None and not (
         math.isfinite(flight_threshold) and flight_threshold > 0
@@ -413,20 +420,13 @@ def analyse_trial(
     t0, t1 = (t[0], t[0] + QUIET_PHASE_S) if quiet_phase is None else quiet_phase
     if not t1 > t0:
         raise InputError(f"quiet phase {t0:g}-{t1:g} s: its end must come after its start")
-    quiet = (t >= t0) & (t <= t1)
-    if np.count_nonzero(quiet) < 5:
-        raise InputError(f"{where}: fewer than 5 samples in the quiet phase {t0:g}-{t1:g} s")
-    weight, sd = float(np.mean(f[quiet])), float(np.std(f[quiet]))
-    if weight <= FLIGHT_THRESHOLD_N:
-        raise InputError(
-            f"{where}: the mean force of the quiet phase {t0:g}-{t1:g} s is {weight:.1f} N: "
-            f"nobody stands on the plate"
-        )
-    if sd > QUIET_MAX_VARIATION * weight:
-        raise InputError(
-            f"{where}: no quiet standing in {t0:g}-{t1:g} s (force SD {sd:.1f} N, more than "
-            f"{QUIET_MAX_VARIATION:.1%} of its mean {weight:.0f} N); give the quiet phase"
-        )
+    quiet, weight, sd = _quiet_phase(t, f, t0, t1, where)
+    crossing, threshold = _movement(t, f, quiet, weight, sd, where)
+    if quiet_phase is None:  # the quiet phase extended towards the movement
+        t_end = min(t[0] + QUIET_LONGEST_S, t[crossing] - ONSET_BACKUP_S - QUIET_MARGIN_S)
+        if t_end > t1:
+            quiet, weight, sd = _quiet_phase(t, f, t0, t_end, where)
+            crossing, threshold = _movement(t, f, quiet, weight, sd, where)
     if body_mass is None:
         mass = weight / GRAVITY
     elif math.isfinite(body_mass) and body_mass > 0:
@@ -434,13 +434,6 @@ def analyse_trial(
     else:
         raise InputError(f"body mass: must be > 0 kg, got {body_mass!r}")
     last_quiet = int(np.flatnonzero(quiet)[-1])
-    threshold = max(ONSET_SD * sd, ONSET_MIN_FRACTION * weight)
-    moving = np.flatnonzero(np.abs(f[last_quiet + 1 :] - weight) > threshold)
-    if moving.size == 0:
-        raise InputError(
-            f"{where}: no movement after the quiet phase (the force stays at body weight)"
-        )
-    crossing = last_quiet + 1 + int(moving[0])
     half_step = 0.5 * float(np.median(np.diff(t)))  # the sample nearest 30 ms before
     onset = int(np.searchsorted(t, t[crossing] - ONSET_BACKUP_S - half_step, side="left"))
     if flight_threshold is None:
@@ -484,7 +477,7 @@ def analyse_trial(
         quiet_sd_n=sd,
         onset_time_s=float(t[onset]),
         takeoff_time_s=float(t_to),
-        takeoff_index=int(k),
+        takeoff_index=int(np.searchsorted(t, t_to)),
         landing_time_s=landing_time,
         flight_time_s=flight,
         takeoff_velocity_m_s=v_to,
@@ -498,6 +491,41 @@ def analyse_trial(
         pushoff_cm_rise_m=rise,
     )
     return TrialAnalysis(trial, metrics, velocity, power, last_quiet, onset)
+
+
+def _quiet_phase(
+    t: np.ndarray, f: np.ndarray, t0: float, t1: float, where: str
+) -> tuple[np.ndarray, float, float]:
+    """(samples, mean force N, SD N) of the quiet phase t0-t1, checked."""
+    quiet = (t >= t0) & (t <= t1)
+    if np.count_nonzero(quiet) < 5:
+        raise InputError(f"{where}: fewer than 5 samples in the quiet phase {t0:g}-{t1:g} s")
+    weight, sd = float(np.mean(f[quiet])), float(np.std(f[quiet]))
+    if weight <= FLIGHT_THRESHOLD_N:
+        raise InputError(
+            f"{where}: the mean force of the quiet phase {t0:g}-{t1:g} s is {weight:.1f} N: "
+            f"nobody stands on the plate"
+        )
+    if sd > QUIET_MAX_VARIATION * weight:
+        raise InputError(
+            f"{where}: no quiet standing in {t0:g}-{t1:g} s (force SD {sd:.1f} N, more than "
+            f"{QUIET_MAX_VARIATION:.1%} of its mean {weight:.0f} N); give the quiet phase"
+        )
+    return quiet, weight, sd
+
+
+def _movement(
+    t: np.ndarray, f: np.ndarray, quiet: np.ndarray, weight: float, sd: float, where: str
+) -> tuple[int, float]:
+    """(first sample after the quiet phase off body weight by the threshold, threshold N)."""
+    last_quiet = int(np.flatnonzero(quiet)[-1])
+    threshold = max(ONSET_SD * sd, ONSET_MIN_FRACTION * weight)
+    moving = np.flatnonzero(np.abs(f[last_quiet + 1 :] - weight) > threshold)
+    if moving.size == 0:
+        raise InputError(
+            f"{where}: no movement after the quiet phase (the force stays at body weight)"
+        )
+    return last_quiet + 1 + int(moving[0]), threshold
 
 
 def _runs(flags: np.ndarray, length: int) -> np.ndarray:
