@@ -26,6 +26,7 @@ from drake_jump.sim.evaluator import DiagramEvaluator
 from drake_jump.sim.model import load_countermovement_model, load_model
 from drake_jump.sim.simulation import simulate
 from drake_jump.sim.summary import lowest_cm
+from drake_jump.studies.format import builtin_study, study_from_dict
 from drake_jump.util.errors import InputError
 
 N = physics.N_MUSCLES
@@ -232,7 +233,7 @@ def test_diagram_evaluator_matches_the_logged_simulation(cmj_model, cmj):
 
 def test_variables_round_trip_and_keep_every_switch_on_after_its_switch_off():
     """The decision vector: free switch-off times (SOL, GAS) and six switch-on times on a
-    clock on which GLU switches off at 0.1 s; every vector in the bounds is a valid
+    clock on which GLU switches off at 0.3 s; every vector in the bounds is a valid
     control (a switch-on before its switch-off means no drop), and a control maps back
     to its vector."""
     v = CountermovementVariables.create()
@@ -255,16 +256,16 @@ def test_variables_round_trip_and_keep_every_switch_on_after_its_switch_off():
             assert raw[i] == min(v.reference_off_s, raw[N + i])
         if np.all(raw[N:] >= v.reference_off_s) and np.all(x[:2] <= x[[2, 3]]):
             np.testing.assert_allclose(v.decision_vector(control), x, atol=1e-12)
-    # any clock: the initial times are shifted so that GLU switches off at 0.1 s
+    # any clock: the initial times are shifted so that GLU switches off at 0.3 s
     shifted = CountermovementVariables.create(
-        initial_off_s=[0.32, 0.3, 0.3, 0.3, 0.3, 0.3], initial_on_s=[0.7] * 6
+        initial_off_s=[0.12, 0.1, 0.1, 0.1, 0.1, 0.1], initial_on_s=[0.5] * 6
     )
-    np.testing.assert_allclose(shifted.initial, [0.12, 0.1] + [0.5] * 6, atol=1e-12)
+    np.testing.assert_allclose(shifted.initial, [0.32, 0.3] + [0.7] * 6, atol=1e-12)
     with pytest.raises(InputError, match="unknown variable 'VAS.off'"):
         CountermovementVariables.create(bounds={"VAS.off": (0.0, 0.1)})
     with pytest.raises(InputError, match="bounds of GAS.on are inverted"):
         CountermovementVariables.create(bounds={"GAS.on": (0.3, 0.1)})
-    with pytest.raises(InputError, match=r"initial value of SOL.off \(0.6 s\) lies outside"):
+    with pytest.raises(InputError, match=r"initial value of SOL.off \(0.8 s\) lies outside"):
         CountermovementVariables.create(initial_off_s=[0.5, 0, 0, 0, 0, 0])
     with pytest.raises(InputError, match="free switch-off times: unknown muscle 'TA'"):
         CountermovementVariables.create(free_off=["TA"])
@@ -343,6 +344,30 @@ def test_optimiser_improves_on_its_initial_countermovement(cmj_model):
     assert record["provenance"]["command"] == "test"
     assert COUNTERMOVEMENT_OPTIMIZE_JSON_KEYS <= set(record)
     assert COUNTERMOVEMENT_OPTIMIZATION_KEYS <= set(record["optimization"])
+
+
+def test_two_seeds_agree_on_a_small_countermovement_problem(cmj_model):
+    """Two seeds of CMA-ES reach the same optimum (within 0.5 mm, the study's criterion)
+    on a cheap case: the study's start at dSTIM/dt inf with two switch-on times free
+    within 15 ms and the other variables within 0.5 ms."""
+    study = builtin_study("countermovement")
+    (options,) = [c.control.options for c in study.conditions if c.name == "CMJ_inf"]
+    start = CountermovementVariables.create(**options)
+    half = {name: 0.015 if name in ("VAS.on", "GLU.on") else 0.0005 for name in start.names}
+    bounds = {
+        n: (x - half[n], x + half[n]) for n, x in zip(start.names, start.initial, strict=True)
+    }
+    variables = CountermovementVariables.create(**options, bounds=bounds)
+    problem = OptimalControlProblem.create(cmj_model, variables)
+    initial = problem.objective(
+        CompiledEvaluator(cmj_model)(problem.control(variables.initial), problem.initial_state)
+    )
+    found = []
+    for seed in (0, 1):
+        settings = OptimizerSettings(seed=seed, max_evaluations=160, cmaes=CmaesSettings(popsize=8))
+        found.append(optimize(problem, settings).apex_height_m)
+    assert min(found) >= initial
+    assert abs(found[0] - found[1]) < 0.5e-3
 
 
 # ----------------------------------------------------------------------------- CLI and study
@@ -471,8 +496,30 @@ def test_countermovement_study_runs_from_the_cli_in_fast_mode(tmp_path, monkeypa
         assert cmj["lowest_cm_height_m"] < cmj["initial_cm_height_m"] - 0.05
         assert abs(cmj["energy_balance_residual_J"]) < 0.005 * cmj["propulsion_work_J"]
     assert rested >= 2
+    # every CMJ was optimised with three seeds; the summary gives each one's optimum and
+    # their spread (the best is the condition's control)
+    for name in ("CMJ_inf", "CMJ_10", "CMJ_5", "CMJ_2.5"):
+        seeds = summary["conditions"][name]["seeds"]
+        apexes = [r["apex_height_m"] for r in seeds["runs"]]
+        assert [r["seed"] for r in seeds["runs"]] == [0, 1, 2]
+        assert seeds["spread_mm"] == pytest.approx((max(apexes) - min(apexes)) * 1000)
+        record = json.loads((out / "conditions" / f"{name}.json").read_text())
+        assert record["optimization"]["engine_apex_height_m"] == max(apexes)
+    assert "spread (mm)" in (out / "summary.md").read_text()
     text = capsys.readouterr().out
     assert "come from the extra work" in text and "active state at the start of shortening" in text
+
+
+def test_seeds_of_an_optimised_condition_are_checked():
+    def study(seeds):
+        control = {"optimise": {"family": "countermovement", "seeds": seeds}}
+        return study_from_dict({"conditions": [{"name": "a", "control": control}]})
+
+    assert study(2).condition("a").control.seeds == 2
+    assert study(2).condition("a").control.to_yaml()["optimise"]["seeds"] == 2
+    for bad in (0, 1.5, True, "3"):
+        with pytest.raises(InputError, match="seeds must be a whole number >= 1"):
+            study(bad)
 
 
 def test_countermovement_study_options_are_checked_before_running(tmp_path, capsys):

@@ -755,20 +755,23 @@ def test_the_countermovement_study_file(no_simulation):
     rates = ["inf", "10", "5", "2.5"]
     assert study.names == tuple(f"{jump}_{r}" for r in rates for jump in ("CMJ", "SJ"))
     assert study.heel_contact
-    assert study.optimizer_settings().max_evaluations == 6000
-    assert study.optimizer_settings().cmaes.popsize == 24  # the optimiser's default
+    assert study.optimizer_settings().max_evaluations == 1200
+    assert study.optimizer_settings().cmaes.popsize == 12
     assert study.optimizer_settings(fast=True).max_evaluations == 16
-    for i, r in enumerate(rates):
+    for r in rates:
         rate = math.inf if r == "inf" else float(r)
         cmj, sj = study.condition(f"CMJ_{r}"), study.condition(f"SJ_{r}")
         assert cmj.control.family is CountermovementControl
-        assert cmj.control.options == {"drop_rate": rate}  # the rise rate follows
+        options = dict(cmj.control.options)
+        assert options.pop("drop_rate") == rate  # the rise rate follows
+        assert set(options) == {"initial_off_s", "initial_on_s"}  # each rate its own start
+        CountermovementVariables.create(**cmj.control.options)  # within the bounds
+        assert cmj.control.seeds == 3 and sj.control.seeds == 1
         assert sj.control.family is SwitchTimeControl
         assert sj.control.options == {"ramp_rate": rate}
         assert sj.start_from == cmj.name  # the SJ starts where its CMJ was lowest
-        # each rate starts from the previous rate's optima
-        assert cmj.control.initial == (None if i == 0 else f"CMJ_{rates[i - 1]}")
-        assert sj.control.initial == (cmj.name if i == 0 else f"SJ_{rates[i - 1]}")
+        assert cmj.control.initial is None
+        assert sj.control.initial == cmj.name  # from its CMJ's switch-on times
         assert cmj.control.minimum_cm_height == "default"  # the family's: the squat CM
     assert CountermovementVariables.default_minimum_cm_height == "squat"
     (comparison,) = study.comparisons

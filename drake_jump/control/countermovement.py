@@ -270,11 +270,12 @@ OFF, ON = "off", "on"
 time), both s on the variables' clock, on which the reference MTC switches off at
 :data:`DEFAULT_REFERENCE_OFF_S`."""
 DEFAULT_REFERENCE_MUSCLE = "GLU"
-"""The MTC whose switch-off time is fixed: the first to switch off in every optimum we
-found (the hip extensors let go first, SOL 5-75 ms later)."""
-DEFAULT_REFERENCE_OFF_S = 0.1
+"""The MTC whose switch-off time is fixed: the one most stimulated in standing (STIM0
+0.08 in the revised set; SOL 0.04, GAS 0.02)."""
+DEFAULT_REFERENCE_OFF_S = 0.3
 """s: the fixed switch-off time of the reference MTC, so that another MTC may switch off
-up to 0.1 s before it with every variable >= 0. Only differences matter: each candidate is
+up to 0.3 s before it with every variable >= 0 (at dSTIM/dt 2.5/s SOL switched off 0.19 s
+before GLU in the optimum of twelve free times). Only differences matter: each candidate is
 simulated with its first switch-off at t = 0."""
 DEFAULT_FREE_OFF = ("SOL", "GAS")
 """MTCs besides the reference whose switch-off time is a variable: those stimulated in
@@ -290,18 +291,36 @@ DEFAULT_INITIAL_ON_S = tuple(
 """s, SOL..HAM: initial switch-on times, 0.23-0.26 s after the switch-off; a plain
 countermovement jump (hip extensors first) that sinks about 0.15 m and takes off; our
 choice, from trial runs."""
-DEFAULT_OFF_BOUNDS_S = (0.0, 0.5)
-"""s: bounds of every free switch-off time (the reference's is at 0.1 s)."""
+DEFAULT_OFF_BOUNDS_S = (0.0, 0.6)
+"""s: bounds of every free switch-off time: within 0.3 s of the reference's."""
 DEFAULT_ON_BOUNDS_S = (0.0, 1.2)
-"""s: bounds of every switch-on time (a switch-on before its MTC's switch-off means no
-drop: the MTC stays at STIM0 until its switch-on)."""
+"""s: bounds of every switch-on time, up to 0.9 s after the reference's switch-off (a
+switch-on before its MTC's switch-off means no drop: the MTC stays at STIM0 until its
+switch-on)."""
 DEFAULT_OFF_SCALE_S = 0.005
-"""s: default scale of a switch-off time (CMA-ES's initial standard deviation with
-sigma0 1). The depth of the countermovement moves 3.7 mm per ms of SOL's switch-off
-relative to GLU's (at the dSTIM/dt inf optimum), so the off times need a finer scale
-than the on times."""
+"""s: default scale of a switch-off time without its own in :data:`DEFAULT_SCALES_S`
+(CMA-ES's initial standard deviation with sigma0 1)."""
 DEFAULT_ON_SCALE_S = 0.01
-"""s: default scale of a switch-on time."""
+"""s: default scale of a switch-on time without its own in :data:`DEFAULT_SCALES_S`."""
+DEFAULT_SCALES_S: dict[str, float] = {
+    "SOL.off": 0.0003,
+    "GAS.off": 0.01,
+    "SOL.on": 0.007,
+    "GAS.on": 0.01,
+    "VAS.on": 0.001,
+    "RF.on": 0.0003,
+    "GLU.on": 0.0005,
+    "HAM.on": 0.0015,
+}
+"""s: the scale of each default variable, matched to the apex's sensitivity to it: the
+change that costs about 1 mm of objective (mean of moving it 2 ms earlier and later at the
+optimum of twelve free times at dSTIM/dt inf, fitted as a parabola). The depth of the
+countermovement moves 3.7 mm per ms of SOL's switch-off relative to GLU's, and the depth
+limit makes the objective steep there (SOL.off 0.3 ms, RF.on 0.3 ms), while SOL's and
+GAS's switch-on and GAS's switch-off hardly matter (7-14 ms). With one scale for every
+time (0.03 s) CMA-ES spent its first thousand jumps learning these ratios; three seeds
+from the same start then differed by up to 1 mm after 1200 jumps (dSTIM/dt 10/s), with
+these by 0.012 mm."""
 DEFAULT_DEPTH_LIMIT = "squat"
 """The CM may not go below its height in the set's squat posture (0.736 m in the revised
 set; "grid point 22", the deepest start of the published squat jumps). Our choice:
@@ -398,8 +417,9 @@ class CountermovementVariables(DecisionVariables):
         names the MTCs besides ``reference_muscle`` whose switch-off time is a variable
         (the others switch off with the reference). ``off_bounds_s``/``on_bounds_s``
         bound every free switch-off / switch-on time; ``bounds`` overrides single
-        variables by name (``{"GAS.on": (0.3, 0.7)}``); ``off_scale_s``/``on_scale_s``
-        are the scales of each kind, ``scale_s`` overrides them by name. ``rise_rate``
+        variables by name (``{"GAS.on": (0.3, 0.7)}``); ``scale_s`` gives the scales
+        by name (None: :data:`DEFAULT_SCALES_S`), ``off_scale_s``/``on_scale_s`` those
+        of the variables it does not name. ``rise_rate``
         defaults to ``drop_rate``."""
         if reference_muscle not in MUSCLES:
             raise InputError(
@@ -431,6 +451,8 @@ class CountermovementVariables(DecisionVariables):
         for name in scales:
             if name not in names:
                 raise InputError(f"scales: unknown variable {name!r}")
+        if scale_s is None:
+            scales = {k: v for k, v in DEFAULT_SCALES_S.items() if k in names}
         kind_scale = {
             OFF: number(off_scale_s, "off scale"),
             ON: number(on_scale_s, "on scale"),
