@@ -12,6 +12,7 @@ import pytest
 import drake_jump
 from drake_jump.analysis.forceplate import (
     analyse_trial,
+    parse_joint_angles,
     parse_trial,
     read_trial,
     simulated_trial,
@@ -277,3 +278,31 @@ def test_the_shipped_synthetic_trial():
     assert abs(m.takeoff_index - first_in_flight) <= 1
     assert abs(m.jump_height_impulse_m - rise) < 0.005
     assert abs(m.jump_height_flight_m - rise) < 0.005
+
+
+def test_report_overlays_measured_joint_angles(tmp_path, jump, capsys):
+    result = save_result(jump, tmp_path / "jump.json")
+    trial = tmp_path / "athlete.csv"
+    sim = simulated_trial(jump, noise_n=2.0)
+    write_trial(sim.trial, trial)
+    # the joint angles on the force plate's clock (push-off from t = 0), 200 Hz
+    t = np.arange(0.0, jump.time[-1], 0.005)
+    angles = np.column_stack(
+        [np.interp(t, jump.time, np.degrees(jump.joint_angles[:, j])) for j in range(3)]
+    )
+    path = tmp_path / "angles.csv"
+    rows = "".join(f"{a},{b},{c},{d}\n" for a, (b, c, d) in zip(t, angles, strict=True))
+    path.write_text("time,ankle,knee,hip\n" + rows)
+    parsed = parse_joint_angles(path.read_text(), "angles")
+    np.testing.assert_allclose(parsed.angles_deg, angles)
+    out = tmp_path / "report"
+    options = ["--no-animation", "--no-replay", "--formats", "png", "--figures", "work"]
+    argv = ["report", str(result), f"athlete={trial}", f"angles={path}", "--out", str(out)]
+    assert main([*argv, *options]) == 0
+    assert (out / "joint_angles.png").is_file()
+    assert "## Measured joint angles beside simulated" in (out / "index.md").read_text()
+    assert "angles: " in capsys.readouterr().out
+    # a joint-angle file without a hip column is one line
+    path.write_text("time,ankle,knee\n" + "".join(f"{a},1,2\n" for a in t))
+    with pytest.raises(InputError, match="no hip column"):
+        parse_joint_angles(path.read_text(), "angles")

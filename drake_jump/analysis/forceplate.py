@@ -150,15 +150,8 @@ def _column_name(cell: str) -> str:
     return name
 
 
-def parse_trial(text: str, source: str = "trial") -> ForcePlateTrial:
-    """A trial from the text of a CSV (or tab-, semicolon- or space-separated) file:
-    lines starting with ``#`` are comments; the last non-numeric line before the data
-    is the header. Its time column is named ``time`` (or ``t``, ``time_s``, with any
-    unit in brackets); its force columns start with ``Fz``, ``force`` or ``GRF``
-    (case ignored): several (one per plate or leg) are summed. Without a header, two
-    columns are time and force, three time and two plates. A force whose mean is
-    negative is the plate's reaction (Vicon's sign) and is negated. Newtons and
-    seconds. One-line InputError naming ``source``."""
+def _table(text: str, source: str) -> tuple[list[str] | None, np.ndarray]:
+    """(header cells or None, rows of numbers) of a delimited text; ``#`` lines skipped."""
     header: list[str] | None = None
     rows: list[list[float]] = []
     width = 0
@@ -180,11 +173,24 @@ def parse_trial(text: str, source: str = "trial") -> ForcePlateTrial:
         rows.append(values)
     if not rows:
         raise InputError(f"{source}: no rows of numbers")
-    data = np.array(rows)
+    if header is not None and len(header) != width:
+        raise InputError(f"{source}: the header has {len(header)} columns, the data {width}")
+    return header, np.array(rows)
+
+
+def parse_trial(text: str, source: str = "trial") -> ForcePlateTrial:
+    """A trial from the text of a CSV (or tab-, semicolon- or space-separated) file:
+    lines starting with ``#`` are comments; the last non-numeric line before the data
+    is the header. Its time column is named ``time`` (or ``t``, ``time_s``, with any
+    unit in brackets); its force columns start with ``Fz``, ``force`` or ``GRF``
+    (case ignored): several (one per plate or leg) are summed. Without a header, two
+    columns are time and force, three time and two plates. A force whose mean is
+    negative is the plate's reaction (Vicon's sign) and is negated. Newtons and
+    seconds. One-line InputError naming ``source``."""
+    header, data = _table(text, source)
+    width = data.shape[1]
     if header is not None:
         names = [_column_name(c) for c in header]
-        if len(names) != width:
-            raise InputError(f"{source}: the header has {len(names)} columns, the data {width}")
         time_cols = [i for i, n in enumerate(names) if n in TIME_NAMES]
         force_cols = [i for i, n in enumerate(names) if FORCE_PATTERN.match(n)]
         if not force_cols:
@@ -212,28 +218,127 @@ def parse_trial(text: str, source: str = "trial") -> ForcePlateTrial:
     return trial_from_arrays(data[:, t_col], force, legs if len(force_cols) > 1 else None, source)
 
 
-def read_trial(path: str | Path) -> ForcePlateTrial:
-    """Read a trial file (:func:`parse_trial`); one-line InputError if it is missing,
-    unreadable or malformed."""
+def read_text(path: str | Path, what: str = "force-plate file") -> str:
+    """The text of a trial file; one-line InputError if it is missing or unreadable."""
     path = Path(path)
     try:
         if not path.exists():
-            raise InputError(f"{path}: force-plate file does not exist")
+            raise InputError(f"{path}: {what} does not exist")
         if path.is_dir():
-            raise InputError(f"{path}: is a folder, expected a force-plate file (CSV)")
+            raise InputError(f"{path}: is a folder, expected a {what} (CSV)")
         with path.open("rb") as stream:
             data = stream.read(MAX_TRIAL_BYTES + 1)
     except OSError as err:
-        raise InputError(
-            f"{path}: cannot read the force-plate file ({err.strerror or err})"
-        ) from None
+        raise InputError(f"{path}: cannot read the {what} ({err.strerror or err})") from None
     if len(data) > MAX_TRIAL_BYTES:
-        raise InputError(f"{path}: larger than {MAX_TRIAL_BYTES >> 20} MB, not a force-plate file")
+        raise InputError(f"{path}: larger than {MAX_TRIAL_BYTES >> 20} MB, not a {what}")
     try:
-        text = data.decode("utf-8-sig")
+        return data.decode("utf-8-sig")
     except UnicodeDecodeError:
-        raise InputError(f"{path}: not a text file (CSV) of a force-plate trial") from None
-    return parse_trial(text, str(path))
+        raise InputError(f"{path}: not a text file (CSV), expected a {what}") from None
+
+
+def read_trial(path: str | Path) -> ForcePlateTrial:
+    """Read a trial file (:func:`parse_trial`); one-line InputError if it is missing,
+    unreadable or malformed."""
+    return parse_trial(read_text(path), str(path))
+
+
+# ----------------------------------------------------------------------------- joint angles
+
+JOINT_COLUMNS = ("ankle", "knee", "hip")
+
+
+@dataclass(frozen=True)
+class JointAngleTrial:
+    """Measured anatomical joint angles against time (180 deg = extended, as the model's)."""
+
+    time: np.ndarray
+    """s, (n,), strictly increasing."""
+    angles_deg: np.ndarray
+    """Ankle, knee, hip, deg, (n, 3)."""
+    source: str = ""
+
+
+def is_joint_angle_text(text: str) -> bool:
+    """Whether a trial file's header names ankle, knee and hip columns."""
+    for raw in text.splitlines():
+        line = raw.strip()
+        if not line or line.startswith("#"):
+            continue
+        names = [_column_name(c) for c in _split(line)]
+        return all(any(n.startswith(j) for n in names) for j in JOINT_COLUMNS)
+    return False
+
+
+def parse_joint_angles(text: str, source: str = "joint angles") -> JointAngleTrial:
+    """Joint angles from a CSV with a header: a time column (s) and columns named ankle,
+    knee and hip (deg, anatomical: 180 = extended). One-line InputError naming ``source``."""
+    header, data = _table(text, source)
+    if header is None:
+        raise InputError(f"{source}: joint angles need a header (time, ankle, knee, hip)")
+    names = [_column_name(c) for c in header]
+    time_cols = [i for i, n in enumerate(names) if n in TIME_NAMES]
+    if not time_cols:
+        raise InputError(f"{source}: no time column (the header has {', '.join(header)})")
+    cols = []
+    for joint in JOINT_COLUMNS:
+        found = [i for i, n in enumerate(names) if n.startswith(joint)]
+        if not found:
+            raise InputError(f"{source}: no {joint} column (the header has {', '.join(header)})")
+        cols.append(found[0])
+    checked = trial_from_arrays(data[:, time_cols[0]], data[:, cols[0]], source=source)
+    return JointAngleTrial(checked.time, data[:, cols], source)
+
+
+def read_joint_angles(path: str | Path) -> JointAngleTrial:
+    """Read a joint-angle file (:func:`parse_joint_angles`)."""
+    return parse_joint_angles(read_text(path, "joint-angle file"), str(path))
+
+
+def joint_angle_figure(
+    simulated: Mapping[str, SimulationResult],
+    measured: Mapping[str, tuple[JointAngleTrial, float]],
+    before_s: float = 0.6,
+) -> Figure:
+    """Anatomical ankle, knee and hip angles (deg) against time relative to take-off:
+    simulated (solid) and measured (dashed; ``{name: (angles, take-off time s on the
+    file's clock)}``)."""
+    fig = Figure(figsize=(11, 3.6), layout="constrained")
+    axes = fig.subplots(1, 3, sharex=True)
+    k = 0
+    for name, r in simulated.items():
+        t = r.time - r.time[-1]
+        for j, ax in enumerate(axes):
+            ax.plot(
+                t,
+                np.degrees(r.joint_angles[:, j]),
+                color=f"C{k % 10}",
+                lw=1.8,
+                label=f"{name} (simulated)",
+            )
+        k += 1
+    for name, (trial, takeoff) in measured.items():
+        t = trial.time - takeoff
+        keep = (t >= -before_s) & (t <= 0.1)
+        for j, ax in enumerate(axes):
+            ax.plot(
+                t[keep],
+                trial.angles_deg[keep, j],
+                color=f"C{k % 10}",
+                lw=1.0,
+                ls="--",
+                label=f"{name} (measured)",
+            )
+        k += 1
+    for joint, ax in zip(JOINT_COLUMNS, axes, strict=True):
+        ax.set_title(joint)
+        ax.set_xlabel("time relative to take-off (s)")
+        ax.axvline(0.0, color="0.6", lw=0.8)
+        ax.set_xlim(-before_s, 0.1)
+    axes[0].set_ylabel("anatomical angle (deg, 180 = extended)")
+    axes[0].legend(fontsize=8, loc="upper left")
+    return fig
 
 
 def trial_text(trial: ForcePlateTrial, comment: str = "") -> str:

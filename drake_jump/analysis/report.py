@@ -49,9 +49,11 @@ from drake_jump.analysis.figures import (
 )
 from drake_jump.analysis.forceplate import (
     ForcePlateTrial,
+    JointAngleTrial,
     TrialAnalysis,
     analyse_trial,
     forceplate_figure,
+    joint_angle_figure,
     metrics_tables,
     simulated_metrics,
 )
@@ -444,7 +446,7 @@ def write_report(
     stick_interval: float | None = None,
     figure_names: Sequence[str] = FIGURES,
     up: tuple[str, str] | None = None,
-    measured: Mapping[str, ForcePlateTrial | TrialAnalysis] | None = None,
+    measured: Mapping[str, ForcePlateTrial | TrialAnalysis | JointAngleTrial] | None = None,
 ) -> Report:
     """Write the report of the conditions ``{name: result}`` into the folder ``out_dir``.
 
@@ -458,7 +460,10 @@ def write_report(
     relative path of its folder) of the page this report belongs to (a study's), linked
     from the index pages. ``measured``: force-plate trials ``{name: trial}`` shown beside
     the simulated jumps (:data:`FORCEPLATE_FILES`: the vertical GRF overlaid at take-off,
-    both sets of metrics by one method in one table). The folder is
+    both sets of metrics by one method in one table); measured joint angles
+    (:class:`~drake_jump.analysis.forceplate.JointAngleTrial`) are overlaid on the
+    simulated ones (``joint_angles.*``), aligned at the take-off of the one measured
+    force-plate trial if there is one, else at their file's t = 0. The folder is
     written next to ``out_dir`` under a temporary name and renamed at the end; on any
     error nothing is left behind and an existing report is kept.
     """
@@ -477,6 +482,11 @@ def write_report(
     trials = {
         name: t if isinstance(t, TrialAnalysis) else analyse_trial(t)
         for name, t in (measured or {}).items()
+        if not isinstance(t, JointAngleTrial)
+    }
+    takeoff = next(iter(trials.values())).metrics.takeoff_time_s if len(trials) == 1 else 0.0
+    angles = {
+        name: (t, takeoff) for name, t in (measured or {}).items() if isinstance(t, JointAngleTrial)
     }
     out = Path(out_dir).resolve()  # "." or "a/.." name a folder with a parent too
     check_folder_destination(out, MANIFEST, "drake_jump report")
@@ -495,6 +505,7 @@ def write_report(
             chosen,
             up,
             trials,
+            angles,
         )
     return Report(out, tuple(files), tuple(runs))
 
@@ -513,6 +524,7 @@ def _write_contents(
     chosen: tuple[str, ...],
     up: tuple[str, str] | None = None,
     trials: Mapping[str, TrialAnalysis] | None = None,
+    angles: Mapping[str, tuple[JointAngleTrial, float]] | None = None,
 ) -> list[str]:
     files: list[str] = []
 
@@ -572,6 +584,15 @@ def _write_contents(
     text(MANIFEST, json_text(manifest))
     index = _indexmarkdown_table(manifest, tables, formats, animation, replays, up)
     index += forceplate_md
+    if angles:
+        figure = joint_angle_figure(runs, angles)
+        files += [p.name for p in save_figure(figure, folder / "joint_angles", formats)]
+        image = "png" if "png" in formats else formats[0]
+        index += (
+            "\n## Measured joint angles beside simulated\n\n"
+            + ", ".join(f"{n}: {a.source}" for n, (a, _) in angles.items())
+            + f"\n\n![joint angles](joint_angles.{image})\n"
+        )
     text("index.md", index)
     text("index.html", markdown_page(manifest["title"], index))
     return files

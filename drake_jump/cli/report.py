@@ -5,7 +5,14 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from drake_jump.analysis.forceplate import analyse_trial, read_trial
+from drake_jump.analysis.forceplate import (
+    JointAngleTrial,
+    analyse_trial,
+    is_joint_angle_text,
+    parse_joint_angles,
+    parse_trial,
+    read_text,
+)
 from drake_jump.analysis.report import FIGURES, MANIFEST, load_result, write_report
 from drake_jump.util.errors import InputError
 from drake_jump.util.files import check_folder_destination, write_folder_or_recover
@@ -33,7 +40,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="[NAME=]RESULT.json",
         help="result files; the condition's name is NAME or else the file's stem; a "
         "force-plate trial (NAME=FILE.csv, .txt or .tsv: time and vertical force) is shown "
-        "beside the simulated jumps (GRF aligned at take-off, both sets of metrics)",
+        "beside the simulated jumps (GRF aligned at take-off, both sets of metrics); one "
+        "with columns time, ankle, knee, hip (deg) is overlaid on the joint angles",
     )
     p.add_argument("--out", required=True, metavar="DIR", help="report folder to write")
     p.add_argument("--title", default="drake_jump report", help="title of the index page")
@@ -84,11 +92,15 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out).resolve()  # "." has no name for a recovered copy
     check_folder_destination(out, MANIFEST, "drake_jump report")
     names = condition_names(args.results)
-    measured = {
-        name: analyse_trial(read_trial(path))
-        for name, path in names
-        if Path(path).suffix.lower() in TRIAL_SUFFIXES
-    }
+    measured = {}
+    for name, path in names:
+        if Path(path).suffix.lower() in TRIAL_SUFFIXES:
+            text = read_text(path)
+            measured[name] = (
+                parse_joint_angles(text, path)
+                if is_joint_angle_text(text)
+                else analyse_trial(parse_trial(text, path))
+            )
     loaded = {name: load_result(path) for name, path in names if name not in measured}
     if not loaded:
         raise InputError("a report needs at least one result file beside measured trials")
@@ -114,6 +126,9 @@ def run(args: argparse.Namespace) -> int:
         extra = f", {diff:+.2g} m from the file's" if diff is not None and item.rerun else ""
         print(f"{name}: {item.path} ({how}; apex {apex:.4f} m{extra})")
     for name, a in measured.items():
+        if isinstance(a, JointAngleTrial):
+            print(f"{name}: {a.source} (measured joint angles)")
+            continue
         m = a.metrics
         print(
             f"{name}: {a.trial.source} (measured; height by impulse "
