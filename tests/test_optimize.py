@@ -218,6 +218,33 @@ def test_process_pool_gives_the_in_process_result(diagram_problem, parallel_refe
     same_run(parallel_reference, pooled)
 
 
+def test_threads_give_the_single_thread_result(problem):
+    """The compiled engine runs a population on a thread per core by default (its numba
+    functions release the GIL); the run is the single-thread run, jump for jump."""
+    settings = OptimizerSettings(seed=3, max_evaluations=240)
+    one = optimize(problem, settings, threads=1)
+    two = optimize(problem, settings, threads=2)
+    assert one.backend == "in-process" and two.backend == "in-process (2 threads)"
+    same_run(one, two)
+    default = PopulationEvaluator(problem.spec())
+    assert default.backend == (
+        "in-process"
+        if parallel.usable_cores() == 1
+        else f"in-process ({parallel.usable_cores()} threads)"
+    )
+    default.close()
+
+
+def test_the_diagram_runs_on_one_thread_and_threads_are_checked(problem, diagram_problem):
+    with PopulationEvaluator(diagram_problem.spec()) as ev:
+        assert ev.backend == "in-process"  # its Python systems hold the GIL
+    for threads, message in ((0, "whole number >= 1"), (1.5, "whole number >= 1")):
+        with pytest.raises(InputError, match=message):
+            PopulationEvaluator(problem.spec(), threads=threads)
+    with pytest.raises(InputError, match="only for an evaluation in this process"):
+        PopulationEvaluator(problem.spec(), workers=2, threads=2)
+
+
 def test_dask_local_cluster_gives_the_in_process_result(diagram_problem, parallel_reference):
     distributed = pytest.importorskip("distributed")
     with (
@@ -533,6 +560,8 @@ def run_cli(args: list[str], capsys) -> tuple[int, str]:
         (["--resume"], "--resume needs --checkpoint"),
         (["--scheduler", UNREACHABLE, "--connect-timeout", "1"], "cannot reach the Dask scheduler"),
         (["--workers", "0"], "workers: must be a whole number >= 1"),
+        (["--threads", "0"], "threads: must be a whole number >= 1"),
+        (["--threads", "2", "--workers", "2"], "threads: only for an evaluation in this"),
         (["--nlopt-algorithm", "LD_MMA", "--optimizer", "nlopt"], "derivative-free"),
     ],
 )

@@ -81,6 +81,15 @@ def add_arguments(parser: argparse.ArgumentParser, families: Iterable[type[Contr
         help="evaluate each population on N processes of this machine "
         "(default 1: in this process, fastest with the compiled engine)",
     )
+    p.add_argument(
+        "--threads",
+        type=int,
+        default=None,
+        metavar="N",
+        help="in this process, evaluate each population on N threads (default: one per "
+        "core with the compiled engine, whose jumps release Python's lock; 1 with the "
+        "Diagram's)",
+    )
     where.add_argument(
         "--scheduler",
         default=None,
@@ -229,6 +238,7 @@ def run(args: argparse.Namespace) -> int:
         resume=args.resume,
         progress=not args.no_progress,
         connect_timeout_s=args.connect_timeout,
+        threads=args.threads,
     )
     record = result_record(result)
     if args.json is not None:

@@ -602,7 +602,7 @@ class _Run:
             # NLopt is serial: a pool already started (and warm) serves it one jump at a
             # time; otherwise this process evaluates (the same results either way)
             self.serial_evaluator = self.population_evaluator or PopulationEvaluator(
-                self.problem.spec()
+                self.problem.spec(), threads=1
             )
         # resume: the deterministic algorithm is replayed; recorded points are not re-simulated
         s.evaluations = ns.evaluations_before
@@ -807,14 +807,18 @@ def optimize(
     progress: bool = False,
     callback: Callable[[dict[str, Any]], None] | None = None,
     connect_timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S,
+    threads: int | None = None,
 ) -> OptimizationResult:
     """Find the decision vector of maximal objective (the apex height) of ``problem``.
 
-    ``workers`` processes on this machine (None or 1: this process), or ``scheduler``
+    ``workers`` processes on this machine (None or 1: this process, on ``threads``
+    threads: None for one per core with the compiled engine, see
+    :func:`~drake_jump.ocp.parallel.default_threads`), or ``scheduler``
     (a ``distributed.Client`` or a scheduler address such as ``tcp://host:8786``),
-    evaluate CMA-ES's populations in chunks. ``checkpoint`` is written atomically after
-    every generation; with ``resume`` the run continues from it (it must exist and belong
-    to the same problem and settings; the budget may differ). Without ``resume`` an
+    evaluate CMA-ES's populations in chunks; the result does not depend on which.
+    ``checkpoint`` is written atomically after every generation; with ``resume`` the run
+    continues from it (it must exist and belong to the same problem and settings; the
+    budget may differ). Without ``resume`` an
     existing checkpoint is an error, so no run is overwritten. ``progress`` shows a tqdm
     bar on stderr; ``callback`` gets each history entry once it is checkpointed. A
     scheduler that does not answer within ``connect_timeout_s`` is an error before any
@@ -825,18 +829,18 @@ def optimize(
     if checkpoint is None:
         return _optimize(
             problem, settings, workers, scheduler, None, resume, progress, callback,
-            connect_timeout_s,
+            connect_timeout_s, threads,
         )  # fmt: skip
     with checkpoint_lock(checkpoint):  # one run per checkpoint
         return _optimize(
             problem, settings, workers, scheduler, checkpoint, resume, progress, callback,
-            connect_timeout_s,
+            connect_timeout_s, threads,
         )  # fmt: skip
 
 
 def _optimize(
     problem, settings, workers, scheduler, checkpoint, resume, progress, callback,
-    connect_timeout_s,
+    connect_timeout_s, threads,
 ) -> OptimizationResult:  # fmt: skip
     settings = settings if settings is not None else OptimizerSettings()
     if not isinstance(problem, OptimalControlProblem):
@@ -862,7 +866,11 @@ def _optimize(
 
     def factory() -> PopulationEvaluator:
         ev = PopulationEvaluator(
-            spec, workers=workers, scheduler=scheduler, connect_timeout_s=connect_timeout_s
+            spec,
+            workers=workers,
+            scheduler=scheduler,
+            connect_timeout_s=connect_timeout_s,
+            threads=threads,
         )
         backend[0] = ev.backend
         return ev

@@ -10,6 +10,12 @@ in the module-level cache of this (importable) module, and keeps it for every la
 chunk; it turns each decision vector into its control itself
 (:meth:`~drake_jump.control.base.DecisionVariables.control`), whatever the family.
 
+In this process the compiled engine evaluates a population on threads, one per usable
+core by default (:func:`default_threads`): its numba functions release the GIL, so
+threads run jumps in parallel with no process to start and nothing to pickle (each
+thread keeps its own evaluator). The Diagram's Python systems hold the GIL: it runs on
+one thread.
+
 One task carries a *chunk* of the population (about popsize / workers candidates),
 not one candidate: a task costs milliseconds of overhead, comparable to a compiled
 jump. Every back end is driven through :meth:`concurrent.futures.Executor.map`: a
@@ -35,7 +41,7 @@ import signal
 import threading
 import time
 from collections.abc import Sequence
-from concurrent.futures import Executor, ProcessPoolExecutor
+from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -57,6 +63,24 @@ STATE_KEYS = ("posture_phi", "stim0", "lce_rel0", "gamma0")
 
 FAILED = JumpOutcome(math.nan, math.inf, False, math.inf)
 """The outcome of a candidate whose simulation failed (the objective decides its worth)."""
+
+
+THREADED_ENGINES = ("compiled",)
+"""Engines whose evaluations release the GIL (numba ``nogil``), so threads run them in parallel."""
+
+
+def usable_cores() -> int:
+    """CPU cores this process may run on (its affinity mask where the OS has one)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def default_threads(engine: str) -> int:
+    """Threads of an in-process population evaluation: one per usable core for an engine
+    that releases the GIL, else one."""
+    return usable_cores() if engine in THREADED_ENGINES else 1
 
 
 class SchedulerError(InputError):
@@ -326,7 +350,8 @@ def _dask_threads(client, timeout_s: float) -> int:
 class PopulationEvaluator:
     """Evaluates populations of decision vectors, in chunks, on one of three back ends.
 
-    - ``workers=1`` and no scheduler/executor: in this process;
+    - ``workers=1`` and no scheduler/executor: in this process, on ``threads`` threads
+      (None: :func:`default_threads` of the engine; 1: this thread only);
     - ``workers=N``: a ProcessPoolExecutor of N spawned processes, each building its
       evaluator once in its initializer;
     - ``scheduler``: a ``distributed.Client`` or the address of a Dask scheduler
@@ -344,11 +369,21 @@ class PopulationEvaluator:
         executor: Executor | None = None,
         n_chunks: int | None = None,
         connect_timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S,
+        threads: int | None = None,
     ) -> None:
         if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
             raise InputError(f"workers: must be a whole number >= 1, got {workers!r}")
         if scheduler is not None and workers != 1:
             raise InputError("give either a number of workers or a Dask scheduler, not both")
+        if threads is not None and (
+            isinstance(threads, bool) or not isinstance(threads, int) or threads < 1
+        ):
+            raise InputError(f"threads: must be a whole number >= 1, got {threads!r}")
+        in_process = executor is None and scheduler is None and workers == 1
+        if threads is not None and threads > 1 and not in_process:
+            raise InputError("threads: only for an evaluation in this process (workers 1)")
+        if threads is None:
+            threads = default_threads(spec.engine) if in_process else 1
         self.spec = spec
         self._own_client = None
         self._own_executor: Executor | None = None
@@ -377,6 +412,12 @@ class PopulationEvaluator:
             )
             self.n_chunks = n_chunks or workers
             self.backend = f"process pool ({workers} workers)"
+        elif threads > 1:
+            self.executor = self._own_executor = ThreadPoolExecutor(
+                max_workers=threads, thread_name_prefix="drake_jump evaluation"
+            )
+            self.n_chunks = n_chunks or threads
+            self.backend = f"in-process ({threads} threads)"
         else:
             self.executor = None
             self.n_chunks = 1

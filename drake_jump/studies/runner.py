@@ -282,7 +282,8 @@ def optimise_task(task: Mapping[str, Any]) -> dict[str, Any]:
     ``task``: ``parameters`` (the YAML-schema mapping) and ``parameter_source``,
     ``manipulations``, ``variables`` (a DecisionVariables), ``posture`` (None, a name or
     four angles), ``minimum_cm_height`` (of :meth:`OptimalControlProblem.create`),
-    ``settings`` (an OptimizerSettings) and ``workers`` (for the population).
+    ``settings`` (an OptimizerSettings), ``workers`` and ``threads`` (for the population,
+    see :func:`~drake_jump.ocp.optimizer.optimize`).
     """
     model = Model(
         parameters_from_dict(task["parameters"], source=task["parameter_source"]),
@@ -294,7 +295,9 @@ def optimise_task(task: Mapping[str, Any]) -> dict[str, Any]:
         posture=task["posture"],
         minimum_cm_height=task["minimum_cm_height"],
     )
-    result = optimize(problem, task["settings"], workers=task["workers"])
+    result = optimize(
+        problem, task["settings"], workers=task["workers"], threads=task.get("threads")
+    )
     return {
         "control": result.control.to_dict(),
         "apex_height_m": result.apex_height_m,
@@ -492,6 +495,8 @@ class _Run:
                         "minimum_cm_height": condition.control.minimum_cm_height,
                         "settings": settings,
                         "workers": inner_workers,
+                        # conditions on processes of their own: one thread each
+                        "threads": 1 if executor is not None else None,
                     }
                 )
                 todo.append(condition.name)
