@@ -234,7 +234,7 @@ def test_fast_mode_is_off_without_the_variable_and_rejects_other_values(monkeypa
 
 def test_study_options_choose_the_settings():
     study = builtin_study("countermovement")
-    assert StudyOptions().settings_for(study).max_evaluations == 6000
+    assert StudyOptions().settings_for(study).max_evaluations == 1200
     fast = StudyOptions.fast().settings_for(study)
     assert (fast.max_evaluations, fast.cmaes.popsize) == (16, 8)
     chosen = StudyOptions.fast(seed=4, max_evaluations=40).settings_for(study)
@@ -247,12 +247,15 @@ def test_study_options_choose_the_settings():
 # ------------------------------------------------------------------ two families
 
 
+CMJ_5 = builtin_study("countermovement").condition("CMJ_5").control.options
+"""The countermovement study's start at dSTIM/dt 5/s (drop_rate and initial times): 16
+jumps from it make a countermovement whose lowest posture has a static equilibrium."""
 TINY = {
     "name": "tiny",
     "heel_contact": True,
     "fast": {"max_evaluations": 16, "popsize": 8},
     "conditions": [
-        {"name": "cmj", "control": {"optimise": {"family": "countermovement", "drop_rate": 5}}},
+        {"name": "cmj", "control": {"optimise": {"family": "countermovement", **CMJ_5}}},
         {
             "name": "sj",
             "start": {"lowest_posture_of": "cmj"},
