@@ -273,6 +273,21 @@ def test_variables_round_trip_and_keep_every_switch_on_after_its_switch_off():
     assert len(everyone.names) == 11 and "SOL.off" not in everyone.names
 
 
+def test_the_default_start_is_a_countermovement_within_the_depth_limit(cmj_model):
+    """The default initial values are an optimum (the study's at dSTIM/dt inf): a jump
+    that takes off, sinks to the depth limit but not beyond it by more than 0.1 mm, and
+    beats the plain countermovement of the command line."""
+    problem = OptimalControlProblem.create(cmj_model, CountermovementVariables.create())
+    v = problem.variables
+    evaluate = CompiledEvaluator(cmj_model)
+    start = evaluate(problem.control(v.initial), problem.initial_state)
+    assert start.took_off
+    assert abs(start.lowest_cm_height_m - problem.minimum_cm_height_m) < 1e-3
+    assert problem.objective(start) > start.apex_height_m - 1e-3
+    plain = evaluate(CountermovementControl.create(*PLAIN_CMJ), problem.initial_state)
+    assert problem.objective(start) > problem.objective(plain)
+
+
 def test_tied_switch_offs_change_nothing_in_standing(cmj_model):
     """The MTCs whose switch-off is tied to GLU's are those without stimulation in
     standing (a switch-off to the minimum level changes nothing for them), and those
@@ -316,9 +331,11 @@ def test_a_jump_that_never_leaves_the_floor_scores_below_standing(cmj_model):
 
 
 def test_optimiser_improves_on_its_initial_countermovement(cmj_model):
-    """Two CMA-ES generations on the compiled path: the best candidate beats the initial
-    guess, respects its bounds, and the Diagram re-simulation gives the same apex."""
-    problem = OptimalControlProblem.create(cmj_model, CountermovementVariables.create())
+    """Two CMA-ES generations on the compiled path from a plain countermovement: the best
+    candidate beats the initial guess, respects its bounds, and the Diagram re-simulation
+    gives the same apex."""
+    plain = CountermovementVariables.create(initial_off_s=0.0, initial_on_s=PLAIN_CMJ[1])
+    problem = OptimalControlProblem.create(cmj_model, plain)
     v = problem.variables
     initial = problem.objective(
         CompiledEvaluator(cmj_model)(problem.control(v.initial), problem.initial_state)

@@ -22,7 +22,6 @@ from drake_jump.analysis.report import record_control
 from drake_jump.cli.common import parse_interval, parse_rate, parse_times
 from drake_jump.control.base import Control, DecisionVariables
 from drake_jump.control.countermovement import (
-    DEFAULT_INITIAL_ON_S,
     DEFAULT_MINIMUM_STIMULATION,
     DEFAULT_OFF_BOUNDS_S,
     DEFAULT_ON_BOUNDS_S,
@@ -244,9 +243,9 @@ def _countermovement_lines(control: Mapping[str, Any]) -> list[str]:
     ]
 
 
-_PLAIN_ON_TIMES = [
-    round(t - DEFAULT_REFERENCE_OFF_S, 6) for t in DEFAULT_INITIAL_ON_S
-]  # s: the optimiser's starting countermovement, its switch-offs at t = 0
+_PLAIN_ON_TIMES = [0.26, 0.26, 0.25, 0.26, 0.23, 0.23]
+"""s: a plain countermovement jump (every MTC switched off at t = 0, hip extensors on
+first) that sinks about 0.15 m and takes off; our choice, from trial runs."""
 
 COUNTERMOVEMENT = FamilyCommandLine(
     family=CountermovementControl,
@@ -265,7 +264,7 @@ COUNTERMOVEMENT = FamilyCommandLine(
             _PLAIN_ON_TIMES,
             "switch-on time of each MTC, s, not before its switch-off (default "
             + ",".join(f"{t:g}" for t in _PLAIN_ON_TIMES)
-            + ": a plain countermovement jump, the optimiser's start)",
+            + ": a plain countermovement jump)",
             type=parse_times,
             metavar=TIMES_METAVAR,
             commands=(SIMULATE,),

@@ -283,14 +283,22 @@ standing. The others switch off with the reference: in the standing equilibrium 
 revised set VAS and RF have STIM0 = 0 and HAM 1e-8, so their switch-off changes nothing
 and its time would be a variable the apex does not depend on (CMA-ES wanders along such
 directions)."""
-DEFAULT_INITIAL_OFF_S = DEFAULT_REFERENCE_OFF_S
-"""s: every MTC switched off at once (Bobbert & Casius 2005: the model relaxes)."""
-DEFAULT_INITIAL_ON_S = tuple(
-    DEFAULT_REFERENCE_OFF_S + d for d in (0.26, 0.26, 0.25, 0.26, 0.23, 0.23)
+DEFAULT_INITIAL_OFF_S = (0.0, 0.14759007, 0.001295983, 0.001295983, 0.001295983, 0.001295983)
+"""s, SOL..HAM: initial switch-off times (any clock: they are shifted so that GLU's is at
+:data:`DEFAULT_REFERENCE_OFF_S`), with :data:`DEFAULT_INITIAL_ON_S` the optimum at
+dSTIM/dt inf of ``drake-jump study countermovement`` (the best of three seeds, apex
+1.4402 m on the compiled engine). A plain start (every MTC switched off at once, switched
+on 0.23-0.26 s later) reached only 1.398 m in 1200 jumps with these scales, which suit
+refining an optimum more than finding one."""
+DEFAULT_INITIAL_ON_S = (
+    0.510442479,
+    0.490804828,
+    0.504480369,
+    0.126369844,
+    0.345133294,
+    0.394404717,
 )
-"""s, SOL..HAM: initial switch-on times, 0.23-0.26 s after the switch-off; a plain
-countermovement jump (hip extensors first) that sinks about 0.15 m and takes off; our
-choice, from trial runs."""
+"""s, SOL..HAM: initial switch-on times, on the clock of :data:`DEFAULT_INITIAL_OFF_S`."""
 DEFAULT_OFF_BOUNDS_S = (0.0, 0.6)
 """s: bounds of every free switch-off time: within 0.3 s of the reference's."""
 DEFAULT_ON_BOUNDS_S = (0.0, 1.2)
