@@ -21,11 +21,14 @@ from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.patches import Patch
 
 from drake_jump.analysis.figures import FIGURE_FORMATS, save_figure
 
-REOPTIMISED_COLOR = "#1f77b4"
-FIXED_COLOR = "#ff7f0e"
+REOPTIMISED_COLOR = "#1f5fa0"
+REOPTIMISED_LIGHT = "#8fb8e0"
+FIXED_COLOR = "#d9640a"
+FIXED_LIGHT = "#f5b887"
 
 
 def _save(fig: Figure, stem: Path, formats: Sequence[str]) -> list[Path]:
@@ -42,22 +45,66 @@ def _save(fig: Figure, stem: Path, formats: Sequence[str]) -> list[Path]:
 def tornado_figure(
     entries: Sequence[Mapping[str, Any]], stem: str | Path, formats: Sequence[str] = FIGURE_FORMATS
 ) -> list[Path]:
-    """Horizontal bars per entry (``label``, ``reoptimised_mm``, ``fixed_mm``: mm per
-    +10 %), in the given order from the top."""
+    """A tornado chart, the entries in the given order from the top: per entry the apex
+    change (mm) for -10 % and +10 % of the property (``low_mm``, ``high_mm``)
+    re-optimised, and below it with the reference's control (``fixed_low_mm``,
+    ``fixed_high_mm``). Bars beyond the axis limits are clipped and labelled."""
     n = max(len(entries), 1)
-    fig = Figure(figsize=(7.5, 1.2 + 0.32 * n), layout="constrained")
+    fig = Figure(figsize=(8.0, 1.4 + 0.42 * n), layout="constrained")
     ax = fig.add_subplot()
     y = np.arange(len(entries))[::-1].astype(float)
-    re = np.array([e["reoptimised_mm"] for e in entries], float)
-    fx = np.array([e["fixed_mm"] for e in entries], float)
-    h = 0.38
-    ax.barh(y + h / 2, np.nan_to_num(re), h, color=REOPTIMISED_COLOR, label="re-optimised")
-    ax.barh(y - h / 2, np.nan_to_num(fx), h, color=FIXED_COLOR, label="reference's control")
+    h = 0.36
+
+    def column(key: str) -> np.ndarray:
+        return np.array([e[key] for e in entries], float)
+
+    reopt = np.concatenate([column("low_mm"), column("high_mm")]) if entries else np.zeros(1)
+    reopt = np.append(reopt, 0.0)
+    finite = np.abs(reopt[np.isfinite(reopt)])
+    limit = 1.6 * float(finite.max()) if finite.size and finite.max() > 0 else 1.0
+    groups = (
+        (+h / 2, (("low_mm", REOPTIMISED_LIGHT), ("high_mm", REOPTIMISED_COLOR))),
+        (-h / 2, (("fixed_low_mm", FIXED_LIGHT), ("fixed_high_mm", FIXED_COLOR))),
+    )
+    for row, e in zip(y, entries, strict=True):
+        for dy, pair in groups:
+            # the longer bar first, so that a shorter one on the same side stays visible
+            ordered = sorted(pair, key=lambda kc: -abs(np.nan_to_num(float(e[kc[0]]))))
+            clipped = []
+            for key, color in ordered:
+                v = float(e[key])
+                if not math.isfinite(v):
+                    continue
+                shown = min(max(v, -limit), limit)
+                ax.barh(row + dy, shown, h, color=color, edgecolor="white", linewidth=0.3)
+                if abs(v) > limit:
+                    clipped.append((v, "-10 %" if "low" in key else "+10 %"))
+            if clipped:  # one label per bar group: the values beyond the axis
+                v = clipped[0][0]
+                text = ", ".join(f"{c:.0f} mm at {side}" for c, side in clipped)
+                ax.text(
+                    math.copysign(limit, v),
+                    row + dy,
+                    f" {text} ",
+                    va="center",
+                    fontsize=6,
+                    ha="left" if v < 0 else "right",
+                )
+    handles = [
+        Patch(color=REOPTIMISED_LIGHT, label="re-optimised, -10 %"),
+        Patch(color=REOPTIMISED_COLOR, label="re-optimised, +10 %"),
+        Patch(color=FIXED_LIGHT, label="reference's control, -10 %"),
+        Patch(color=FIXED_COLOR, label="reference's control, +10 %"),
+    ]
     ax.set_yticks(y, [e["label"] for e in entries])
+    ax.set_xlim(-limit, limit)
     ax.axvline(0.0, color="k", lw=0.8)
-    ax.set_xlabel("apex change per +10 % (mm)")
-    ax.set_title("Which property matters: apex change per 10 % increase")
-    ax.legend(loc="lower right", fontsize=8)
+    ax.set_xlabel("apex change for a 10 % change of the property (mm)")
+    ax.set_title(
+        "Which property matters: re-optimised (upper bars), the reference's control (lower)",
+        fontsize=10,
+    )
+    ax.legend(handles=handles, loc="lower right", fontsize=7)
     ax.grid(axis="x", alpha=0.3)
     return _save(fig, Path(stem), formats)
 

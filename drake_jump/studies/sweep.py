@@ -1029,59 +1029,77 @@ def _mm(value: float | None) -> str:
 
 def tornado_entries(sweep: Sweep, rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
     """Per tornado bar: the apex change (mm) at each factor, re-optimised and with the
-    reference's control, and the slope in mm per +10 % (least squares over its factors
-    and the reference), sorted by the size of the re-optimised slope."""
+    reference's control; the change per 10 % in each direction (``low``: from the factor
+    below 1 nearest to it, ``high``: above, each scaled to 10 %; NaN without one), the
+    least-squares slope per +10 % of the re-optimised changes; sorted by the larger of
+    the two re-optimised changes per 10 %."""
     by_id = {r["id"]: r for r in rows}
-    ref = by_id.get(REFERENCE, {})
-    ref_apex = ref.get("apex_m")
+    ref_apex = by_id.get(REFERENCE, {}).get("apex_m")
     out = []
     for axis in sweep.tornado:
-        xs, dy, dfix = [1.0], [0.0], [0.0]
-        changes = {}
+        changes: dict[float, tuple[float | None, float | None]] = {}
         for f in axis.factors:
             r = by_id.get(f"tornado/{axis.label}/{_number_text(f)}", {})
             a, b = r.get("apex_m"), r.get("fixed_apex_m")
             if ref_apex is None or a is None:
                 changes[f] = (None, None)
                 continue
-            d = (a - ref_apex) * 1000.0
-            e = None if b is None else (b - ref_apex) * 1000.0
-            changes[f] = (d, e)
-            if f != 1.0:
-                xs.append(f)
-                dy.append(d)
-                dfix.append(e if e is not None else math.nan)
-        out.append(
-            {
-                "label": axis.label,
-                "property": axis.property,
-                "target": ",".join(axis.targets),
-                "changes": changes,
-                "reoptimised_mm": _slope(xs, dy),
-                "fixed_mm": _slope(xs, dfix),
-            }
-        )
-    out.sort(key=lambda e: -abs(e["reoptimised_mm"]) if math.isfinite(e["reoptimised_mm"]) else 0.0)
+            changes[f] = ((a - ref_apex) * 1000.0, None if b is None else (b - ref_apex) * 1000.0)
+        entry: dict[str, Any] = {
+            "label": axis.label,
+            "property": axis.property,
+            "target": ",".join(axis.targets),
+            "changes": changes,
+        }
+        for side, pick in (("low", lambda f: f < 1.0), ("high", lambda f: f > 1.0)):
+            near = sorted((f for f in axis.factors if pick(f)), key=lambda f: abs(f - 1.0))
+            d, e = changes[near[0]] if near else (None, None)
+            scale = STEP / abs(near[0] - 1.0) if near else math.nan
+            entry[f"{side}_mm"] = math.nan if d is None else d * scale
+            entry[f"fixed_{side}_mm"] = math.nan if e is None else e * scale
+        xs = [1.0] + [f for f, (d, _) in changes.items() if d is not None and f != 1.0]
+        ys = [0.0] + [d for f, (d, _) in changes.items() if d is not None and f != 1.0]
+        entry["slope_mm"] = _slope(xs, ys)
+        out.append(entry)
+
+    def size(e: Mapping[str, Any]) -> float:
+        values = [abs(e["low_mm"]), abs(e["high_mm"])]
+        values = [v for v in values if math.isfinite(v)]
+        return -max(values) if values else 0.0
+
+    out.sort(key=size)
     return out
 
 
 def _slope(xs: Sequence[float], ys: Sequence[float]) -> float:
     x, y = np.asarray(xs, float), np.asarray(ys, float)
-    ok = np.isfinite(y)
-    if ok.sum() < 2:
+    if len(x) < 2:
         return math.nan
-    x, y = x[ok], y[ok]
     return float(np.polyfit(x, y, 1)[0] * STEP)
 
 
 def tornado_tables(sweep: Sweep, entries: Sequence[Mapping[str, Any]]) -> tuple[str, str]:
     factors = sorted({f for a in sweep.tornado for f in a.factors})
-    header = ["property", "mm per +10 % re-optimised", "mm per +10 % reference's control"]
-    header += [f"x{_number_text(f)} re-opt / ref (mm)" for f in factors]
+    header = [
+        "property",
+        "re-optimised -10 %",
+        "re-optimised +10 %",
+        "reference's control -10 %",
+        "reference's control +10 %",
+        "slope, re-optimised (mm per +10 %)",
+    ]
+    header += [f"x{_number_text(f)}: re-optimised / reference's control" for f in factors]
     md_rows, csv_rows = [], []
     for e in entries:
         md_rows.append(
-            [e["label"], _mm(e["reoptimised_mm"]), _mm(e["fixed_mm"])]
+            [
+                e["label"],
+                _mm(e["low_mm"]),
+                _mm(e["high_mm"]),
+                _mm(e["fixed_low_mm"]),
+                _mm(e["fixed_high_mm"]),
+                _mm(e["slope_mm"]),
+            ]
             + [
                 ""
                 if f not in e["changes"]
@@ -1090,16 +1108,34 @@ def tornado_tables(sweep: Sweep, entries: Sequence[Mapping[str, Any]]) -> tuple[
             ]
         )
         csv_rows.append(
-            [e["label"], e["reoptimised_mm"], e["fixed_mm"]]
-            + [e["changes"].get(f, (None, None))[0] for f in factors]
+            [
+                e["label"],
+                e["low_mm"],
+                e["high_mm"],
+                e["fixed_low_mm"],
+                e["fixed_high_mm"],
+                e["slope_mm"],
+            ]
+            + [e["changes"].get(f, (None, None))[k] for f in factors for k in (0, 1)]
         )
-    csv_header = ["property", "reoptimised_mm_per_10pct", "fixed_control_mm_per_10pct"]
-    csv_header += [f"reoptimised_mm_at_{_number_text(f)}" for f in factors]
+    csv_header = [
+        "property",
+        "reoptimised_mm_per_minus_10pct",
+        "reoptimised_mm_per_plus_10pct",
+        "fixed_control_mm_per_minus_10pct",
+        "fixed_control_mm_per_plus_10pct",
+        "reoptimised_slope_mm_per_10pct",
+    ]
+    csv_header += [
+        f"{what}_mm_at_{_number_text(f)}" for f in factors for what in ("reoptimised", "fixed")
+    ]
     md = (
-        "Apex change (mm) against the reference per +10 % of each property (least-squares "
-        "slope over the factors), re-optimised and with the reference's optimal control, "
-        "then per factor (re-optimised / reference's control).\n\n"
-        + markdown_table(header, md_rows)
+        "Apex change (mm) against the reference when one property changes by 10 % (from "
+        "the factors nearest 1 on each side, scaled to 10 %), re-optimised and with the "
+        "reference's optimal switch times; the least-squares slope of the re-optimised "
+        "changes; then the change at each factor (re-optimised / reference's control; — "
+        "where the model has no static equilibrium or does not take off). Sorted by the "
+        "larger re-optimised change.\n\n" + markdown_table(header, md_rows)
     )
     return md, csv_table(csv_header, csv_rows)
 
