@@ -273,3 +273,24 @@ def test_the_model_must_hold_the_results_parameter_set(runs):
     assert analysis.model_for(strong) is rebuilt
     e = analysis.energy_bookkeeping(strong)
     assert e.efficacy_ratio == pytest.approx(strong.summary["efficacy_ratio"], rel=1e-9)
+
+
+def test_kinematics_at_the_samples_are_computed_once_per_result_and_plant(model):
+    """A report reads one result's kinematics many times (energies, ground reaction,
+    figures): they are computed once per plant, read-only, and recomputed for a new
+    result or another plant."""
+    result = drake_jump.simulate(model, [0.111, 0.109, 0.098, 0.101, 0.096, 0.088])
+    first = analysis.segment_kinematics(result, model)
+    assert analysis.segment_kinematics(result, model) is first  # the same plant
+    own = analysis.segment_kinematics(result)  # the result's own cached model's plant
+    assert analysis.segment_kinematics(result) is own
+    with pytest.raises(ValueError, match="read-only"):
+        first.cm_positions[0, 0, 0] = 0.0
+    other = drake_jump.load_model("revised")  # the same set, another plant
+    again = analysis.segment_kinematics(result, other)
+    assert again is not first
+    np.testing.assert_array_equal(again.cm_positions, first.cm_positions)
+    rerun = drake_jump.simulate(model, [0.111, 0.109, 0.098, 0.101, 0.096, 0.088])
+    assert analysis.segment_kinematics(rerun, model) is not first
+    at = analysis.segment_kinematics(result, times=result.time[:3])
+    assert at is not first and at.cm_positions.flags.writeable

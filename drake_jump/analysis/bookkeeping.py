@@ -31,6 +31,7 @@ the PE carries no force there).
 from __future__ import annotations
 
 import json
+import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -150,6 +151,11 @@ def _interpolate(time: np.ndarray, values: np.ndarray, at: np.ndarray) -> np.nda
     return np.stack([np.interp(at, time, values[:, j]) for j in range(values.shape[1])], axis=1)
 
 
+_AT_SAMPLES: dict[int, tuple[weakref.ref, Any, SegmentKinematics]] = {}
+"""id(result) -> (the result, the plant, its kinematics at every sample): a report,
+its tables and figures read the same result's kinematics many times."""
+
+
 def segment_kinematics(
     result: SimulationResult, model: Model | None = None, times: np.ndarray | None = None
 ) -> SegmentKinematics:
@@ -160,8 +166,34 @@ def segment_kinematics(
     animations at fixed intervals). Per body B: its pose X_WB (origin at the segment's
     distal joint, x axis along the segment), the translational velocity of its CM and
     its spatial velocity, and its spatial inertia.
+
+    At every sample (no ``times``) the kinematics of a result are computed once per
+    plant and kept while the result lives (results are not changed once made); their
+    arrays are read-only.
     """
     model = model_for(result, model)
+    plant = model.jumper.plant
+    if times is None:
+        key = id(result)
+        kept = _AT_SAMPLES.get(key)
+        if kept is not None and kept[0]() is result and kept[1] is plant:
+            return kept[2]
+        kin = _segment_kinematics(result, model, None)
+        for array in vars(kin).values():
+            if isinstance(array, np.ndarray):
+                array.setflags(write=False)
+        _AT_SAMPLES[key] = (
+            weakref.ref(result, lambda _, k=key: _AT_SAMPLES.pop(k, None)),
+            plant,
+            kin,
+        )
+        return kin
+    return _segment_kinematics(result, model, times)
+
+
+def _segment_kinematics(
+    result: SimulationResult, model: Model, times: np.ndarray | None
+) -> SegmentKinematics:
     plant = model.jumper.plant
     if times is None:
         t, q, v = result.time, result.q, result.v
