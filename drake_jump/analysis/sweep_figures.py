@@ -119,8 +119,9 @@ def grid_figure(
     formats: Sequence[str] = FIGURE_FORMATS,
 ) -> list[Path]:
     """Heatmaps of the apex change (mm) over the first two axes (``labels``, ``factors``),
-    re-optimised (left) and with the reference's control (right), with contours; the
-    highest re-optimised point is marked. A third axis gives one row per factor."""
+    re-optimised (left) and with the reference's control (right), each on its own colour
+    scale symmetric about 0, with contours; the highest point of each is marked (a star;
+    the reference: a cross). A third axis gives one row per factor."""
     z, zf = np.asarray(reoptimised_mm, float), np.asarray(fixed_mm, float)
     if z.ndim == 2:
         z, zf = z[:, :, None], zf[:, :, None]
@@ -130,14 +131,17 @@ def grid_figure(
     rows = len(third)
     fig = Figure(figsize=(10.0, 0.6 + 3.9 * rows), layout="constrained")
     x, y = np.asarray(factors[0], float), np.asarray(factors[1], float)
-    finite = np.concatenate([z[np.isfinite(z)], zf[np.isfinite(zf)]])
-    limit = float(np.max(np.abs(finite))) if finite.size else 1.0
-    limit = limit or 1.0
+
+    def symmetric_limit(values: np.ndarray) -> float:
+        finite = np.abs(values[np.isfinite(values)])
+        return float(finite.max()) if finite.size and finite.max() > 0 else 1.0
+
     for r, f3 in enumerate(third):
         for c, (data, title) in enumerate(
             ((z[:, :, r], "re-optimised"), (zf[:, :, r], "reference's control"))
         ):
             ax = fig.add_subplot(rows, 2, 2 * r + c + 1)
+            limit = symmetric_limit(z if c == 0 else zf)  # each panel its own scale
             mesh = ax.pcolormesh(
                 x, y, data.T, shading="nearest", cmap="RdBu_r", vmin=-limit, vmax=limit
             )
