@@ -4,6 +4,7 @@
 
 from __future__ import annotations
 
+import fcntl
 import io
 import json
 import os
@@ -21,6 +22,7 @@ from drake_jump.studies.format import load_study
 from drake_jump.studies.sweep import (
     BUILTIN_SWEEPS,
     COLUMNS,
+    LOCK_NAME,
     REFERENCE,
     STORE_NAME,
     load_sweep,
@@ -98,13 +100,21 @@ def _wait_for_rows(store: Path, n: int, proc: subprocess.Popen, timeout: float) 
 
 
 def _files(folder: Path) -> dict:
-    """Every file's bytes and mtime, but SQLite's shared-memory index (-shm), which any
-    reader of a WAL database updates."""
-    return {
+    """Every file's bytes and mtime, but SQLite's -shm and -wal files (which any reader
+    of a WAL database may update, or remove when it closes last), and the store's rows
+    and meta table."""
+    files = {
         p.name: (p.read_bytes(), p.stat().st_mtime_ns)
         for p in folder.iterdir()
-        if p.is_file() and not p.name.endswith("-shm")
+        if p.is_file() and not p.name.endswith(("-shm", "-wal"))
     }
+    db = sqlite3.connect(f"file:{folder / STORE_NAME}?mode=ro", uri=True)
+    try:
+        meta = db.execute("SELECT * FROM meta ORDER BY name").fetchall()
+        runs = db.execute("SELECT * FROM runs ORDER BY run").fetchall()
+    finally:
+        db.close()
+    return {"files": files, "rows": read_store(folder / STORE_NAME), "meta": meta, "runs": runs}
 
 
 def _by_id(rows):
@@ -268,6 +278,24 @@ def test_store_of_another_definition_is_refused(tiny, tmp_path, change):
     assert len(lines) == 1 and "different sweep definition" in lines[0], proc.stderr
     after = _files(out)
     assert after == before
+
+
+def test_a_second_run_on_the_same_folder_is_refused_while_one_computes(tiny):
+    _, out, _ = tiny
+    before = _files(out)
+    with open(out / LOCK_NAME, "a+") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)  # as a running sweep holds it
+        proc = subprocess.run(
+            [CLI, "study", str(out.parent / "tiny.yaml"), "--out", str(out), "--no-progress"],
+            capture_output=True,
+            text=True,
+            env=_env(),
+            timeout=120,
+        )
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "another run is computing this sweep" in lines[0], proc.stderr
+    assert _files(out) == before
 
 
 # ---------------------------------------------------------------- killed and resumed

@@ -58,6 +58,7 @@ optimal switch times move) and ``sweep.json``.
 
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import itertools
 import json
@@ -67,8 +68,9 @@ import socket
 import sqlite3
 import sys
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, TextIO
@@ -127,6 +129,8 @@ BUILTIN_SWEEPS: tuple[str, ...] = ("sensitivity", "vas-gas-fmax")
 
 STORE_NAME = "sweep.sqlite"
 """The result store in a sweep's folder (also what marks a folder as a sweep's)."""
+LOCK_NAME = ".sweep.lock"
+"""The lock file of a sweep's folder, held by the run computing it."""
 SCHEMA_VERSION = 1
 REFERENCE = "reference"
 """The id of the reference point (no manipulation beyond the sweep's common ones)."""
@@ -881,23 +885,44 @@ def run_sweep(
     if store_path.exists():
         Store.open(store_path, the_plan, sweep_json).close()  # a foreign store: nothing made
     out.mkdir(parents=True, exist_ok=True)
-    store = Store.open(store_path, the_plan, sweep_json)
-    try:
-        computed = _compute(the_plan, store, options, command)
-        rows = store.rows()
-    finally:
-        store.close()
-    order = {p.id: k for k, p in enumerate(the_plan.points)}
-    rows.sort(key=lambda r: order.get(r["id"], len(order)))
-    outcome = SweepOutcome(sweep, rows, out, computed, time.perf_counter() - start)
-    write_sweep_folder(outcome, options)
+    with _lock(out):
+        store = Store.open(store_path, the_plan, sweep_json)
+        try:
+            computed = _compute(the_plan, store, options, command)
+            rows = store.rows()
+        finally:
+            store.close()
+        order = {p.id: k for k, p in enumerate(the_plan.points)}
+        rows.sort(key=lambda r: order.get(r["id"], len(order)))
+        outcome = SweepOutcome(sweep, rows, out, computed, time.perf_counter() - start)
+        write_sweep_folder(outcome, options)
     return outcome
+
+
+@contextmanager
+def _lock(out: Path) -> Iterator[None]:
+    """Hold the sweep folder's lock (one run computes a sweep at a time); InputError if
+    another run holds it. The kernel drops the lock of a killed run."""
+    with open(out / LOCK_NAME, "a+") as handle:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            raise InputError(
+                f"{out}: another run is computing this sweep now (it holds {LOCK_NAME}); "
+                "wait for it or stop it"
+            ) from None
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
 
 
 def _check_folder(out: Path) -> None:
     if out.exists() and not out.is_dir():
         raise InputError(f"{out}: exists and is not a folder")
-    if out.is_dir() and any(out.iterdir()) and not (out / STORE_NAME).is_file():
+    ours = (LOCK_NAME, f"{STORE_NAME}-wal", f"{STORE_NAME}-shm")
+    others = [p for p in out.iterdir() if p.name not in ours] if out.is_dir() else []
+    if others and not (out / STORE_NAME).is_file():
         raise InputError(f"{out}: folder exists and is not a sweep folder; choose another")
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
