@@ -1025,6 +1025,8 @@ def _run_tasks(
     if executor is None:
         for key, task in tasks.items():
             results[key] = point_task(task)
+            if results[key].get("status") == "interrupted":  # Ctrl-C: not a finished point
+                raise KeyboardInterrupt
             store_result(key, results[key])
         return results
     futures = {executor.submit(point_task, task): key for key, task in tasks.items()}
@@ -1032,12 +1034,21 @@ def _run_tasks(
     try:
         while pending:
             finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for future in finished:
+            failure: BaseException | None = None
+            for future in finished:  # store every finished point before raising
                 key = futures[future]
-                results[key] = future.result()
-                if results[key].get("status") == "interrupted":
-                    raise KeyboardInterrupt
-                store_result(key, results[key])
+                try:
+                    result = future.result()
+                except BaseException as err:  # a lost cluster, a worker's crash
+                    failure = failure or err
+                    continue
+                if result.get("status") == "interrupted":  # Ctrl-C: not a finished point
+                    failure = failure or KeyboardInterrupt()
+                    continue
+                results[key] = result
+                store_result(key, result)
+            if failure is not None:
+                raise failure
     except BaseException:
         for future in pending:
             future.cancel()
