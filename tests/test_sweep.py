@@ -327,9 +327,11 @@ def test_sigkilled_sweep_resumes_without_losing_or_repeating_a_point(tiny, tmp_p
         assert by[r["id"]] == r
     assert sum(r["run"] == 2 for r in rows) == total - len(first)
     db = sqlite3.connect(store)
-    runs = db.execute("SELECT run, missing, computed FROM runs ORDER BY run").fetchall()
+    runs = db.execute("SELECT run, missing, computed, wall_time_s FROM runs ORDER BY run")
+    runs = runs.fetchall()
     db.close()
-    assert runs[1] == (2, total - len(first), total - len(first))
+    assert runs[0][:3] == (1, total, len(first)) and runs[0][3] is None  # the killed run
+    assert runs[1][:3] == (2, total - len(first), total - len(first)) and runs[1][3] > 0
     expected = _by_id(reference.rows)
     for pid, r in by.items():
         for c in NUMBERS:

@@ -720,7 +720,8 @@ class Store:
             self.db.execute("CREATE TABLE meta (name TEXT PRIMARY KEY, value TEXT)")
             self.db.execute(
                 "CREATE TABLE runs (run INTEGER PRIMARY KEY, started TEXT, host TEXT, pid "
-                "INTEGER, backend TEXT, command TEXT, missing INTEGER, computed INTEGER)"
+                "INTEGER, backend TEXT, command TEXT, missing INTEGER, computed INTEGER, "
+                "wall_time_s REAL)"
             )
             self.db.execute(f"CREATE TABLE points ({columns})")
             meta = {
@@ -758,6 +759,15 @@ class Store:
                 ),
             )
         return int(cur.lastrowid)
+
+    def finish_run(self, run: int, wall_time_s: float) -> None:
+        with self.transaction():
+            self.db.execute("UPDATE runs SET wall_time_s = ? WHERE run = ?", (wall_time_s, run))
+
+    def runs(self) -> list[dict[str, Any]]:
+        keys = ("run", "started", "host", "backend", "missing", "computed", "wall_time_s")
+        cursor = self.db.execute(f"SELECT {', '.join(keys)} FROM runs ORDER BY run")
+        return [dict(zip(keys, r, strict=True)) for r in cursor]
 
     def insert(self, rows: Sequence[Mapping[str, Any]], run: int) -> None:
         """Insert the rows of one result (every point of one key) in one transaction;
@@ -860,6 +870,8 @@ class SweepOutcome:
     computed: int
     """Points computed by this run (the others came from the store)."""
     wall_time_s: float
+    runs: list[dict[str, Any]] = field(default_factory=list)
+    """Every run of the sweep's store (``runs`` table): when, where, points computed, s."""
 
 
 def run_sweep(
@@ -890,11 +902,12 @@ def run_sweep(
         try:
             computed = _compute(the_plan, store, options, command)
             rows = store.rows()
+            runs = store.runs()
         finally:
             store.close()
         order = {p.id: k for k, p in enumerate(the_plan.points)}
         rows.sort(key=lambda r: order.get(r["id"], len(order)))
-        outcome = SweepOutcome(sweep, rows, out, computed, time.perf_counter() - start)
+        outcome = SweepOutcome(sweep, rows, out, computed, time.perf_counter() - start, runs)
         write_sweep_folder(outcome, options)
     return outcome
 
@@ -951,6 +964,7 @@ def _compute(the_plan: Plan, store: Store, options: StudyOptions, command: str) 
         else "in-process"
     )
     run = store.start_run(backend, command, n_missing)
+    started = time.perf_counter()
     bar = None
     if options.progress:
         bar = tqdm(
@@ -1004,6 +1018,7 @@ def _compute(the_plan: Plan, store: Store, options: StudyOptions, command: str) 
             if isinstance(owner, ProcessPoolExecutor):
                 owner.shutdown(cancel_futures=True)
     finally:
+        store.finish_run(run, time.perf_counter() - started)
         if bar is not None:
             bar.close()
         if isinstance(scheduler, str) and client is not None:
@@ -1273,6 +1288,26 @@ def write_sweep_folder(outcome: SweepOutcome, options: StudyOptions) -> None:
         parts.append(
             f"Reference: apex {ref_apex:.5f} m, total MTC work {ref['total_work_J']:.1f} J, "
             f"efficacy {ref['efficacy']:.4f}.\n\n"
+        )
+    if outcome.runs:
+        parts.append(
+            "Runs of this store (wall time — : the run did not end, e.g. it was killed):\n\n"
+            + markdown_table(
+                ["run", "started", "host", "backend", "points missing", "computed", "wall (s)"],
+                [
+                    [
+                        r["run"],
+                        r["started"],
+                        r["host"],
+                        r["backend"],
+                        r["missing"],
+                        r["computed"],
+                        "—" if r["wall_time_s"] is None else f"{r['wall_time_s']:.1f}",
+                    ]
+                    for r in outcome.runs
+                ],
+            )
+            + "\n"
         )
     invalid = [r for r in rows if r["status"] != "ok"]
     if invalid:
