@@ -472,3 +472,33 @@ def test_a_point_equals_the_same_manipulation_optimised_alone(tiny, tmp_path):
         else times
     )
     assert times == [row[f"switch_{m}_s"] for m in ("SOL", "GAS", "VAS", "RF", "GLU", "HAM")]
+
+
+def test_a_grid_of_three_properties_writes_its_slices(tmp_path):
+    one = {"max_evaluations": 8, "popsize": 8, "seed": 0}
+    axes = [
+        {"property": "fmax", "muscles": "VAS", "factors": [0.9, 1.1]},
+        {"property": "hatze_rate", "factors": [1.0, 1.2]},
+        {"property": "mass", "segments": "hat", "factors": [0.95, 1.05]},
+    ]
+    data = {"optimizer": one, "fast": one, "sweep": {"grids": [{"name": "three", "axes": axes}]}}
+    path = _write(tmp_path / "three.yaml", data)
+    outcome = sweep_command(
+        path, tmp_path / "out", workers=1, fast=False, progress=False, stream=io.StringIO()
+    )
+    assert len(outcome.rows) == 1 + 8
+    assert all(r["status"] == "ok" for r in outcome.rows)
+    manipulations = json.loads(
+        _by_id(outcome.rows)["grid/three/VAS fmax=1.1,hatze_rate=1.2,hat mass=0.95"][
+            "manipulations"
+        ]
+    )
+    assert manipulations == [
+        "strengthen:VAS:1.1",
+        "scale:activation.rate_constant=1.2",
+        "scale:segments.hat.mass=0.95",
+    ]
+    table = (tmp_path / "out" / "grid_three.md").read_text()
+    # one slice per factor of the third axis
+    assert "hat mass x 0.95:\n" in table and "hat mass x 1.05:\n" in table
+    assert (tmp_path / "out" / "grid_three.png").is_file()

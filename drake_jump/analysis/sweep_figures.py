@@ -152,9 +152,10 @@ def grid_figure(
                     ax.clabel(cs, fmt="%.0f", fontsize=7)
             if c == 0 and best is not None and (f3 is None or best[2] == f3):
                 ax.plot(best[0], best[1], marker="*", ms=14, color="gold", mec="k")
-            elif c == 1 and np.isfinite(data).any():
-                k = np.unravel_index(np.nanargmax(data), data.shape)
-                ax.plot(x[k[0]], y[k[1]], marker="*", ms=12, color="white", mec="k")
+            elif c == 1 and np.isfinite(zf).any():  # the highest with the reference's control
+                k = np.unravel_index(np.nanargmax(zf), zf.shape)
+                if k[2] == r:
+                    ax.plot(x[k[0]], y[k[1]], marker="*", ms=12, color="white", mec="k")
             ax.plot(1.0, 1.0, marker="+", ms=10, color="k")
             ax.set_xlabel(f"{labels[0]} (factor)")
             ax.set_ylabel(f"{labels[1]} (factor)")
