@@ -1002,17 +1002,23 @@ def _compute(the_plan: Plan, store: Store, options: StudyOptions, command: str) 
         first_reference = reference_key in missing
         todo = [k for k in missing if k != reference_key]
         executor, owner = _executor(options, client, len(missing))
+        # one thread per optimisation on workers (a process or a Dask worker thread
+        # each); in this process the optimiser's default (a thread per core): the same
+        # numbers either way
+        threads = 1 if executor is not None else None
         try:
             if executor is not None:
                 first = the_plan.tasks[reference_key if first_reference else todo[0]]
                 params = parameters_from_dict(first["parameters"], source=first["parameter_source"])
                 _warm_up(Model(params), first)
             if first_reference:  # the reference first: every other point needs its control
-                result = _run_tasks(
-                    executor, {reference_key: the_plan.tasks[reference_key]}, store_result
-                )
+                task = {**the_plan.tasks[reference_key], "threads": threads}
+                result = _run_tasks(executor, {reference_key: task}, store_result)
                 reference = result[reference_key].get("control")
-            tasks = {k: {**the_plan.tasks[k], "reference_control": reference} for k in todo}
+            tasks = {
+                k: {**the_plan.tasks[k], "reference_control": reference, "threads": threads}
+                for k in todo
+            }
             _run_tasks(executor, tasks, store_result)
         finally:
             if isinstance(owner, ProcessPoolExecutor):
