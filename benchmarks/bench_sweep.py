@@ -3,10 +3,12 @@
 Run: .venv/bin/python benchmarks/bench_sweep.py [--workers N] [--skip-builtin]
 
 1. In one process: a sweep of the reference and two points (VAS Fmax x 0.9, 1.1) with
-   the built-in sweep's optimiser settings: optimisations per minute on one core.
+   the built-in sweep's optimiser settings: optimisations per minute (each population
+   on the optimiser's default threads, one per core).
 2. The built-in ``sensitivity`` sweep (Fmax, lCE,opt and SE strain of the six MTCs at
    0.8/0.9/1.1/1.2: 72 points and the reference, each re-optimised) on N worker
-   processes into a fresh folder: its wall time, and optimisations per minute per core.
+   processes (one thread each) into a fresh folder: its wall time, and optimisations
+   per minute per core.
    Aim on this 2-core machine: under 5 minutes.
 3. The same sweep again on the same folder: every point comes from the store.
 """
@@ -47,7 +49,7 @@ def main() -> None:
         print(
             f"one process: {len(one.rows)} optimisations in {wall:.1f} s wall "
             f"({opt_time:.1f} s in the optimiser): {len(one.rows) / wall * 60:.1f} "
-            "optimisations per minute per core"
+            "optimisations per minute (the optimiser's default threads: one per core)"
         )
         if args.skip_builtin:
             return
