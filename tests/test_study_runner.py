@@ -92,6 +92,9 @@ def test_study_folder_contents(fast_run):
             outcome.conditions[name].result.summary["apex_height_m"], abs=1e-6
         )
     assert not list(out.parent.glob(".strengthening.tmp-*"))  # nothing half-written left
+    # fast mode writes PNG figures only, and the pages link no SVG copy
+    assert not list(out.rglob("*.svg"))
+    assert ".svg" not in (out / "report" / "index.md").read_text()
 
 
 def test_study_json_and_summary_table_hold_the_results(fast_run):

@@ -104,6 +104,10 @@ STUDY_MARKER = "study.json"
 """File that marks a folder as a study folder (so it may be replaced by a new run)."""
 
 
+FAST_FORMATS: tuple[str, ...] = ("png",)
+"""Figure formats in fast mode: PNG only (each SVG copy costs about half a PNG's time)."""
+
+
 def fast_mode() -> bool:
     """Whether :data:`FAST_ENV` switches fast mode on (see there); InputError for a value
     that is neither on nor off."""
@@ -143,15 +147,16 @@ class StudyOptions:
     replay: bool = True
     progress: bool = True
     formats: tuple[str, ...] = FIGURE_FORMATS
-    """Formats of the comparison figures."""
+    """Formats of every figure of the study folder (its report's and comparisons')."""
     command: str | None = None
     """The command line that ran the study (provenance); default ``sys.argv``."""
 
     @classmethod
     def fast(cls, **changes: Any) -> StudyOptions:
-        """Small budgets (the study's ``fast`` settings), no animation or 3-D replay: for
-        tests and fast notebooks."""
-        return replace(cls(fast_budget=True, animation=False, replay=False), **changes)
+        """Small budgets (the study's ``fast`` settings), no animation or 3-D replay, PNG
+        figures only (no SVG copies): for tests and fast notebooks."""
+        fast = cls(fast_budget=True, animation=False, replay=False, formats=FAST_FORMATS)
+        return replace(fast, **changes)
 
     def __post_init__(self) -> None:
         if isinstance(self.workers, bool) or not isinstance(self.workers, int) or self.workers < 1:
@@ -924,6 +929,7 @@ def write_comparisons(outcome: StudyOutcome, folder: Path, options: StudyOptions
                     target,
                     models={pair.baseline: b.model, pair.condition: c.model},
                     title=f"{comparison.name}: {pair.condition} vs {pair.baseline}",
+                    formats=options.formats,
                     animation=False,
                     replay=False,
                     up=(f"study {outcome.study.name}", "../../.."),
@@ -963,6 +969,7 @@ def write_study_folder(outcome: StudyOutcome, out: Path, options: StudyOptions) 
                 tmp / "report",
                 models={n: c.model for n, c in outcome.conditions.items() if c.model is not None},
                 title=f"study {outcome.study.name}",
+                formats=options.formats,
                 animation=options.animation,
                 replay=options.replay,
                 up=(f"study {outcome.study.name}", ".."),
@@ -1104,6 +1111,7 @@ def study_command(
         animation=animation and not fast,
         replay=replay and not fast,
         progress=progress,
+        formats=FAST_FORMATS if fast else FIGURE_FORMATS,
         command=command,
     )
     options.settings_for(study)  # bad settings fail here, before anything runs
