@@ -36,3 +36,20 @@ def test_readme_and_design_notes_show_the_generated_table():
         text = (ROOT / name).read_text(encoding="utf-8")
         assert _block(text) == generated, name
         assert "make bench" in text.replace(generated, ""), name  # and says who writes it
+
+
+COMMANDS_BEGIN = "<!-- commands table: written by benchmarks/bench_commands.py -->"
+COMMANDS_END = "<!-- end of commands table -->"
+
+
+def test_readme_shows_the_generated_commands_table():
+    """benchmarks/bench_commands.py writes docs/commands_table.md (whole commands timed
+    from outside) and refreshes its copy in README.md."""
+    text = (ROOT / "docs" / "commands_table.md").read_text(encoding="utf-8")
+    start, end = text.find(COMMANDS_BEGIN), text.find(COMMANDS_END)
+    assert 0 <= start < end and text.strip() == text[start : end + len(COMMANDS_END)]
+    block = text[start : end + len(COMMANDS_END)]
+    for row in ("| `drake-jump optimize`, new process, caches warm |", "| main job `study"):
+        assert row in block
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    assert readme.count(COMMANDS_BEGIN) == 1 and block in readme
