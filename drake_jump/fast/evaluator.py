@@ -27,8 +27,9 @@ from drake_jump.sim.model import Model
 from drake_jump.sim.simulation import check_max_time
 
 DEFAULT_RTOL = 1e-6
-"""Relative tolerance of the compiled integrator: apex within 0.01 mm of a run at
-1e-10 (benchmarks/bench_simulate.py)."""
+"""Relative tolerance of the compiled integrator: apex within 0.010 mm of the Diagram at
+accuracy 1e-8 over the 20 jumps of benchmarks/bench_simulate.py (its table's largest apex
+error; 0.020 mm at rtol 1e-5)."""
 DEFAULT_ATOL = 1e-8
 
 
