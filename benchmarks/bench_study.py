@@ -4,8 +4,8 @@ Run: .venv/bin/python benchmarks/bench_study.py [--workers N]
 
 Prints the wall time of the computation (three conditions, two optimisations, the
 Diagram simulations and the sensitivities) and of writing the study folder (figures,
-GIF animation, Meshcat replays, tables), with the optimisations' evaluations. Bar of
-issue 5: under 3 minutes in all after installation; target 30 s.
+GIF animation, Meshcat replays, tables), with the optimisations' evaluations. The aim:
+under 12 s in all, warm (benchmarks/bench_commands.py times the whole command).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Countermovement jumps (issue 6): the stimulation, its controller, the Diagram
+"""Countermovement jumps: the stimulation, its controller, the Diagram
 simulation with exact switches, the energy balance, and the compiled fast path."""
 
 from __future__ import annotations
@@ -191,7 +191,7 @@ def test_countermovement_sinks_then_takes_off_with_heel_lifting_first(cmj):
 
 
 def test_energy_balance_of_a_countermovement_jump(cmj):
-    """Acceptance (issue 6): change of total mechanical energy == MTC work + heel work,
+    """Acceptance: change of total mechanical energy == MTC work + heel work,
     within 0.5 % of the MTC work, at take-off and all along the jump."""
     total_work = cmj.mtc_work[-1].sum()
     assert total_work > 100.0

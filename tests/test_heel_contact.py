@@ -1,4 +1,4 @@
-"""Heel contact (issue 6): structure, contact law, virtual work, standing equilibrium,
+"""Heel contact: structure, contact law, virtual work, standing equilibrium,
 standing at rest, and no change of the squat jump when it is off or idle."""
 
 from __future__ import annotations
@@ -195,7 +195,7 @@ def test_standing_equilibrium_balances_toe_and_heel(heel_model, standing):
 
 
 def test_standing_model_stays_at_rest_for_a_second(heel_model, standing):
-    """Acceptance (issue 6): all STIM at the equilibrium levels, 1 s of simulated time,
+    """Acceptance: all STIM at the equilibrium levels, 1 s of simulated time,
     at rest to REST_ANGLE_TOLERANCE_RAD; no work is done."""
     result = simulate_standing(heel_model, 1.0, "standing")
     assert result.time[-1] == pytest.approx(1.0)

@@ -49,7 +49,7 @@ def test_run_a_at_the_crossing(run_a, published_runs):
 
 
 def test_squat_equilibrium(model, published_runs):
-    """STIM0 within 0.0005 of the two independent implementations (issue 2)."""
+    """STIM0 within 0.0005 of the two independent implementations."""
     ref = published_runs["revised_squat_equilibrium"]
     init = model.equilibrium("squat")
     assert init.stim0 == pytest.approx(ref["stim0"], abs=5e-4)
@@ -71,7 +71,7 @@ def test_apex_from_equilibrium_with_run_a_switch_times(model, published_runs, ru
 @pytest.mark.parametrize("ramp_rate", [np.inf, 6.0])
 def test_compiled_path_agrees_with_the_diagram(model, run_a_switch_times, ramp_rate):
     """The compiled right-hand side is derived from the same plant: at tight accuracy
-    both give the same apex to 0.01 mm (issue 3) and the same take-off time and work."""
+    both give the same apex to 0.01 mm and the same take-off time and work."""
     init = model.equilibrium()
     diagram = drake_jump.simulate(model, run_a_switch_times, ramp_rate=ramp_rate, accuracy=1e-7)
     control = SwitchTimeControl.create(run_a_switch_times, ramp_rate)

@@ -60,7 +60,7 @@ def test_strengthening_reproduces_the_seed_pattern(full_run):
     assert old["total_mtc_work_J"] < ref["total_mtc_work_J"]
     assert old["efficacy_ratio"] < ref["efficacy_ratio"]
     assert new["apex_height_m"] > ref["apex_height_m"]
-    # the reference optimum beats the published run A (1.4330 m; issue 3)
+    # the reference optimum beats the published run A (1.4330 m)
     assert ref["apex_height_m"] > 1.4330
     # and its total work and efficacy are within a few % of Table 1 (659 J, 0.87)
     assert ref["total_mtc_work_J"] == pytest.approx(659, rel=0.03)

@@ -399,7 +399,7 @@ def solve_standing_equilibrium(
     statics: Callable[[np.ndarray], PostureStatics],
     posture_name: str = "posture",
 ) -> InitialState:
-    """Static equilibrium in a posture with the heel contact on (issue 6).
+    """Static equilibrium in a posture with the heel contact on.
 
     :func:`place_heel` finds the foot angle at which the heel (if it is on the floor)
     carries the share of the weight the toe balance leaves it; then the MTCs balance
