@@ -610,14 +610,13 @@ def _flag(value: Any, where: str) -> bool:
     return value
 
 
-def _study_from_dict(data, source, base_dir, default_name) -> Study:
-    if isinstance(data, Mapping) and "sweep" in data:
-        raise InputError(
-            "a sweep (key 'sweep'): run it with drake-jump study FILE "
-            "(drake_jump.studies.sweep.load_sweep)"
-        )
-    data = _keys(data, "top level", _STUDY_KEYS, ("conditions",))
-    name = _name(data.get("name", default_name or "study"), "top level")
+def study_header(
+    data: Mapping[str, Any], base_dir: Path | None, default_name: str
+) -> tuple[str, str, str, ModelParameters, list[str], dict[str, Any], dict[str, Any]]:
+    """The entries a study file and a sweep file share, checked: ``name``,
+    ``description``, ``model`` and its parameter set, the common ``manipulations`` (as
+    texts), and the ``optimizer`` and ``fast`` settings mappings. InputError if bad."""
+    name = _name(data.get("name", default_name), "top level")
     description = data.get("description", "") or ""
     if not isinstance(description, str):
         raise InputError("description: expected a string")
@@ -625,7 +624,6 @@ def _study_from_dict(data, source, base_dir, default_name) -> Study:
     if not isinstance(model, str) or not model:
         raise InputError(f"model: expected a parameter-set name or a YAML path, got {model!r}")
     parameters = _load_model(model, base_dir)
-    heel_contact = _flag(data.get("heel_contact", False), "heel_contact")
     common = _string_list(data.get("manipulations"), "manipulations")
     try:
         common = [m.text for m in check_manipulations(parameters, common)]
@@ -638,6 +636,20 @@ def _study_from_dict(data, source, base_dir, default_name) -> Study:
         optimizer_settings(fast)
     except InputError as err:
         raise InputError(f"fast: {err}") from None
+    return name, description, model, parameters, common, optimizer, fast
+
+
+def _study_from_dict(data, source, base_dir, default_name) -> Study:
+    if isinstance(data, Mapping) and "sweep" in data:
+        raise InputError(
+            "a sweep (key 'sweep'): run it with drake-jump study FILE "
+            "(drake_jump.studies.sweep.load_sweep)"
+        )
+    data = _keys(data, "top level", _STUDY_KEYS, ("conditions",))
+    name, description, model, parameters, common, optimizer, fast = study_header(
+        data, base_dir, default_name or "study"
+    )
+    heel_contact = _flag(data.get("heel_contact", False), "heel_contact")
 
     raw_conditions = data["conditions"]
     if not isinstance(raw_conditions, list) or not raw_conditions:

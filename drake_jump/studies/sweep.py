@@ -87,11 +87,9 @@ from drake_jump.control.registry import control_from_dict
 from drake_jump.control.switch_time import SwitchTimeControl
 from drake_jump.model.manipulations import apply_manipulations, check_manipulations
 from drake_jump.model.params import (
-    BUILTIN_SETS,
     MUSCLE_NAMES,
     SEGMENT_NAMES,
     ModelParameters,
-    load_parameters,
     parameters_from_dict,
     read_yaml,
 )
@@ -102,7 +100,7 @@ from drake_jump.ocp.problem import DEFAULT as DEFAULT_LIMIT
 from drake_jump.sim.model import Model
 from drake_jump.sim.simulation import simulate
 from drake_jump.studies.families import optimisation
-from drake_jump.studies.format import FAST_OPTIMIZER, optimizer_settings
+from drake_jump.studies.format import FAST_OPTIMIZER, optimizer_settings, study_header
 from drake_jump.studies.runner import (
     StudyOptions,
     _default_workers,
@@ -344,38 +342,9 @@ def _sweep(data: Any, base_dir: Path | None, default_name: str) -> Sweep:
     data = _keys(data, "top level", _KEYS)
     if "sweep" not in data:
         raise InputError("top level: missing key 'sweep'")
-    name = data.get("name", default_name)
-    if not isinstance(name, str) or not name or not all(c.isalnum() or c in "_.+-" for c in name):
-        raise InputError(f"name {name!r} must be letters, digits and _ . + -")
-    description = data.get("description", "") or ""
-    if not isinstance(description, str):
-        raise InputError("description: expected a string")
-    model = data.get("model", "revised")
-    if not isinstance(model, str) or not model:
-        raise InputError(f"model: expected a parameter-set name or a YAML path, got {model!r}")
-    if model in BUILTIN_SETS:
-        parameters = load_parameters(model)
-    else:
-        path = Path(model)
-        if not path.is_absolute() and base_dir is not None:
-            path = base_dir / path
-        if not path.is_file():
-            raise InputError(f"model: {model!r} is neither a parameter set nor a file")
-        parameters = load_parameters(path)
-    common = data.get("manipulations") or []
-    if isinstance(common, str) or not isinstance(common, list):
-        raise InputError(f"manipulations: expected a list of manipulation strings, got {common!r}")
-    try:
-        common = [m.text for m in check_manipulations(parameters, common)]
-    except InputError as err:
-        raise InputError(f"manipulations: {err}") from None
-    optimizer = dict(data.get("optimizer") or {})
-    optimizer_settings(optimizer)
-    fast = dict(data.get("fast") or {})
-    try:
-        optimizer_settings(fast)
-    except InputError as err:
-        raise InputError(f"fast: {err}") from None
+    name, description, model, parameters, common, optimizer, fast = study_header(
+        data, base_dir, default_name
+    )
     section = _keys(data["sweep"], "sweep", _SWEEP_KEYS)
     default_factors = section.get("factors")
     if default_factors is not None:
