@@ -160,6 +160,35 @@ def _switch_time_lines(control: Mapping[str, Any]) -> list[str]:
     return [] if math.isinf(rate) else [f"ramp rate           {rate:g} 1/s"]
 
 
+SWITCH_BOUND_OPTIONS: tuple[Option, ...] = (
+    Option(
+        ("--reference",),
+        DEFAULT_REFERENCE_MUSCLE,
+        f"the MTC whose switch time is fixed (default {DEFAULT_REFERENCE_MUSCLE})",
+        choices=MUSCLE_NAMES,
+        commands=(OPTIMIZE,),
+    ),
+    Option(
+        ("--lower",),
+        DEFAULT_LOWER_S,
+        f"lower bound of every free switch time, s (default {DEFAULT_LOWER_S:g})",
+        type=float,
+        metavar="S",
+        commands=(OPTIMIZE,),
+    ),
+    Option(
+        ("--upper",),
+        DEFAULT_UPPER_S,
+        f"upper bound of every free switch time, s (default {DEFAULT_UPPER_S:g})",
+        type=float,
+        metavar="S",
+        commands=(OPTIMIZE,),
+    ),
+)
+"""``optimize``'s reference MTC and the bounds of the free switch times: the same in every
+family that optimises one switch time per MTC (one switch, free-form)."""
+
+
 SWITCH_TIME = FamilyCommandLine(
     family=SwitchTimeControl,
     variables_type=SwitchTimeVariables,
@@ -188,29 +217,7 @@ SWITCH_TIME = FamilyCommandLine(
             type=parse_rate,
             metavar="R|inf",
         ),
-        Option(
-            ("--reference",),
-            DEFAULT_REFERENCE_MUSCLE,
-            f"the MTC whose switch time is fixed (default {DEFAULT_REFERENCE_MUSCLE})",
-            choices=MUSCLE_NAMES,
-            commands=(OPTIMIZE,),
-        ),
-        Option(
-            ("--lower",),
-            DEFAULT_LOWER_S,
-            f"lower bound of every free switch time, s (default {DEFAULT_LOWER_S:g})",
-            type=float,
-            metavar="S",
-            commands=(OPTIMIZE,),
-        ),
-        Option(
-            ("--upper",),
-            DEFAULT_UPPER_S,
-            f"upper bound of every free switch time, s (default {DEFAULT_UPPER_S:g})",
-            type=float,
-            metavar="S",
-            commands=(OPTIMIZE,),
-        ),
+        *SWITCH_BOUND_OPTIONS,
     ),
     make_control=lambda v: SwitchTimeControl.create(v["switch_times"], v["ramp_rate"]),
     make_variables=lambda v, **shared: SwitchTimeVariables.create(
@@ -497,29 +504,7 @@ FREE = FamilyCommandLine(
             type=parse_rate,
             metavar="R|inf",
         ),
-        Option(
-            ("--reference",),
-            DEFAULT_REFERENCE_MUSCLE,
-            f"the MTC whose switch time is fixed (default {DEFAULT_REFERENCE_MUSCLE})",
-            choices=MUSCLE_NAMES,
-            commands=(OPTIMIZE,),
-        ),
-        Option(
-            ("--lower",),
-            DEFAULT_LOWER_S,
-            "lower bound of every free switch time, s",
-            type=float,
-            metavar="S",
-            commands=(OPTIMIZE,),
-        ),
-        Option(
-            ("--upper",),
-            DEFAULT_UPPER_S,
-            "upper bound of every free switch time, s",
-            type=float,
-            metavar="S",
-            commands=(OPTIMIZE,),
-        ),
+        *SWITCH_BOUND_OPTIONS,
         Option(
             ("--minimum-stimulation",),
             0.0,
