@@ -31,6 +31,8 @@ import time
 from datetime import UTC, datetime
 from pathlib import Path
 
+from doc_tables import publish  # benchmarks/doc_tables.py, beside this script
+
 ROOT = Path(__file__).resolve().parents[1]
 TABLE = ROOT / "docs" / "commands_table.md"
 COPIES = (ROOT / "README.md",)
@@ -161,16 +163,6 @@ def table(rows, runs: int) -> str:
     return "\n".join(lines) + "\n"
 
 
-def refresh(path: Path, block: str) -> bool:
-    """Replace the block between BEGIN and END in ``path``; False if it has none."""
-    text = path.read_text(encoding="utf-8")
-    start, end = text.find(BEGIN), text.find(END)
-    if start < 0 or end < start:
-        return False
-    path.write_text(text[:start] + block.rstrip("\n") + text[end + len(END) :], encoding="utf-8")
-    return True
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=3)
@@ -181,11 +173,7 @@ def main() -> None:
     block = table(rows, args.runs)
     print(block)
     if not args.no_write:
-        TABLE.write_text(block, encoding="utf-8")
-        print(f"wrote {TABLE.relative_to(ROOT)}")
-        for path in COPIES:
-            if refresh(path, block):
-                print(f"refreshed the table in {path.relative_to(ROOT)}")
+        publish(block, TABLE, COPIES)
 
 
 if __name__ == "__main__":
