@@ -82,30 +82,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    shared = {
+        "workers": args.workers,
+        "scheduler": args.scheduler,
+        "seed": args.seed,
+        "max_evaluations": args.max_evaluations,
+        "fast": True if args.fast else None,
+        "progress": not args.no_progress,
+        "json": args.json,
+    }
     if is_sweep(args.study):
-        sweep_command(
-            args.study,
-            args.out,
-            workers=args.workers,
-            scheduler=args.scheduler,
-            seed=args.seed,
-            max_evaluations=args.max_evaluations,
-            fast=True if args.fast else None,
-            progress=not args.no_progress,
-            json=args.json,
-        )
+        sweep_command(args.study, args.out, **shared)
         return 0
     study_command(
         args.study,
         args.out,
-        workers=args.workers,
-        scheduler=args.scheduler,
-        seed=args.seed,
-        max_evaluations=args.max_evaluations,
-        fast=True if args.fast else None,
         animation=not args.no_animation,
         replay=not args.no_replay,
-        progress=not args.no_progress,
-        json=args.json,
+        **shared,
     )
     return 0
