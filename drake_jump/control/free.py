@@ -50,7 +50,15 @@ from drake_jump.control.base import (
     Variable,
 )
 from drake_jump.model.physics import jit
-from drake_jump.util.checks import MUSCLES, by_muscle, is_number, number, rate, rate_to_json
+from drake_jump.util.checks import (
+    MUSCLES,
+    by_muscle,
+    in_muscle_order,
+    is_number,
+    number,
+    rate,
+    rate_to_json,
+)
 from drake_jump.util.errors import InputError
 
 N = N_MUSCLES
@@ -215,13 +223,7 @@ def check_levels(levels: Any, nodes: int, low: float = 0.0) -> tuple[tuple[float
     if is_number(levels):
         levels = [[levels] * nodes] * N
     if isinstance(levels, Mapping):
-        unknown = [k for k in levels if k not in MUSCLES]
-        if unknown:
-            raise InputError(f"levels: unknown muscle {unknown[0]!r}")
-        missing = [m for m in MUSCLES if m not in levels]
-        if missing:
-            raise InputError(f"levels: missing {', '.join(missing)}")
-        levels = [levels[m] for m in MUSCLES]
+        levels = in_muscle_order(levels, "levels")
     if isinstance(levels, (str, bytes)) or not hasattr(levels, "__len__"):
         raise InputError(f"levels: expected 6 lists of {nodes} levels, got {levels!r}")
     if all(is_number(v) for v in levels):

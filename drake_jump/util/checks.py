@@ -33,6 +33,18 @@ def number(value: Any, where: str) -> float:
     return v
 
 
+def in_muscle_order(values: Mapping[str, Any], where: str) -> list[Any]:
+    """The values of a mapping by MTC, SOL..HAM; InputError naming ``where`` for an
+    unknown or a missing MTC."""
+    unknown = [k for k in values if k not in MUSCLES]
+    if unknown:
+        raise InputError(f"{where}: unknown muscle {unknown[0]!r}")
+    missing = [m for m in MUSCLES if m not in values]
+    if missing:
+        raise InputError(f"{where}: missing {', '.join(missing)}")
+    return [values[m] for m in MUSCLES]
+
+
 def by_muscle(
     values: Any,
     what: str,
@@ -51,13 +63,7 @@ def by_muscle(
     if scalar and is_number(values):
         values = [values] * len(MUSCLES)
     if isinstance(values, Mapping):
-        unknown = [k for k in values if k not in MUSCLES]
-        if unknown:
-            raise InputError(f"{plural}: unknown muscle {unknown[0]!r}")
-        missing = [m for m in MUSCLES if m not in values]
-        if missing:
-            raise InputError(f"{plural}: missing {', '.join(missing)}")
-        values = [values[m] for m in MUSCLES]
+        values = in_muscle_order(values, plural)
     if isinstance(values, (str, bytes)) or not hasattr(values, "__len__"):
         raise InputError(f"{plural}: expected 6 numbers (SOL..HAM), got {values!r}")
     if len(values) != len(MUSCLES):
