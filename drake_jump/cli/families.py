@@ -18,7 +18,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from drake_jump.analysis.report import record_control
 from drake_jump.cli.common import parse_interval, parse_rate, parse_times
 from drake_jump.control.base import Control, DecisionVariables
 from drake_jump.control.countermovement import (
@@ -37,7 +36,7 @@ from drake_jump.control.free import (
     FreeStimulationControl,
     FreeStimulationVariables,
 )
-from drake_jump.control.registry import FAMILIES, family
+from drake_jump.control.registry import FAMILIES, family, record_control
 from drake_jump.control.switch_time import (
     DEFAULT_LOWER_S,
     DEFAULT_REFERENCE_MUSCLE,

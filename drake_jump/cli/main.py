@@ -4,34 +4,57 @@ Each sub-command lives in :mod:`drake_jump.cli` as a module with
 ``register(subparsers)``; its handler returns the exit status. Every
 :class:`~drake_jump.util.errors.DrakeJumpError`, and every malformed argument, becomes one
 line on stderr and exit status 2.
+
+A command line that names a sub-command imports that sub-command's module only (as
+pip's command table does), so ``drake-jump optimize`` does not load matplotlib and the
+figure code of ``study`` and ``report``; anything else (``--help``, ``--version``, an
+unknown or missing command) builds the whole parser, so its help and its error list
+every command.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 from collections.abc import Sequence
+from types import ModuleType
 
-from drake_jump.cli import (
-    countermovement,
-    demo,
-    export,
-    forceplate,
-    optimize,
-    report,
-    scale,
-    simulate,
-    study,
-)
 from drake_jump.cli.common import EXIT_INTERRUPTED, EXIT_USAGE, OneLineParser
 from drake_jump.util.errors import DrakeJumpError
 from drake_jump.util.version import __version__
 
-COMMANDS = (simulate, optimize, study, report, countermovement, demo, export, scale, forceplate)
-"""Modules of drake_jump.cli, in the order shown by --help."""
+COMMANDS: dict[str, str] = {
+    "simulate": "drake_jump.cli.simulate",
+    "optimize": "drake_jump.cli.optimize",
+    "study": "drake_jump.cli.study",
+    "report": "drake_jump.cli.report",
+    "countermovement": "drake_jump.cli.countermovement",
+    "demo": "drake_jump.cli.demo",
+    "export": "drake_jump.cli.export",
+    "scale": "drake_jump.cli.scale",
+    "forceplate": "drake_jump.cli.forceplate",
+}
+"""Each sub-command's name and the module that registers it, in the order of --help."""
 
 
-def build_parser() -> argparse.ArgumentParser:
+def command_modules(names: Sequence[str] | None = None) -> list[ModuleType]:
+    """The modules of the sub-commands ``names`` (default: all), imported on demand."""
+    return [importlib.import_module(COMMANDS[n]) for n in (names or COMMANDS)]
+
+
+def _named_command(argv: Sequence[str]) -> str | None:
+    """The sub-command an argument list names, if it is known and comes first (the
+    top-level parser has no option that takes a value)."""
+    for arg in argv:
+        if arg == "--" or arg.startswith("-"):
+            return None
+        return arg if arg in COMMANDS else None
+    return None
+
+
+def build_parser(commands: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The parser with the sub-commands ``commands`` (default: all)."""
     parser = OneLineParser(
         prog="drake-jump",
         description="Simulate, optimise and analyse squat and countermovement jumps of a "
@@ -39,13 +62,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"drake_jump {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for module in COMMANDS:
+    for module in command_modules(commands):
         module.register(sub)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    named = _named_command(argv)
+    parser = build_parser(None if named is None else [named])
     args = parser.parse_args(argv)
     try:
         return int(args.handler(args) or 0)
