@@ -7,6 +7,10 @@ family's kernel functions under the names ``stimulation`` and ``segment``. Every
 function is then a plain module-level numba function calling the others by name, so
 numba caches the compiled integrator on disk (once per machine, not once per process).
 
+Arrays are copied element by element, never by slice assignment (``y[:] = z``): numba
+compiles a slice assignment's shape-mismatch error message, string formatting and all,
+which took about 2.5 s of the first compilation.
+
 ``skeleton_terms(q, v, heel_point, M, h, cm, jac, bias, heel)`` fills the mass matrix M
 (4, 4), the generalized forces other than the muscles' ``h = tau_gravity - C(q, v) v``
 (4,), the CM position (x, z) (2,), the CM Jacobian rows (x, z) (2, 4), the CM bias
@@ -105,7 +109,8 @@ def dopri_step(t, y, k1, h, args, y_new, err, k):
     """One Dormand-Prince step of size h from (t, y) with k1 = rhs(t, y); stages into k
     (7, n); returns the vertical force at y_new, whose derivative is k[6] (FSAL)."""
     n = y.shape[0]
-    k[0, :] = k1
+    for i in range(n):
+        k[0, i] = k1[i]
     ytmp = np.empty(n)
     fz = 0.0
     for s in range(1, 7):
@@ -115,7 +120,8 @@ def dopri_step(t, y, k1, h, args, y_new, err, k):
                 acc += _A[s, r] * k[r, i]
             ytmp[i] = y[i] + h * acc
         if s == 6:
-            y_new[:] = ytmp
+            for i in range(n):
+                y_new[i] = ytmp[i]
         fz = rhs(t + _C[s] * h, ytmp, args, k[s])
     for i in range(n):
         acc = 0.0
@@ -199,10 +205,11 @@ def integrate(y0, args, breakpoints, max_time, rtol, atol, scale):
                     evals += 6
                     return TOOK_OFF, t + hi, y_new.copy(), fz_hi, evals
                 t = t_end if last else t + h
-                y[:] = y_new
+                for i in range(n):
+                    y[i] = y_new[i]
+                    k1[i] = k[6, i]
                 # the last stage was evaluated at y_new (FSAL): its CM height
                 args.lowest_cm[0] = min(args.lowest_cm[0], args.cm_height[0])
-                k1[:] = k[6]
                 fz = fz_new
                 factor = 0.9 * max(enorm, 1e-10) ** -0.2
             else:
