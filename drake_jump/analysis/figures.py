@@ -18,7 +18,7 @@ line up at the instant that decides the jump.
   reaction force against time, aligned at take-off.
 - :func:`work_figure`: work per MTC (CE and SE parts) per condition, and the totals.
 - :func:`energy_figure`: the energy decomposition over time, per condition.
-- :func:`write_animation`: a GIF of the push-off (matplotlib's PillowWriter).
+- :func:`write_animation`: a GIF of the push-off (static background drawn once).
 - :func:`write_replay`: a self-contained 3-D replay (Meshcat static HTML) of the plant,
   through the flight to the apex; :func:`replay_meshcat` the quiet, local Meshcat it uses.
 """
@@ -34,11 +34,12 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib import colormaps
-from matplotlib.animation import PillowWriter
 from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import FancyArrowPatch, Patch
+from PIL import Image
 from pydrake.geometry import Box, Meshcat, MeshcatParams, MeshcatVisualizerParams, Rgba
 from pydrake.math import RigidTransform
 
@@ -549,7 +550,7 @@ def write_animation(
     longest = max(float(r.time[-1]) for r in runs.values())
     count = int(np.ceil(longest / frame_step - 1e-9)) + 1
     tau = np.linspace(-longest, 0.0, count)
-    fig = Figure(figsize=(2.8 * len(runs), 4.2), layout="constrained")
+    fig = Figure(figsize=(2.8 * len(runs), 4.2))  # the default subplot parameters
     axes = fig.subplots(1, len(runs), squeeze=False)[0]
     frames = []
     for ax, (name, r) in zip(axes, runs.items(), strict=True):
@@ -569,23 +570,46 @@ def write_animation(
         ax.set_title(name, fontsize=10)
         frames.append((sticks, stick, cm_dot, grf_arrow, gravity_arrow))
     clock = fig.suptitle(f"t - t_take-off = {tau[0]:+.3f} s")
-    fig.canvas.draw()  # lay out once; the frames only move artists
-    fig.set_layout_engine("none")
+    # every frame is the static background (drawn once) with the moving artists drawn
+    # over it, in each axes in its z-order: the pixels of a full redraw of the figure,
+    # without redrawing the axes, titles and floor in every frame
+    moving = [
+        (ax, sorted(frame[1:], key=lambda artist: artist.get_zorder()))
+        for ax, frame in zip(axes, frames, strict=True)
+    ]
+    for artist in (clock, *(a for _, artists in moving for a in artists)):
+        artist.set_animated(True)
+    fig.set_dpi(dpi)
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    background = canvas.copy_from_bbox(fig.bbox)
+    images = []
+    for k, t in enumerate(tau):
+        for sticks, stick, cm_dot, grf_arrow, gravity_arrow in frames:
+            pts = sticks.kinematics.joint_positions[k]
+            cm = sticks.kinematics.whole_body_cm_position[k]
+            stick.set_data(pts[:, 0], pts[:, 1])
+            cm_dot.set_data([cm[0]], [cm[1]])
+            grf_arrow.set_positions(tuple(sticks.cop[k]), tuple(sticks.grf_tips[k]))
+            gravity_arrow.set_positions(tuple(cm), (cm[0], cm[1] - ARROW_LENGTH_PER_BODY_WEIGHT))
+        clock.set_text(f"t - t_take-off = {t:+.3f} s")
+        canvas.restore_region(background)
+        for ax, artists in moving:
+            for artist in artists:
+                ax.draw_artist(artist)
+        fig.draw_artist(clock)
+        image = Image.frombuffer("RGBA", canvas.get_width_height(), canvas.buffer_rgba())
+        # as matplotlib's PillowWriter: opaque frames as RGB, which GIF quantizes better
+        images.append(image.copy() if image.getextrema()[3][0] < 255 else image.convert("RGB"))
     path = Path(path)
-    writer = PillowWriter(fps=fps)
-    with writer.saving(fig, str(path), dpi):
-        for k, t in enumerate(tau):
-            for sticks, stick, cm_dot, grf_arrow, gravity_arrow in frames:
-                pts = sticks.kinematics.joint_positions[k]
-                cm = sticks.kinematics.whole_body_cm_position[k]
-                stick.set_data(pts[:, 0], pts[:, 1])
-                cm_dot.set_data([cm[0]], [cm[1]])
-                grf_arrow.set_positions(tuple(sticks.cop[k]), tuple(sticks.grf_tips[k]))
-                gravity_arrow.set_positions(
-                    tuple(cm), (cm[0], cm[1] - ARROW_LENGTH_PER_BODY_WEIGHT)
-                )
-            clock.set_text(f"t - t_take-off = {t:+.3f} s")
-            writer.grab_frame()
+    images[0].save(
+        path,
+        format="GIF",
+        save_all=True,
+        append_images=images[1:],
+        duration=int(1000 / fps),
+        loop=0,
+    )
     return path
 
 
