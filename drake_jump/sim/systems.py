@@ -118,7 +118,8 @@ def evaluate_muscle_system(qv, x, stim, nq, table, const, c, lopt, ev_out, torqu
         torque,
     )
     tau[0] = 0.0
-    tau[1:] = torque
+    for j in range(nq - 1):  # element by element: see drake_jump/fast/integrator_template.py
+        tau[1 + j] = torque[j]
     for i in range(N):
         xdot[i] = ev_out[i, physics.OUT_DGAMMA] / c
         xdot[N + i] = ev_out[i, physics.OUT_V_CE] / lopt[i]
