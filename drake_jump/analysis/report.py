@@ -25,8 +25,12 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import multiprocessing
 import re
-from collections.abc import Mapping, Sequence
+import sys
+import threading
+from collections.abc import Callable, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -447,6 +451,7 @@ def write_report(
     figure_names: Sequence[str] = FIGURES,
     up: tuple[str, str] | None = None,
     measured: Mapping[str, ForcePlateTrial | TrialAnalysis | JointAngleTrial] | None = None,
+    workers: int = 1,
 ) -> Report:
     """Write the report of the conditions ``{name: result}`` into the folder ``out_dir``.
 
@@ -463,9 +468,11 @@ def write_report(
     both sets of metrics by one method in one table); measured joint angles
     (:class:`~drake_jump.analysis.forceplate.JointAngleTrial`) are overlaid on the
     simulated ones (``joint_angles.*``), aligned at the take-off of the one measured
-    force-plate trial if there is one, else at their file's t = 0. The folder is
-    written next to ``out_dir`` under a temporary name and renamed at the end; on any
-    error nothing is left behind and an existing report is kept.
+    force-plate trial if there is one, else at their file's t = 0. ``workers``: with 2
+    or more (and where processes can be forked), part of the figures and the animation
+    are drawn in a forked process while this one draws the rest (the same files). The
+    folder is written next to ``out_dir`` under a temporary name and renamed at the end;
+    on any error nothing is left behind and an existing report is kept.
     """
     runs, loaded = _conditions(results)
     formats = tuple(formats)
@@ -506,6 +513,7 @@ def write_report(
             up,
             trials,
             angles,
+            workers,
         )
     return Report(out, tuple(files), tuple(runs))
 
@@ -525,13 +533,9 @@ def _write_contents(
     up: tuple[str, str] | None = None,
     trials: Mapping[str, TrialAnalysis] | None = None,
     angles: Mapping[str, tuple[JointAngleTrial, float]] | None = None,
+    workers: int = 1,
 ) -> list[str]:
     files: list[str] = []
-
-    def text(name: str, content: str) -> None:
-        (folder / name).write_text(content, encoding="utf-8")
-        files.append(name)
-
     stick_options = {} if stick_interval is None else {"interval": stick_interval}
     makers = {
         "stick": lambda: stick_figure(runs, models, **stick_options),
@@ -540,12 +544,144 @@ def _write_contents(
         "work": lambda: work_figure(runs, models),
         "energy": lambda: energy_figure(runs, models),
     }
-    for stem in FIGURES:
-        if stem in chosen:
-            files += [p.name for p in save_figure(makers[stem](), folder / stem, formats)]
+    drawings = [
+        _Drawing(
+            [f"{stem}.{fmt}" for fmt in formats],
+            _FIGURE_COST[stem],
+            lambda stem=stem: save_figure(makers[stem](), folder / stem, formats),
+        )
+        for stem in FIGURES
+        if stem in chosen
+    ]
     if animation:
-        write_animation(runs, folder / ANIMATION, models)
-        files.append(ANIMATION)
+        drawings.append(
+            _Drawing(
+                [ANIMATION],
+                _FIGURE_COST[ANIMATION],
+                lambda: write_animation(runs, folder / ANIMATION, models),
+            )
+        )
+    for drawing in drawings:
+        files += drawing.files
+    with _drawn(drawings, workers):
+        _write_rest(
+            folder,
+            files,
+            runs,
+            loaded,
+            models,
+            analyses,
+            title,
+            formats,
+            animation,
+            replay,
+            chosen,
+            up,
+            trials,
+            angles,
+        )
+    return files
+
+
+@dataclass(frozen=True)
+class _Drawing:
+    """A figure (or the animation) of a report: its files, its relative cost, and what
+    draws and writes them."""
+
+    files: list[str]
+    cost: float
+    draw: Callable[[], Any]
+
+
+_FIGURE_COST = {
+    "stick": 1.0,
+    "muscles": 2.4,
+    "time_series": 2.0,
+    "work": 0.5,
+    "energy": 0.7,
+    ANIMATION: 1.9,
+}
+"""Relative CPU times of drawing a report's figures (PNG and SVG) and the animation, 3
+conditions: how :func:`_drawn` shares them between two processes."""
+_REST_COST = 0.7
+"""The same for the rest of a report (its replays, tables and pages)."""
+
+
+def _can_fork() -> bool:
+    """Whether a process may be forked here: a platform with ``fork`` and no other thread
+    (one holding a lock at the fork would leave it locked in the child)."""
+    return "fork" in multiprocessing.get_all_start_methods() and threading.active_count() == 1
+
+
+def _draw_all(drawings: Sequence[_Drawing]) -> None:
+    for drawing in drawings:
+        drawing.draw()
+
+
+def _child_draws(drawings: Sequence[_Drawing]) -> None:
+    try:
+        _draw_all(drawings)
+    except BaseException:  # noqa: BLE001 - the parent draws them again and reports the error
+        sys.exit(1)
+
+
+@contextmanager
+def _drawn(drawings: Sequence[_Drawing], workers: int):
+    """Draw ``drawings``: with ``workers`` >= 2, those of about half the cost in a forked
+    process while the rest are drawn here and the body of the ``with`` runs, else all
+    here first. Leaves only when all are written; the forked process's share is drawn
+    again here if it failed (so that its error is raised here)."""
+    if workers < 2 or len(drawings) < 2 or not _can_fork():
+        _draw_all(drawings)
+        yield
+        return
+    # the costliest first, each to the process with less to do (the body's work here)
+    here, there, load = [], [], [_REST_COST, 0.0]
+    for drawing in sorted(drawings, key=lambda d: -d.cost):
+        side = 0 if load[0] <= load[1] else 1
+        (here, there)[side].append(drawing)
+        load[side] += drawing.cost
+    sys.stdout.flush()  # the child must not write out a copy of what is buffered here
+    sys.stderr.flush()
+    child = multiprocessing.get_context("fork").Process(
+        target=_child_draws, args=(there,), daemon=True
+    )
+    child.start()
+    try:
+        _draw_all(here)
+        yield
+        child.join()
+    finally:
+        if child.is_alive():
+            child.terminate()
+            child.join()
+    if child.exitcode != 0:
+        _draw_all(there)
+
+
+def _write_rest(
+    folder: Path,
+    files: list[str],
+    runs: dict[str, SimulationResult],
+    loaded: dict[str, LoadedResult],
+    models: dict[str, Model],
+    analyses: dict[str, JumpAnalysis],
+    title: str,
+    formats: tuple[str, ...],
+    animation: bool,
+    replay: bool,
+    chosen: tuple[str, ...],
+    up: tuple[str, str] | None,
+    trials: Mapping[str, TrialAnalysis] | None,
+    angles: Mapping[str, tuple[JointAngleTrial, float]] | None,
+) -> None:
+    """Write the files of a report besides its figures and animation, and add their
+    names to ``files`` (the figures' and the animation's already)."""
+
+    def text(name: str, content: str) -> None:
+        (folder / name).write_text(content, encoding="utf-8")
+        files.append(name)
+
     replays: dict[str, str] = {}
     if replay:
         with replay_meshcat() as meshcat:
@@ -564,10 +700,10 @@ def _write_contents(
         fp_tables = metrics_tables(metrics)
         for name in ("forceplate.csv", "forceplate.md"):
             text(name, fp_tables[name])
-        files += [
+        files.extend(
             p.name
             for p in save_figure(forceplate_figure(runs, trials), folder / "forceplate", formats)
-        ]
+        )
         forceplate_md = _forceplate_section(fp_tables["forceplate.md"], formats, trials)
     manifest = _manifest(runs, loaded, analyses, replays, title)
     if trials:
@@ -586,7 +722,7 @@ def _write_contents(
     index += forceplate_md
     if angles:
         figure = joint_angle_figure(runs, angles)
-        files += [p.name for p in save_figure(figure, folder / "joint_angles", formats)]
+        files.extend(p.name for p in save_figure(figure, folder / "joint_angles", formats))
         image = "png" if "png" in formats else formats[0]
         index += (
             "\n## Measured joint angles beside simulated\n\n"

@@ -890,6 +890,13 @@ def _slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.+-]+", "_", text).strip("._") or "pair"
 
 
+def _drawing_workers(options: StudyOptions) -> int:
+    """Processes that draw a report's figures: the study's workers, or one in fast mode,
+    where many studies run side by side (the test suite) and a second process would only
+    add its own overhead."""
+    return 1 if options.fast_budget else options.workers
+
+
 def write_comparisons(outcome: StudyOutcome, folder: Path, options: StudyOptions) -> list[str]:
     """Write ``comparisons.csv`` and, per named comparison, ``comparisons/NAME.md``, its
     figures and (``report``) a report per pair; the files written, relative to
@@ -933,6 +940,7 @@ def write_comparisons(outcome: StudyOutcome, folder: Path, options: StudyOptions
                     animation=False,
                     replay=False,
                     up=(f"study {outcome.study.name}", "../../.."),
+                    workers=_drawing_workers(options),
                 )
                 rel = f"{comparison.name}/{_slug(pair.label)}"
                 files += [f"comparisons/{rel}/{f}" for f in report.files]
@@ -973,6 +981,7 @@ def write_study_folder(outcome: StudyOutcome, out: Path, options: StudyOptions) 
                 animation=options.animation,
                 replay=options.replay,
                 up=(f"study {outcome.study.name}", ".."),
+                workers=_drawing_workers(options),
             )
         compared = write_comparisons(outcome, tmp, options)
         free = write_free_stimulation(outcome.study, outcome.conditions, tmp)
