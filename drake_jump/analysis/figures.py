@@ -39,6 +39,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import FancyArrowPatch, Patch
+from matplotlib.ticker import AutoLocator, Locator
 from PIL import Image
 from pydrake.geometry import Box, Meshcat, MeshcatParams, MeshcatVisualizerParams, Rgba
 from pydrake.math import RigidTransform
@@ -130,16 +131,74 @@ def save_figure(
 
     The layout computed for the first format is kept for the others (the figure's
     layout engine is switched off after the first file), which saves one layout pass
-    per format.
+    per format. The figure is drawn with :func:`_fewer_ticks`: the same picture.
     """
     stem = Path(stem)
     paths = []
-    for fmt in formats:
-        path = stem.with_name(f"{stem.name}.{fmt}")
-        fig.savefig(path, format=fmt, dpi=110)
-        fig.set_layout_engine("none")
-        paths.append(path)
+    with _fewer_ticks(fig):
+        for fmt in formats:
+            path = stem.with_name(f"{stem.name}.{fmt}")
+            fig.savefig(path, format=fmt, dpi=110)
+            fig.set_layout_engine("none")
+            paths.append(path)
     return paths
+
+
+class _InView(Locator):
+    """The ticks of ``locator`` (matplotlib's default, :class:`AutoLocator`) inside the
+    view: those matplotlib draws. It creates, places and labels a tick for every
+    location its locator gives, about a third of them outside the view and not drawn."""
+
+    def __init__(self, locator: Locator) -> None:
+        self.locator = locator
+
+    def __call__(self):
+        vmin, vmax = self.axis.get_view_interval()
+        ticks = np.asarray(self.locator.tick_values(vmin, vmax))
+        low, high = min(vmin, vmax), max(vmin, vmax)
+        slack = 1e-10 * (high - low)  # matplotlib's test of a tick inside the view
+        inside = ticks[(ticks >= low - slack) & (ticks <= high + slack)]
+        # the labels' format depends on the locations only through their spacing,
+        # unless fewer than two are left
+        return inside if len(inside) >= 2 else ticks
+
+    def tick_values(self, vmin, vmax):
+        return self.locator.tick_values(vmin, vmax)
+
+    def view_limits(self, vmin, vmax):
+        return self.locator.view_limits(vmin, vmax)
+
+    def nonsingular(self, v0, v1):
+        return self.locator.nonsingular(v0, v1)
+
+
+@contextmanager
+def _fewer_ticks(fig: Figure) -> Iterator[None]:
+    """While drawing ``fig``: no ticks outside the view (:class:`_InView` for every axis
+    with matplotlib's default locator), and no placing of empty axis labels (which costs
+    the axis a second pass over its tick labels). The same picture; the figure is left
+    as it was."""
+    undo = []
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            locator = axis.get_major_locator()
+            if type(locator) is AutoLocator:  # shared axes share it: replaced once
+                default = axis.isDefault_majloc
+                axis.set_major_locator(_InView(locator))
+                undo.append((axis, locator, locator.axis, default))
+            if axis._autolabelpos and not axis.label.get_text():
+                axis._autolabelpos = False
+                undo.append((axis, None, None, None))
+    try:
+        yield
+    finally:
+        for axis, locator, owner, default in reversed(undo):
+            if locator is None:
+                axis._autolabelpos = True
+            else:
+                axis.set_major_locator(locator)
+                locator.set_axis(owner)
+                axis.isDefault_majloc = default
 
 
 def _relative_time(result: SimulationResult) -> np.ndarray:
