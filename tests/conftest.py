@@ -42,3 +42,61 @@ def run_a_switch_times(published_runs) -> list[float]:
 def run_a(model, run_a_initial_state, run_a_switch_times) -> drake_jump.SimulationResult:
     """Published run A simulated on the Diagram at the default accuracy."""
     return drake_jump.simulate(model, run_a_switch_times, initial_state=run_a_initial_state)
+
+
+# ----------------------------------------------------------------------------- xdist workers
+#
+# `make test` runs the suite on one pytest-xdist worker per core with `--dist loadgroup`
+# (pyproject). Two rules keep the workers busy with distinct work:
+# - the tests of a module that share a module- or class-scoped fixture of that module
+#   form one group, so the fixture (often a whole study or optimisation) is computed on
+#   one worker, once, instead of on every worker that receives one of its tests;
+# - on a worker, the groups and tests marked ``heavy`` (several seconds of CPU each) come
+#   first, so that the two workers finish together instead of one waiting for a long test
+#   started last. The order does not matter to any test: each group stays in one piece.
+
+SHARED_SCOPES = ("module", "class")
+
+
+def _groups(items: list[pytest.Item]) -> dict[str, str]:
+    """Item node id -> group name, for the items that share a module-scoped fixture."""
+    parent = {item.nodeid: item.nodeid for item in items}
+
+    def root(node: str) -> str:
+        while parent[node] != node:
+            parent[node] = parent[parent[node]]
+            node = parent[node]
+        return node
+
+    owner: dict[tuple[str, str], str] = {}
+    for item in items:
+        module = item.nodeid.split("::", 1)[0]
+        for name, definitions in item._fixtureinfo.name2fixturedefs.items():
+            if definitions[-1].scope not in SHARED_SCOPES:
+                continue
+            first = owner.setdefault((module, name), item.nodeid)
+            parent[root(item.nodeid)] = root(first)
+    members: dict[str, list[str]] = {}
+    for item in items:
+        members.setdefault(root(item.nodeid), []).append(item.nodeid)
+    return {
+        node: f"{nodes[0].split('::', 1)[0]}::{nodes[0].split('::', 1)[1].split('[')[0]}"
+        for nodes in members.values()
+        if len(nodes) > 1
+        for node in nodes
+    }
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    groups = _groups(items)
+    for item in items:
+        if item.nodeid in groups:
+            item.add_marker(pytest.mark.xdist_group(groups[item.nodeid]))
+    if os.environ.get("PYTEST_XDIST_WORKER") is None:
+        return  # one process: the collection's order
+    units: dict[str, list[pytest.Item]] = {}
+    for item in items:
+        units.setdefault(groups.get(item.nodeid, item.nodeid), []).append(item)
+    heavy = [u for u in units.values() if any(i.get_closest_marker("heavy") for i in u)]
+    light = [u for u in units.values() if not any(i.get_closest_marker("heavy") for i in u)]
+    items[:] = [item for unit in heavy + light for item in unit]

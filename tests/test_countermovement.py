@@ -456,6 +456,7 @@ def test_cli_bad_countermovement_input_exits_2(arguments, message, capsys):
     assert len(err.splitlines()) == 1 and re.search(message, err), err
 
 
+@pytest.mark.heavy
 def test_countermovement_study_runs_from_the_cli_in_fast_mode(tmp_path, monkeypatch, capsys):
     """The built-in study end to end, in fast mode (DRAKE_JUMP_FAST=1): its folder, its
     numbers and their consistency (not their values: the budgets are tiny)."""

@@ -45,6 +45,7 @@ def test_ports(demo):
     ]
 
 
+@pytest.mark.heavy
 def test_energy_at_takeoff_equals_spring_energy_released(jumps):
     for jump in jumps.values():
         n = jump.numbers

@@ -195,6 +195,7 @@ def test_original_one_leg_has_no_squat_equilibrium():
         condition_for(("original", "one-leg", False))
 
 
+@pytest.mark.heavy
 @settings(
     max_examples=EXAMPLES,
     deadline=None,

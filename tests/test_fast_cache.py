@@ -68,6 +68,7 @@ def _result(process: subprocess.Popen) -> dict:
     return json.loads(out)
 
 
+@pytest.mark.heavy
 def test_two_cold_processes_at_once_then_a_warm_one_that_compiles_nothing(
     tmp_path, model, run_a_switch_times
 ):

@@ -422,6 +422,7 @@ def test_notebook_is_stored_clean(path):
             assert not cell.outputs and cell.execution_count is None, path.name
 
 
+@pytest.mark.heavy
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
 def test_notebook_runs_and_shows_the_right_numbers(path, tmp_path, monkeypatch):
     out = execute(path, tmp_path, monkeypatch)

@@ -218,6 +218,7 @@ def test_process_pool_gives_the_in_process_result(diagram_problem, parallel_refe
     same_run(parallel_reference, pooled)
 
 
+@pytest.mark.heavy
 def test_threads_give_the_single_thread_result(problem):
     """The compiled engine runs a population on a thread per core by default (its numba
     functions release the GIL); the run is the single-thread run, jump for jump."""
@@ -245,6 +246,7 @@ def test_the_diagram_runs_on_one_thread_and_threads_are_checked(problem, diagram
         PopulationEvaluator(problem.spec(), workers=2, threads=2)
 
 
+@pytest.mark.heavy
 def test_dask_local_cluster_gives_the_in_process_result(diagram_problem, parallel_reference):
     distributed = pytest.importorskip("distributed")
     with (
@@ -387,6 +389,7 @@ def test_cli_ctrl_c_writes_the_best_result(tmp_path, capsys, monkeypatch):
     assert read_checkpoint(ckpt).state.generations == 1
 
 
+@pytest.mark.heavy
 def test_killed_run_resumes_to_the_uninterrupted_result(problem, long_run, tmp_path):
     """SIGKILL a CLI run mid-way (no chance to clean up), resume it from its checkpoint."""
     ckpt = tmp_path / "run.ckpt"

@@ -129,6 +129,7 @@ def test_markdown_page_renders_tables_links_and_images():
     assert "overflow-x:auto" in page  # wide tables scroll inside their box
 
 
+@pytest.mark.heavy
 def test_study_pages_are_rendered_markdown_with_links_up_and_down(study):
     out, *_ = study
     index = (out / "index.html").read_text()
@@ -254,6 +255,7 @@ def _screenshot(page) -> np.ndarray:
     return np.asarray(Image.open(io.BytesIO(page.locator("canvas").first.screenshot())))
 
 
+@pytest.mark.heavy
 def test_replay_renders_and_plays_in_chromium(study, playwright):
     out, outcome, *_ = study
     browser = playwright.chromium.launch(

@@ -173,6 +173,7 @@ def test_run_a_on_the_compiled_evaluator(run_a_inputs):
     )
 
 
+@pytest.mark.heavy
 @pytest.mark.parametrize("seed", sorted(BASELINE["optimize"]))
 def test_default_optimization(optimizations, seed):
     """The default optimisation (CMA-ES, popsize 24, compiled engine, budget 5000) with a

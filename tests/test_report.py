@@ -147,6 +147,7 @@ def test_figures_reject_bad_conditions(run_a):
 # ----------------------------------------------------------------------------- the report
 
 
+@pytest.mark.heavy
 def test_report_contains_every_promised_file(full_report, conditions):
     folder = full_report.folder
     replays = [report.replay_file_name(n) for n in conditions]
