@@ -32,6 +32,9 @@ CONDITIONS = ("reference", "stronger_not_reoptimised", "stronger_reoptimised")
 
 @pytest.fixture(scope="module")
 def fast_run(tmp_path_factory):
+    """The strengthening study in fast mode, its conditions optimised on a process pool of
+    two workers (the suite's one study on a pool; the others run in this process, whose
+    numbers are the same, without the workers' start-up)."""
     out = tmp_path_factory.mktemp("study") / "strengthening"
     outcome = run_study(
         builtin_study("strengthening"),
@@ -43,14 +46,16 @@ def fast_run(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def full_run():
-    """The strengthening study at the default optimiser settings (no folder)."""
+    """The strengthening study at the default optimiser settings (no folder), in this
+    process."""
     return run_study(
         builtin_study("strengthening"),
         None,
-        StudyOptions(workers=2, progress=False, animation=False, replay=False),
+        StudyOptions(workers=1, progress=False, animation=False, replay=False),
     )
 
 
+@pytest.mark.heavy
 def test_strengthening_reproduces_the_seed_pattern(full_run):
     """Bobbert (2009): with the old control the stronger model jumps lower, with less
     work and a lower efficacy; with re-optimised control it jumps higher."""
@@ -67,6 +72,7 @@ def test_strengthening_reproduces_the_seed_pattern(full_run):
     assert ref["efficacy_ratio"] == pytest.approx(0.87, abs=0.01)
 
 
+@pytest.mark.heavy
 def test_study_folder_contents(fast_run):
     outcome, out = fast_run
     for name in (
@@ -175,6 +181,7 @@ def test_invalid_condition_is_reported_and_the_study_goes_on(tmp_path):
     assert "invalid" in summary and "skipped" in summary
 
 
+@pytest.mark.heavy
 def test_cli_study_json(capsys, tmp_path):
     out = tmp_path / "results" / "s"  # the parent folder is made as needed
     assert (
@@ -289,11 +296,12 @@ TINY = {
 def tiny_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("tiny") / "tiny"
     outcome = run_study(
-        study_from_dict(TINY), out, StudyOptions.fast(workers=2, progress=False, command="test")
+        study_from_dict(TINY), out, StudyOptions.fast(workers=1, progress=False, command="test")
     )
     return outcome, out
 
 
+@pytest.mark.heavy
 def test_a_study_of_two_families_in_fast_mode(tiny_run):
     outcome, out = tiny_run
     c = outcome.conditions
@@ -369,6 +377,7 @@ def test_the_comparison_of_two_families(tiny_run, capsys):
     assert loaded.result.control == outcome.conditions["cmj"].control
 
 
+@pytest.mark.heavy
 def test_study_command_prints_the_summary_and_writes_json(tmp_path, capsys):
     out = tmp_path / "results" / "given"  # the parent folder is made as needed
     study = study_from_dict({"name": "given", "conditions": [TINY["conditions"][-1]]})
