@@ -18,6 +18,7 @@ from pathlib import Path
 import pytest
 import yaml
 
+from drake_jump.cli import main
 from drake_jump.studies.format import load_study
 from drake_jump.studies.sweep import (
     BUILTIN_SWEEPS,
@@ -134,6 +135,7 @@ def tiny(tmp_path_factory):
 # ---------------------------------------------------------------- format, store, tables
 
 
+@pytest.mark.heavy
 def test_points_keys_and_store(tiny):
     path, out, outcome = tiny
     sweep = load_sweep(path)
@@ -233,8 +235,31 @@ BAD = [
 ]
 
 
+def _study_here(arguments: list[str], capsys, monkeypatch) -> tuple[int, str]:
+    """``drake-jump study ARGUMENTS`` in this process (the command line's entry point, as
+    the ``drake-jump`` script calls it, without a new interpreter's start-up): its exit
+    status and standard error."""
+    monkeypatch.delenv("DRAKE_JUMP_FAST", raising=False)
+    capsys.readouterr()
+    status = main(["study", *arguments])
+    return status, capsys.readouterr().err
+
+
 @pytest.mark.parametrize("section,message", BAD)
-def test_bad_sweep_is_one_line_and_exit_2(tmp_path, section, message):
+def test_bad_sweep_is_one_line_and_exit_2(tmp_path, section, message, capsys, monkeypatch):
+    path = _write(tmp_path / "bad.yaml", {**TINY, "sweep": section})
+    out = tmp_path / "out"
+    status, err = _study_here([str(path), "--out", str(out), "--no-progress"], capsys, monkeypatch)
+    assert status == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0], err
+    assert not out.exists()
+
+
+def test_a_bad_sweep_from_the_drake_jump_script_is_one_line_and_exit_2(tmp_path):
+    """The first of the bad sweeps above through the installed script, in a new process
+    (nothing else on its standard error: no warning, no traceback)."""
+    section, message = BAD[0]
     path = _write(tmp_path / "bad.yaml", {**TINY, "sweep": section})
     out = tmp_path / "out"
     proc = subprocess.run(
@@ -262,20 +287,14 @@ def test_bad_sweep_is_one_line_and_exit_2(tmp_path, section, message):
         {"optimizer": {**SMALL, "seed": 1}, "fast": {**SMALL, "seed": 1}},
     ],
 )
-def test_store_of_another_definition_is_refused(tiny, tmp_path, change):
+def test_store_of_another_definition_is_refused(tiny, tmp_path, change, capsys, monkeypatch):
     _, out, _ = tiny
     before = _files(out)
     path = _write(tmp_path / "other.yaml", {**TINY, **change})
-    proc = subprocess.run(
-        [CLI, "study", str(path), "--out", str(out), "--no-progress"],
-        capture_output=True,
-        text=True,
-        env=_env(),
-        timeout=120,
-    )
-    assert proc.returncode == 2, proc.stderr
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and "different sweep definition" in lines[0], proc.stderr
+    status, err = _study_here([str(path), "--out", str(out), "--no-progress"], capsys, monkeypatch)
+    assert status == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "different sweep definition" in lines[0], err
     after = _files(out)
     assert after == before
 
@@ -301,6 +320,7 @@ def test_a_second_run_on_the_same_folder_is_refused_while_one_computes(tiny):
 # ---------------------------------------------------------------- killed and resumed
 
 
+@pytest.mark.heavy
 def test_sigkilled_sweep_resumes_without_losing_or_repeating_a_point(tiny, tmp_path):
     path, _, reference = tiny
     out = tmp_path / "killed"
@@ -347,6 +367,7 @@ def _start(cmd, log):
     )
 
 
+@pytest.mark.heavy
 def test_real_dask_cluster_survives_a_sigkilled_worker(tiny, tmp_path):
     path, _, reference = tiny
     scheduler_file = tmp_path / "scheduler.json"
@@ -474,6 +495,7 @@ def test_a_point_equals_the_same_manipulation_optimised_alone(tiny, tmp_path):
     assert times == [row[f"switch_{m}_s"] for m in ("SOL", "GAS", "VAS", "RF", "GLU", "HAM")]
 
 
+@pytest.mark.heavy
 def test_a_grid_of_three_properties_writes_its_slices(tmp_path):
     one = {"max_evaluations": 8, "popsize": 8, "seed": 0}
     axes = [
