@@ -8,6 +8,7 @@ import json
 
 import numpy as np
 import pytest
+import yaml
 
 from drake_jump.analysis.report import load_result
 from drake_jump.cli import main
@@ -24,6 +25,7 @@ from drake_jump.studies.runner import (
     timing_change,
 )
 from drake_jump.util.errors import InputError
+from drake_jump.util.files import json_text
 
 from .test_simulate_api import SUMMARY_KEYS
 
@@ -107,6 +109,11 @@ def test_study_json_and_summary_table_hold_the_results(fast_run):
     outcome, out = fast_run
     data = json.loads((out / "study.json").read_text())
     assert list(data["conditions"]) == list(CONDITIONS)
+    # what drake-jump study --json writes: each condition's summary, its control's times
+    summaries = json.loads(json_text(outcome.summaries()))
+    assert list(summaries) == list(CONDITIONS)
+    for entry in summaries.values():
+        assert SUMMARY_KEYS <= set(entry) and "switch_times_s" in entry
     for name in CONDITIONS:
         entry = data["conditions"][name]
         assert SUMMARY_KEYS <= set(entry)
@@ -181,14 +188,32 @@ def test_invalid_condition_is_reported_and_the_study_goes_on(tmp_path):
     assert "invalid" in summary and "skipped" in summary
 
 
-@pytest.mark.heavy
+SMALL_STUDY = {
+    "name": "small",
+    "fast": {"max_evaluations": 16, "popsize": 8},
+    "conditions": [
+        {"name": "reference", "control": "optimise"},
+        {
+            "name": "stronger",
+            "manipulations": ["strengthen:VAS,RF:1.2"],
+            "control": {"reuse": "reference"},
+        },
+    ],
+}
+"""A study file of an optimised condition and one that reuses its control: the command
+line's path of the strengthening study (its JSON, from the same summaries, is checked on
+the study run above) at a third of its cost."""
+
+
 def test_cli_study_json(capsys, tmp_path):
+    path = tmp_path / "small.yaml"
+    path.write_text(yaml.safe_dump(SMALL_STUDY))
     out = tmp_path / "results" / "s"  # the parent folder is made as needed
     assert (
         main(
             [
                 "study",
-                "strengthening",
+                str(path),
                 "--fast",
                 "--no-progress",
                 "--workers",
@@ -202,9 +227,12 @@ def test_cli_study_json(capsys, tmp_path):
         == 0
     )
     data = json.loads(capsys.readouterr().out)
-    assert list(data) == list(CONDITIONS)
+    assert list(data) == ["reference", "stronger"]
     for entry in data.values():
         assert SUMMARY_KEYS <= set(entry) and "switch_times_s" in entry
+    assert data["reference"]["evaluations"] == 16  # the study's fast settings
+    assert data["stronger"]["switch_times_s"] == data["reference"]["switch_times_s"]
+    assert (out / "study.json").is_file()
 
 
 def test_cli_bad_study(capsys, tmp_path):
