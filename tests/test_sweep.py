@@ -321,7 +321,11 @@ def test_a_second_run_on_the_same_folder_is_refused_while_one_computes(tiny):
 
 
 @pytest.mark.heavy
-def test_sigkilled_sweep_resumes_without_losing_or_repeating_a_point(tiny, tmp_path):
+def test_sigkilled_sweep_resumes_without_losing_or_repeating_a_point(
+    tiny, tmp_path, capsys, monkeypatch
+):
+    """A sweep SIGKILLed in its process mid-way, then resumed (by the command line's
+    entry point in the test's process)."""
     path, _, reference = tiny
     out = tmp_path / "killed"
     store = out / STORE_NAME
@@ -338,8 +342,8 @@ def test_sigkilled_sweep_resumes_without_losing_or_repeating_a_point(tiny, tmp_p
     total = len(reference.rows)
     assert 3 <= len(first) < total  # killed mid-sweep
     assert {r["run"] for r in first} == {1}
-    done = subprocess.run(cmd, capture_output=True, text=True, env=_env(), timeout=120)
-    assert done.returncode == 0, done.stderr
+    status, err = _study_here(cmd[2:], capsys, monkeypatch)
+    assert status == 0, err
     rows = read_store(store)
     assert len(rows) == total == len({r["id"] for r in rows})
     by = _by_id(rows)
@@ -452,35 +456,17 @@ def test_real_dask_cluster_survives_a_sigkilled_worker(tiny, tmp_path):
 # ---------------------------------------------------------------- one point alone
 
 
-def test_a_point_equals_the_same_manipulation_optimised_alone(tiny, tmp_path):
+def test_a_point_equals_the_same_manipulation_optimised_alone(tiny, tmp_path, monkeypatch):
+    """A point's numbers are those of ``drake-jump optimize`` with its manipulation (the
+    command line's entry point in the test's process)."""
     _, out, _ = tiny
     row = _by_id(read_store(out / STORE_NAME))["tornado/VAS fmax/1.1"]
     assert json.loads(row["manipulations"]) == ["strengthen:VAS:1.1"]
     result = tmp_path / "alone.json"
-    proc = subprocess.run(
-        [
-            CLI,
-            "optimize",
-            "--manipulation",
-            "strengthen:VAS:1.1",
-            "--seed",
-            "0",
-            "--max-evaluations",
-            "16",
-            "--popsize",
-            "8",
-            "--workers",
-            "1",
-            "--no-progress",
-            "--json",
-            str(result),
-        ],
-        capture_output=True,
-        text=True,
-        env=_env(),
-        timeout=120,
-    )
-    assert proc.returncode == 0, proc.stderr
+    monkeypatch.delenv("DRAKE_JUMP_FAST", raising=False)
+    arguments = ["--manipulation", "strengthen:VAS:1.1", "--seed", "0"]
+    arguments += ["--max-evaluations", "16", "--popsize", "8", "--workers", "1"]
+    assert main(["optimize", *arguments, "--no-progress", "--json", str(result)]) == 0
     alone = json.loads(result.read_text())
     assert alone["apex_height_m"] == row["apex_m"]
     assert alone["evaluations"] == row["evaluations"]
