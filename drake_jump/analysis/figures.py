@@ -159,8 +159,11 @@ def _save_png(fig: Figure, path: Path, dpi: float) -> None:
     less encoding time than matplotlib's RGBA PNG."""
     raw = io.BytesIO()
     fig.savefig(raw, format="rgba", dpi=dpi)
-    size = tuple(int(v * dpi) for v in fig.get_size_inches())  # as matplotlib's canvas
-    if len(raw.getbuffer()) != 4 * size[0] * size[1]:
+    shown = fig.dpi
+    fig.dpi = dpi  # as savefig does while it draws: the size of its canvas in pixels
+    size = fig.canvas.get_width_height(physical=True)
+    fig.dpi = shown
+    if len(raw.getbuffer()) != 4 * size[0] * size[1]:  # not an RGBA canvas of that size
         fig.savefig(path, format="png", dpi=dpi)
         return
     image = Image.frombuffer("RGBA", size, raw.getbuffer(), "raw", "RGBA", 0, 1)
