@@ -20,7 +20,12 @@ from drake_jump.fast.evaluator import CompiledEvaluator
 from drake_jump.model import physics
 from drake_jump.ocp.optimizer import CmaesSettings, OptimizerSettings, optimize
 from drake_jump.ocp.parallel import PopulationEvaluator
-from drake_jump.ocp.problem import DEPTH_PENALTY, OptimalControlProblem, constrained_apex
+from drake_jump.ocp.problem import (
+    DEPTH_PENALTY,
+    PE_PENALTY,
+    OptimalControlProblem,
+    constrained_apex,
+)
 from drake_jump.ocp.records import result_record, simulate_optimum
 from drake_jump.sim.evaluator import DiagramEvaluator
 from drake_jump.sim.model import load_countermovement_model, load_model
@@ -353,6 +358,7 @@ def test_optimiser_improves_on_its_initial_countermovement(cmj_model):
         jump.summary["apex_height_m"],
         jump.summary["lowest_cm_height_m"],
         problem.minimum_cm_height_m,
+        jump.summary["peak_pe_force_N"],
     )
     assert seen == pytest.approx(result.apex_height_m, abs=1e-4)
     assert record["optimization"]["control"]["on_times_s"]["SOL"] == pytest.approx(
@@ -594,6 +600,9 @@ def test_depth_limit_penalises_deeper_countermovements(cmj_model, cmj):
     assert constrained_apex(1.4, 0.8, 0.7) == 1.4
     assert constrained_apex(1.4, 0.6, 0.7) == pytest.approx(1.4 - DEPTH_PENALTY * 0.1)
     assert constrained_apex(1.4, 0.1, None) == 1.4
+    # with a limit, a stretched PE element costs PE_PENALTY per newton; without, nothing
+    assert constrained_apex(1.4, 0.8, 0.7, 50.0) == pytest.approx(1.4 - PE_PENALTY * 50.0)
+    assert constrained_apex(1.4, 0.8, None, 50.0) == 1.4
     variables = CountermovementVariables.create()
     problem = OptimalControlProblem.create(cmj_model, variables)  # default: the squat CM
     squat_cm = cmj_model.cm_height(cmj_model.parameters.posture("squat"))

@@ -342,10 +342,13 @@ def test_a_study_of_two_families_in_fast_mode(tiny_run):
         assert c[name].optimization["evaluations"] == 16
         assert c[name].model.parameters.heel_contact.enabled  # the study's heel contact
         # the Diagram re-run of the optimum scores what the optimiser's compiled engine
-        # found (the objective: the apex less the depth penalty)
+        # found (the objective: the apex less the depth limit's penalties)
         o, summary = c[name].optimization["describe"], c[name].result.summary
         objective = constrained_apex(
-            summary["apex_height_m"], summary["lowest_cm_height_m"], o["minimum_cm_height_m"]
+            summary["apex_height_m"],
+            summary["lowest_cm_height_m"],
+            o["minimum_cm_height_m"],
+            summary["peak_pe_force_N"],
         )
         assert objective == pytest.approx(o["engine_apex_height_m"], abs=1e-4)
     # the CMJ starts standing, the SJ where the CMJ was lowest, at rest

@@ -50,6 +50,8 @@ class CompiledTakeoff:
     evaluations: int
     lowest_cm_height_m: float
     """m, over the accepted steps."""
+    peak_pe_force_N: float
+    """N: the largest parallel elastic force over the accepted steps."""
 
 
 class CompiledEvaluator:
@@ -115,6 +117,7 @@ class CompiledEvaluator:
             heel_on=on,
             cm_height=np.zeros(1),
             lowest_cm=np.array([np.inf]),
+            peak_pe_force=np.zeros(1),
         )
 
     def takeoff(self, control: Control, initial_state: InitialState) -> CompiledTakeoff:
@@ -145,6 +148,7 @@ class CompiledEvaluator:
             state=y,
             evaluations=int(evals),
             lowest_cm_height_m=float(args.lowest_cm[0]),
+            peak_pe_force_N=float(args.peak_pe_force[0]),
         )
 
     def cm_height_velocity(self, y: np.ndarray) -> tuple[float, float]:
@@ -163,4 +167,6 @@ class CompiledEvaluator:
 
     def __call__(self, control: Control, initial_state: InitialState) -> JumpOutcome:
         r = self.takeoff(control, initial_state)
-        return JumpOutcome(r.apex_height_m, r.time_s, r.took_off, r.lowest_cm_height_m)
+        return JumpOutcome(
+            r.apex_height_m, r.time_s, r.took_off, r.lowest_cm_height_m, r.peak_pe_force_N
+        )

@@ -87,6 +87,9 @@ class RhsArgs(NamedTuple):
     lowest_cm: np.ndarray
     """(1,) the lowest CM height over the accepted steps so far, m (written by the
     integrator)."""
+    peak_pe_force: np.ndarray
+    """(1,) the largest parallel elastic force over the accepted steps so far, N (written
+    by the integrator, :func:`drake_jump.model.physics.largest_pe_force`)."""
 
 
 # Integration outcome codes.
@@ -144,6 +147,20 @@ def solve_spd(a: np.ndarray, b: np.ndarray, x: np.ndarray) -> None:
         for k in range(i + 1, n):
             s -= lower[k, i] * x[k]
         x[i] = s / lower[i, i]
+
+
+@jit
+def track_extremes(y, args):
+    """After an accepted step to ``y`` (whose right-hand side was evaluated last, so
+    ``args.cm_height`` is its CM height): update the lowest CM height and the largest PE
+    force of the jump."""
+    args.lowest_cm[0] = min(args.lowest_cm[0], args.cm_height[0])
+    lce = np.empty(N_MUSCLES)
+    for i in range(N_MUSCLES):
+        lce[i] = y[LCE + i] * args.table[i, physics.LCE_OPT]
+    pe = physics.largest_pe_force(lce, args.table, args.const)
+    if pe > args.peak_pe_force[0]:
+        args.peak_pe_force[0] = pe
 
 
 @jit

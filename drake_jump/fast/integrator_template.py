@@ -37,6 +37,7 @@ from drake_jump.fast.integrator import (
     Q,
     V,
     _muscles_and_dynamics,
+    track_extremes,
 )
 from drake_jump.model import physics
 from drake_jump.model.physics import jit
@@ -140,8 +141,8 @@ def integrate(y0, args, breakpoints, max_time, rtol, atol, scale):
     ``breakpoints`` (sorted) are the times where STIM is not smooth: steps end exactly
     there, and ``segment(t, parameters, phase)`` updates the phase in ``args`` for the
     smooth segment that starts at t. Returns (outcome code, t, y, vertical force, number
-    of RHS evaluations); ``args.lowest_cm`` holds the lowest CM height of the accepted
-    steps.
+    of RHS evaluations); ``args.lowest_cm`` and ``args.peak_pe_force`` hold the lowest CM
+    height and the largest PE force of the accepted steps.
     """
     n = y0.shape[0]
     y = y0.copy()
@@ -151,7 +152,7 @@ def integrate(y0, args, breakpoints, max_time, rtol, atol, scale):
     y_new = np.empty(n)
     err = np.empty(n)
     fz = rhs(t, y, args, k1)
-    args.lowest_cm[0] = min(args.lowest_cm[0], args.cm_height[0])
+    track_extremes(y, args)
     evals = 1
     h = 1e-4
     ib = 0
@@ -209,7 +210,7 @@ def integrate(y0, args, breakpoints, max_time, rtol, atol, scale):
                     y[i] = y_new[i]
                     k1[i] = k[6, i]
                 # the last stage was evaluated at y_new (FSAL): its CM height
-                args.lowest_cm[0] = min(args.lowest_cm[0], args.cm_height[0])
+                track_extremes(y, args)
                 fz = fz_new
                 factor = 0.9 * max(enorm, 1e-10) ** -0.2
             else:

@@ -212,6 +212,20 @@ def pe_force(l_ce: float, lce_opt: float, r_pe: float, k_pe: float) -> float:
     return k_pe * d * d if d > 0.0 else 0.0
 
 
+@jit
+def largest_pe_force(l_ce: np.ndarray, table: np.ndarray, const: np.ndarray) -> float:
+    """The largest parallel elastic force of the six MTCs (N) at CE lengths ``l_ce`` (m):
+    what a depth limit checks (docs/model.md 2.2 has the PE elements only against
+    overextension, so a jump that stretches them has left the postures the model was
+    built for)."""
+    largest = 0.0
+    for i in range(N_MUSCLES):
+        f = pe_force(l_ce[i], table[i, LCE_OPT], const[R_PE], table[i, KPE])
+        if f > largest:
+            largest = f
+    return largest
+
+
 # ---------------------------------------------------------------- Hatze excitation
 
 

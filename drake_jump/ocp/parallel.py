@@ -182,8 +182,9 @@ def _evaluator_for(spec: EvaluationSpec) -> tuple[Any, InitialState]:
 
 def evaluate_chunk(
     spec: EvaluationSpec, candidates: Sequence[Sequence[float]]
-) -> list[tuple[float, float, bool, float]]:
-    """Jump outcomes (apex height m, take-off time s, took off, lowest CM height m) of a
+) -> list[tuple[float, float, bool, float, float]]:
+    """Jump outcomes (apex height m, take-off time s, took off, lowest CM height m,
+    largest PE force N) of a
     chunk of candidates, each a decision vector of ``spec.variables``.
 
     A candidate whose simulation fails (a DrakeJumpError, or a RuntimeError from Drake)
@@ -202,11 +203,20 @@ def evaluate_chunk(
                     float(o.takeoff_time_s),
                     bool(o.took_off),
                     float(o.lowest_cm_height_m),
+                    float(o.peak_pe_force_N),
                 )
             )
         except (DrakeJumpError, RuntimeError):
             f = FAILED
-            out.append((f.apex_height_m, f.takeoff_time_s, f.took_off, f.lowest_cm_height_m))
+            out.append(
+                (
+                    f.apex_height_m,
+                    f.takeoff_time_s,
+                    f.took_off,
+                    f.lowest_cm_height_m,
+                    f.peak_pe_force_N,
+                )
+            )
         except SystemError as err:
             if interrupted_by(err):
                 raise KeyboardInterrupt from err

@@ -45,17 +45,36 @@ squat postures its muscles were described for (hip 5 deg, knee 32 deg, CM 0.38 m
 dSTIM/dt 10/s) and stores the fall in the parallel elastic elements (20 kN in VAS and
 HAM), which docs/model.md 2.2 has only to prevent overextension."""
 
+PE_PENALTY = 1e-4
+"""m of apex per N: what the objective of a problem with a depth limit also subtracts for
+the largest parallel elastic force of the jump (a soft constraint that the PE elements
+stay slack, steep enough that an optimum leaves them at most a few newtons).
+
+Why: the CM height alone does not keep a countermovement within the model's postures.
+With the CM at its limit, the trunk can still fold forward over the hip (GLU switched
+off 0.2 s before SOL, hip 45 deg, the trunk horizontal) and store the fall in HAM's
+parallel elastic element (15.5 kN): at dSTIM/dt inf that reached an apex of 1.469 m, 2.9
+cm above the best countermovement that leaves every PE element slack, along a ridge
+that CMA-ES climbs only slowly (benchmarks and README, *Countermovement jumps*)."""
+
 DEFAULT = "default"
 """``minimum_cm_height`` of :meth:`OptimalControlProblem.create`: the family's default
 (:attr:`~drake_jump.control.base.DecisionVariables.default_minimum_cm_height`)."""
 
 
-def constrained_apex(apex: float, lowest_cm: float, minimum_cm_height: float | None) -> float:
-    """The apex (m) less :data:`DEPTH_PENALTY` times the depth (m) by which the lowest CM
-    went below ``minimum_cm_height`` (m; None: no limit)."""
-    if minimum_cm_height is None or lowest_cm >= minimum_cm_height:
+def constrained_apex(
+    apex: float, lowest_cm: float, minimum_cm_height: float | None, peak_pe_force: float = 0.0
+) -> float:
+    """The apex (m) under a depth limit ``minimum_cm_height`` (m; None: no limit): less
+    :data:`DEPTH_PENALTY` times the depth (m) by which the lowest CM went below it, and
+    less :data:`PE_PENALTY` times the largest parallel elastic force (N)."""
+    if minimum_cm_height is None:
         return apex
-    return apex - DEPTH_PENALTY * (minimum_cm_height - lowest_cm)
+    return (
+        apex
+        - DEPTH_PENALTY * max(0.0, minimum_cm_height - lowest_cm)
+        - PE_PENALTY * max(0.0, peak_pe_force)
+    )
 
 
 def resolve_minimum_cm_height(
@@ -151,7 +170,10 @@ class OptimalControlProblem:
         if not outcome.took_off:
             return outcome.apex_height_m - self.family.no_takeoff_penalty_m
         return constrained_apex(
-            outcome.apex_height_m, outcome.lowest_cm_height_m, self.minimum_cm_height_m
+            outcome.apex_height_m,
+            outcome.lowest_cm_height_m,
+            self.minimum_cm_height_m,
+            outcome.peak_pe_force_N,
         )
 
     def spec(self) -> EvaluationSpec:

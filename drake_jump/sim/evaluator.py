@@ -33,12 +33,16 @@ class JumpOutcome:
     took_off: bool
     lowest_cm_height_m: float = math.inf
     """m: the lowest CM height over the integrator's steps (inf when not tracked)."""
+    peak_pe_force_N: float = 0.0
+    """N: the largest parallel elastic force over the integrator's steps (0 when not
+    tracked)."""
 
 
 class DiagramEvaluator:
     """Apex heights from the model's Drake Diagram (built once per stimulation family,
     without loggers). ``max_time`` (s) defaults to each control family's; with
-    ``track_lowest_cm`` a monitor records the lowest CM height over the steps."""
+    ``track_lowest_cm`` a monitor records the lowest CM height and the largest PE force
+    over the steps (what a depth limit checks)."""
 
     def __init__(
         self,
@@ -53,6 +57,7 @@ class DiagramEvaluator:
         self.track_lowest_cm = track_lowest_cm
         self._built: dict[StimulationKernel, tuple] = {}
         self._lowest = math.inf
+        self._peak_pe = 0.0
         self.derivative_evaluations = 0
         """Right-hand-side evaluations of the last jump (all its segments)."""
 
@@ -63,12 +68,15 @@ class DiagramEvaluator:
             simulator = Simulator(jumper.diagram, context)
             configure_simulator(simulator, context, self.accuracy)
             if self.track_lowest_cm:
-                plant = jumper.plant
+                plant, muscles = jumper.plant, jumper.muscles
 
                 def monitor(root_context):
                     pc = plant.GetMyContextFromRoot(root_context)
                     z = float(plant.CalcCenterOfMassPositionInWorld(pc)[2])
                     self._lowest = min(self._lowest, z)
+                    mc = muscles.GetMyContextFromRoot(root_context)
+                    pe = muscles.largest_pe_force(mc)
+                    self._peak_pe = max(self._peak_pe, pe)
                     return EventStatus.DidNothing()
 
                 simulator.set_monitor(monitor)
@@ -78,7 +86,7 @@ class DiagramEvaluator:
     def __call__(self, control: Control, initial_state: InitialState) -> JumpOutcome:
         jumper, context, simulator = self._for(control.kernel)
         max_time = control.max_time_s if self.max_time is None else self.max_time
-        self._lowest = math.inf
+        self._lowest, self._peak_pe = math.inf, 0.0
         took_off, self.derivative_evaluations = advance(
             jumper, context, simulator, initial_state, control, max_time
         )
@@ -87,5 +95,7 @@ class DiagramEvaluator:
         z = float(plant.CalcCenterOfMassPositionInWorld(pc)[2])
         vz = float(plant.CalcCenterOfMassTranslationalVelocityInWorld(pc)[2])
         if not took_off:
-            return JumpOutcome(z, math.inf, False, self._lowest)
-        return JumpOutcome(apex_height(z, vz), context.get_time(), True, self._lowest)
+            return JumpOutcome(z, math.inf, False, self._lowest, self._peak_pe)
+        return JumpOutcome(
+            apex_height(z, vz), context.get_time(), True, self._lowest, self._peak_pe
+        )

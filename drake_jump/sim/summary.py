@@ -90,6 +90,7 @@ def _countermovement_summary(r: SimulationResult) -> dict[str, Any]:
         "lowest_cm_height_m": z_low,
         "lowest_cm_time_s": t_low,
         "countermovement_depth_m": float(r.cm_position[0, 1] - z_low),
+        "peak_pe_force_N": float(np.max(r.pe_force)),
         "active_state_at_lowest_cm": keyed(r.active_state[k]),
         "start_of_shortening_s": keyed(r.time[start]),
         "active_state_at_start_of_shortening": keyed(r.active_state[start, np.arange(N)]),
