@@ -594,16 +594,16 @@ class _Drawing:
 
 
 _FIGURE_COST = {
-    "stick": 1.0,
-    "muscles": 2.4,
-    "time_series": 2.0,
-    "work": 0.5,
-    "energy": 0.7,
-    ANIMATION: 1.9,
+    "stick": 0.5,
+    "muscles": 1.15,
+    "time_series": 0.9,
+    "work": 0.3,
+    "energy": 0.35,
+    ANIMATION: 1.05,
 }
-"""Relative CPU times of drawing a report's figures (PNG and SVG) and the animation, 3
-conditions: how :func:`_drawn` shares them between two processes."""
-_REST_COST = 0.7
+"""CPU seconds of making and writing a report's figures (PNG and SVG) and its animation,
+3 conditions: how :func:`_drawn` shares them between two processes."""
+_REST_COST = 0.35
 """The same for the rest of a report (its replays, tables and pages)."""
 
 
