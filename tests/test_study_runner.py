@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -30,6 +31,7 @@ from drake_jump.util.files import json_text
 from .test_simulate_api import SUMMARY_KEYS
 
 CONDITIONS = ("reference", "stronger_not_reoptimised", "stronger_reoptimised")
+ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
@@ -271,12 +273,24 @@ def test_fast_mode_is_off_without_the_variable_and_rejects_other_values(monkeypa
 
 
 def test_study_options_choose_the_settings():
+    """The study file's ``optimizer`` settings, or its ``fast`` ones in fast mode (read
+    here from the file itself: its budgets are the study's to choose), with the options'
+    seed and budget over them."""
     study = builtin_study("countermovement")
-    assert StudyOptions().settings_for(study).max_evaluations == 1200
+    data = yaml.safe_load((ROOT / "sdf" / "study_countermovement.yaml").read_text())
+    full, small = data["optimizer"], data["fast"]
+    chosen = StudyOptions().settings_for(study)
+    assert (chosen.max_evaluations, chosen.cmaes.popsize) == (
+        full["max_evaluations"],
+        full["popsize"],
+    )
     fast = StudyOptions.fast().settings_for(study)
-    assert (fast.max_evaluations, fast.cmaes.popsize) == (16, 8)
+    assert (fast.max_evaluations, fast.cmaes.popsize) == (
+        small["max_evaluations"],
+        small["popsize"],
+    )
     chosen = StudyOptions.fast(seed=4, max_evaluations=40).settings_for(study)
-    assert (chosen.max_evaluations, chosen.seed, chosen.cmaes.popsize) == (40, 4, 8)
+    assert (chosen.max_evaluations, chosen.seed, chosen.cmaes.popsize) == (40, 4, small["popsize"])
     assert StudyOptions().settings_for(builtin_study("strengthening")).max_evaluations == 5000
     with pytest.raises(InputError, match="workers"):
         StudyOptions(workers=0)
