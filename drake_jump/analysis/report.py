@@ -23,6 +23,7 @@ left half-written; an existing folder is replaced only if it is a drake_jump rep
 from __future__ import annotations
 
 import dataclasses
+import gc
 import json
 import math
 import multiprocessing
@@ -615,7 +616,27 @@ def _can_fork() -> bool:
 
 def _draw_all(drawings: Sequence[_Drawing]) -> None:
     for drawing in drawings:
-        drawing.draw()
+        with _collector_paused():
+            drawing.draw()
+
+
+@contextmanager
+def _collector_paused():
+    """Python's cyclic garbage collector paused (if it runs) in the body.
+
+    A figure is some hundred thousand linked matplotlib objects, made and drawn at once:
+    the collections their allocation triggers walk all the objects of the process (a
+    study's: some 200 000) again and again, about a tenth of a report's drawing time. Paused
+    while one figure is made and written, the figure's garbage is collected by the next
+    collection after it, in one pass."""
+    if not gc.isenabled():
+        yield
+        return
+    gc.disable()
+    try:
+        yield
+    finally:
+        gc.enable()
 
 
 def _child_draws(drawings: Sequence[_Drawing]) -> None:
