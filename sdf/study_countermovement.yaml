@@ -6,21 +6,21 @@ description: >
   (Bobbert & Casius 2005, MSSE 37:440-446)? At each dSTIM/dt (instant, 10, 5 and
   2.5 /s; used for the drop after a switch-off and for the rise after a switch-on) the
   countermovement jump (CMJ) from upright standing is optimised over the switch-off
-  times of SOL and GAS (GLU's is the reference; VAS, RF and HAM, unstimulated in
-  standing, switch off with it) and the six switch-on times, its CM not lower than in
-  the squat posture (the family's default depth limit: deeper, the model folds beyond
-  the postures it was built for); the squat jump (SJ) starts at rest in the posture of
-  the CMJ's lowest CM position (as in the paper) and its six switch times are optimised
-  at the same dSTIM/dt. Both stand on toe and heel. Each CMJ is optimised with three
-  seeds (the spread of their optima is in the summary), starting from the optimum of
-  twelve free times that the previous version of this study found at its rate with
-  6000 jumps (the switch-off times of VAS, RF and HAM there do nothing and are
-  ignored); each SJ starts from the switch-on times of the CMJ at its rate.
+  times of GAS and GLU (SOL's is the reference; VAS, RF and HAM, unstimulated in
+  standing, switch off with it) and the six switch-on times, under the family's default
+  depth limit: the CM not lower than in the squat posture, and every parallel elastic
+  element slack (deeper, or with the trunk folded over the hip, the model leaves the
+  postures it was built for); the squat jump (SJ) starts at rest in the posture of the
+  CMJ's lowest CM position (as in the paper) and its six switch times are optimised at
+  the same dSTIM/dt. Both stand on toe and heel. Each CMJ is optimised with three seeds
+  (the spread of their optima is in the summary), starting from the optimum that long
+  searches found at its rate (README, Countermovement jumps); each SJ starts from the
+  switch-on times of the CMJ at its rate.
 model: revised
 heel_contact: true
 optimizer:
-  max_evaluations: 1200
-  popsize: 12
+  max_evaluations: 3000
+  popsize: 8
 fast:
   max_evaluations: 16
   popsize: 8
@@ -32,8 +32,11 @@ conditions:
         family: countermovement
         drop_rate: .inf
         seeds: 3
-        initial_off_s: {SOL: 0.002578, GAS: 0.036389, VAS: 0.151916, RF: 0.055280, GLU: 0.000000, HAM: 0.035081}
-        initial_on_s: {SOL: 0.494957, GAS: 0.452134, VAS: 0.478201, RF: 0.132693, GLU: 0.344836, HAM: 0.391011}
+        reference_muscle: SOL
+        free_off: [GAS, GLU]
+        scale_s: {GAS.off: 0.01, GLU.off: 0.01, SOL.on: 0.007, GAS.on: 0.01, VAS.on: 0.001, RF.on: 0.0005, GLU.on: 0.0005, HAM.on: 0.0015}
+        initial_off_s: {SOL: 0.057900, GAS: 0.354600, VAS: 0.057900, RF: 0.057900, GLU: 0.000000, HAM: 0.057900}
+        initial_on_s: {SOL: 0.624200, GAS: 0.614200, VAS: 0.631200, RF: 0.148400, GLU: 0.398700, HAM: 0.404700}
   - name: SJ_inf
     description: squat jump from the lowest posture of CMJ_inf, instantaneous switches
     start: {lowest_posture_of: CMJ_inf}
@@ -46,8 +49,11 @@ conditions:
         family: countermovement
         drop_rate: 10
         seeds: 3
-        initial_off_s: {SOL: 0.002158, GAS: 0.006524, VAS: 0.031868, RF: 0.068782, GLU: 0.006608, HAM: 0.000000}
-        initial_on_s: {SOL: 0.501797, GAS: 0.464781, VAS: 0.500099, RF: 0.086604, GLU: 0.337041, HAM: 0.352793}
+        reference_muscle: SOL
+        free_off: [GAS, GLU]
+        scale_s: {GAS.off: 0.01, GLU.off: 0.01, SOL.on: 0.007, GAS.on: 0.01, VAS.on: 0.001, RF.on: 0.0005, GLU.on: 0.0005, HAM.on: 0.0015}
+        initial_off_s: {SOL: 0.028160, GAS: 0.036229, VAS: 0.028160, RF: 0.028160, GLU: 0.000000, HAM: 0.028160}
+        initial_on_s: {SOL: 0.582520, GAS: 0.490954, VAS: 0.574966, RF: 0.092512, GLU: 0.364496, HAM: 0.359020}
   - name: SJ_10
     description: squat jump from the lowest posture of CMJ_10, dSTIM/dt 10/s
     start: {lowest_posture_of: CMJ_10}
@@ -60,8 +66,11 @@ conditions:
         family: countermovement
         drop_rate: 5
         seeds: 3
-        initial_off_s: {SOL: 0.001693, GAS: 0.000000, VAS: 0.002020, RF: 0.048192, GLU: 0.004197, HAM: 0.003369}
-        initial_on_s: {SOL: 0.506388, GAS: 0.441999, VAS: 0.501438, RF: 0.059414, GLU: 0.333861, HAM: 0.328648}
+        reference_muscle: SOL
+        free_off: [GAS, GLU]
+        scale_s: {GAS.off: 0.01, GLU.off: 0.01, SOL.on: 0.007, GAS.on: 0.01, VAS.on: 0.001, RF.on: 0.0005, GLU.on: 0.0005, HAM.on: 0.0015}
+        initial_off_s: {SOL: 0.013061, GAS: 0.000000, VAS: 0.013061, RF: 0.013061, GLU: 0.015846, HAM: 0.013061}
+        initial_on_s: {SOL: 0.519678, GAS: 0.449093, VAS: 0.513505, RF: 0.070645, GLU: 0.345383, HAM: 0.340458}
   - name: SJ_5
     description: squat jump from the lowest posture of CMJ_5, dSTIM/dt 5/s
     start: {lowest_posture_of: CMJ_5}
@@ -74,8 +83,11 @@ conditions:
         family: countermovement
         drop_rate: 2.5
         seeds: 3
-        initial_off_s: {SOL: 0.000000, GAS: 0.205611, VAS: 0.002377, RF: 0.049375, GLU: 0.188647, HAM: 0.006717}
-        initial_on_s: {SOL: 0.544035, GAS: 0.429140, VAS: 0.539861, RF: 0.054704, GLU: 0.374102, HAM: 0.371527}
+        reference_muscle: SOL
+        free_off: [GAS, GLU]
+        scale_s: {GAS.off: 0.01, GLU.off: 0.01, SOL.on: 0.007, GAS.on: 0.01, VAS.on: 0.001, RF.on: 0.0005, GLU.on: 0.0005, HAM.on: 0.0015}
+        initial_off_s: {SOL: 0.000000, GAS: 0.208268, VAS: 0.000000, RF: 0.000000, GLU: 0.194217, HAM: 0.000000}
+        initial_on_s: {SOL: 0.547428, GAS: 0.424520, VAS: 0.542038, RF: 0.055138, GLU: 0.374670, HAM: 0.374351}
   - name: SJ_2.5
     description: squat jump from the lowest posture of CMJ_2.5, dSTIM/dt 2.5/s
     start: {lowest_posture_of: CMJ_2.5}

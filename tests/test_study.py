@@ -755,8 +755,8 @@ def test_the_countermovement_study_file(no_simulation):
     rates = ["inf", "10", "5", "2.5"]
     assert study.names == tuple(f"{jump}_{r}" for r in rates for jump in ("CMJ", "SJ"))
     assert study.heel_contact
-    assert study.optimizer_settings().max_evaluations == 1200
-    assert study.optimizer_settings().cmaes.popsize == 12
+    assert study.optimizer_settings().max_evaluations == 3000  # room to stop on convergence
+    assert study.optimizer_settings().cmaes.popsize == 8
     assert study.optimizer_settings(fast=True).max_evaluations == 16
     for r in rates:
         rate = math.inf if r == "inf" else float(r)
@@ -764,8 +764,17 @@ def test_the_countermovement_study_file(no_simulation):
         assert cmj.control.family is CountermovementControl
         options = dict(cmj.control.options)
         assert options.pop("drop_rate") == rate  # the rise rate follows
-        assert set(options) == {"initial_off_s", "initial_on_s"}  # each rate its own start
-        CountermovementVariables.create(**cmj.control.options)  # within the bounds
+        # each rate its own start; SOL the reference, so that GLU's lead is one variable
+        assert set(options) == {
+            "initial_off_s",
+            "initial_on_s",
+            "reference_muscle",
+            "free_off",
+            "scale_s",
+        }
+        assert options["reference_muscle"] == "SOL" and options["free_off"] == ["GAS", "GLU"]
+        variables = CountermovementVariables.create(**cmj.control.options)  # within the bounds
+        assert "GLU.off" in variables.names and "SOL.off" not in variables.names
         assert cmj.control.seeds == 3 and sj.control.seeds == 1
         assert sj.control.family is SwitchTimeControl
         assert sj.control.options == {"ramp_rate": rate}

@@ -285,9 +285,10 @@ and its time would be a variable the apex does not depend on (CMA-ES wanders alo
 directions)."""
 DEFAULT_INITIAL_OFF_S = (0.0, 0.14759007, 0.001295983, 0.001295983, 0.001295983, 0.001295983)
 """s, SOL..HAM: initial switch-off times (any clock: they are shifted so that GLU's is at
-:data:`DEFAULT_REFERENCE_OFF_S`), with :data:`DEFAULT_INITIAL_ON_S` the optimum at
-dSTIM/dt inf of ``drake-jump study countermovement`` (the best of three seeds, apex
-1.4402 m on the compiled engine). A plain start (every MTC switched off at once, switched
+:data:`DEFAULT_REFERENCE_OFF_S`), with :data:`DEFAULT_INITIAL_ON_S` an optimum at
+dSTIM/dt inf with these variables (the best of three seeds, apex 1.4402 m on the compiled
+engine; the study, with SOL as the reference, reaches 1.4410 m, README *Countermovement
+jumps*). A plain start (every MTC switched off at once, switched
 on 0.23-0.26 s later) reached only 1.398 m in 1200 jumps with these scales, which suit
 refining an optimum more than finding one."""
 DEFAULT_INITIAL_ON_S = (
