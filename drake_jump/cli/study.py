@@ -50,7 +50,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=int,
         default=None,
         metavar="N",
-        help="processes on this machine (default: all cores)",
+        help="processes on this machine (default: all cores; 1 with --fast)",
     )
     p.add_argument(
         "--scheduler",

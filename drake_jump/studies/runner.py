@@ -1102,17 +1102,18 @@ def study_command(
     conditions' summaries as JSON to ``json`` (a path, or ``-`` for stdout instead of
     the table).
 
-    ``workers`` processes (default: all cores) or a Dask ``scheduler``; ``seed`` and
-    ``max_evaluations`` override the study's optimiser settings; ``fast`` (default
-    :func:`fast_mode`) uses the study's fast settings and writes no animation or
-    replay. InputError for bad options, before anything runs."""
+    ``workers`` processes (default: all cores; in fast mode one, this process, since its
+    budgets are too small to repay starting a pool's processes) or a Dask
+    ``scheduler``; ``seed`` and ``max_evaluations`` override the study's optimiser
+    settings; ``fast`` (default :func:`fast_mode`) uses the study's fast settings and
+    writes no animation or replay. InputError for bad options, before anything runs."""
     if workers is not None and scheduler is not None:
         raise InputError("give either --workers or --scheduler, not both")
     if not isinstance(study, Study):
         study = load_study(study)
     fast = fast_mode() if fast is None else bool(fast)
     options = StudyOptions(
-        workers=workers if workers is not None else _default_workers(),
+        workers=workers if workers is not None else 1 if fast else _default_workers(),
         scheduler=scheduler,
         seed=seed,
         max_evaluations=max_evaluations,
