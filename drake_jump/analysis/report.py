@@ -63,8 +63,7 @@ from drake_jump.analysis.forceplate import (
     simulated_metrics,
 )
 from drake_jump.control.base import Control
-from drake_jump.control.registry import control_from_dict
-from drake_jump.control.switch_time import SwitchTimeControl
+from drake_jump.control.registry import CONTROL_KEY, SWITCH_TIME_KEYS, record_control
 from drake_jump.model.equilibrium import InitialState
 from drake_jump.model.params import JOINT_NAMES, MUSCLE_NAMES
 from drake_jump.sim.model import Model
@@ -87,9 +86,6 @@ REQUIRED_KEYS: tuple[str, ...] = ("model", "parameters", "initial_state", "prove
 """Keys every result file must have: what is needed to re-run the jump, and its origin
 (besides its control: ``control``, or :data:`SWITCH_TIME_KEYS` in older files)."""
 
-CONTROL_KEY = "control"
-SWITCH_TIME_KEYS: tuple[str, ...] = ("switch_times_s", "ramp_rate_per_s")
-"""The keys that describe a squat jump's stimulation in files without ``control``."""
 
 TIME_SERIES_KEY = "time_series"
 
@@ -200,16 +196,6 @@ def check_record(record: Any, where: str) -> None:
         raise InputError(
             f"{where}: incompatible result file (missing {', '.join(map(repr, missing))})"
         )
-
-
-def record_control(record: Mapping[str, Any]) -> Control:
-    """The control of a result record: its ``control`` mapping (any family), or, in a
-    file written before controls were recorded, the squat jump's ``switch_times_s`` (a
-    mapping SOL..HAM or six times) and ``ramp_rate_per_s``. InputError if malformed."""
-    if CONTROL_KEY in record:
-        return control_from_dict(record[CONTROL_KEY], CONTROL_KEY)
-    data = {key: record[key] for key in SWITCH_TIME_KEYS}
-    return SwitchTimeControl.from_dict(data, "switch_times_s, ramp_rate_per_s")
 
 
 def result_from_record(record: Any, where: str = "result") -> LoadedResult:
