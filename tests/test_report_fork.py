@@ -1,53 +1,42 @@
 """A report drawn on two processes (``write_report(workers=2)``: about half of its
-figures and the animation in a forked process) writes the same files as on one."""
+figures and the animation in a forked process) writes the same files as on one.
+
+It runs in a new process of its own: a report forks only from a process with no other
+Python thread, and the tests before it may leave idle pool threads behind."""
 
 from __future__ import annotations
 
-import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
 
-import pytest
+from drake_jump.analysis.report import ANIMATION
 
-import drake_jump
-from drake_jump.analysis import report
+SCRIPT = textwrap.dedent(
+    """
+    import os, sys, warnings
+    from pathlib import Path
+    import drake_jump
+    from drake_jump.analysis import report
 
-pytestmark = pytest.mark.filterwarnings(
     # Python warns of any fork of a process with an OS thread besides the main one (an
     # idle pool of a native library here); the child only draws with matplotlib
-    "ignore:This process .* is multi-threaded, use of fork:DeprecationWarning"
-)
-
-OPTIONS = {
-    "formats": ("png",),
-    "animation": True,
-    "replay": False,
-    "figure_names": ("stick", "work", "energy"),
-}
-
-
-@pytest.fixture(scope="module")
-def conditions(run_a, model, run_a_switch_times):
-    return {"run A": run_a, "ramp": drake_jump.simulate(model, run_a_switch_times, ramp_rate=20.0)}
-
-
-def _files(folder):
-    return {
-        p.name: p.read_bytes() for p in folder.iterdir() if p.suffix in (".png", ".gif", ".csv")
+    warnings.filterwarnings("ignore", "This process .* is multi-threaded", DeprecationWarning)
+    out = Path(sys.argv[1])
+    model = drake_jump.load_model("revised")
+    times = [0.111, 0.109, 0.098, 0.101, 0.096, 0.088]
+    runs = {
+        "a": drake_jump.simulate(model, times),
+        "ramp": drake_jump.simulate(model, times, ramp_rate=20.0),
     }
-
-
-def test_two_processes_write_the_same_files_as_one(conditions, model, tmp_path):
-    assert report._can_fork()  # else the report is drawn here alone and this checks nothing
-    models = {name: model for name in conditions}
-    one = report.write_report(conditions, tmp_path / "one", models=models, workers=1, **OPTIONS)
-    two = report.write_report(conditions, tmp_path / "two", models=models, workers=2, **OPTIONS)
-    assert one.files == two.files
-    a, b = _files(tmp_path / "one"), _files(tmp_path / "two")
-    assert set(a) >= {"stick.png", "work.png", "energy.png", report.ANIMATION}
-    assert a == b  # byte for byte: PNG pixels, the GIF and the tables
-
-
-def test_a_failed_child_share_is_drawn_again_here(conditions, model, tmp_path, monkeypatch):
-    """If the forked process fails, this process draws its figures itself."""
+    models = {name: model for name in runs}
+    options = dict(formats=("png",), animation=True, replay=False,
+                   figure_names=("stick", "work", "energy"))
+    print("can fork", report._can_fork())
+    one = report.write_report(runs, out / "one", models=models, workers=1, **options)
+    two = report.write_report(runs, out / "two", models=models, workers=2, **options)
+    print("same list", one.files == two.files)
     parent = os.getpid()
     real = report.save_figure
 
@@ -56,9 +45,26 @@ def test_a_failed_child_share_is_drawn_again_here(conditions, model, tmp_path, m
             raise RuntimeError("a failure in the forked process")
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(report, "save_figure", fails_in_the_child)
-    models = {name: model for name in conditions}
-    out = report.write_report(conditions, tmp_path / "r", models=models, workers=2, **OPTIONS)
-    for name in ("stick.png", "work.png", "energy.png", report.ANIMATION):
-        assert (tmp_path / "r" / name).stat().st_size > 0
-    assert set(out.files) >= {"stick.png", "work.png", "energy.png"}
+    report.save_figure = fails_in_the_child
+    report.write_report(runs, out / "redrawn", models=models, workers=2, **options)
+    """
+)
+
+
+def _files(folder: Path) -> dict[str, bytes]:
+    return {
+        p.name: p.read_bytes() for p in folder.iterdir() if p.suffix in (".png", ".gif", ".csv")
+    }
+
+
+def test_two_processes_write_the_same_files_as_one(tmp_path):
+    done = subprocess.run(
+        [sys.executable, "-c", SCRIPT, str(tmp_path)], capture_output=True, text=True, check=True
+    )
+    # the fork is taken (else this checks nothing) and both list the same files
+    assert done.stdout.split("\n")[:2] == ["can fork True", "same list True"], done.stdout
+    one, two = _files(tmp_path / "one"), _files(tmp_path / "two")
+    assert set(one) >= {"stick.png", "work.png", "energy.png", ANIMATION}
+    assert one == two  # byte for byte: PNG pixels, the GIF and the tables
+    # a failed share of the forked process is drawn again here: the same files again
+    assert _files(tmp_path / "redrawn") == one
