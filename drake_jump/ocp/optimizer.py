@@ -68,6 +68,11 @@ from drake_jump.util.checks import MUSCLES, number
 from drake_jump.util.errors import InputError
 from drake_jump.util.files import to_jsonable
 
+tqdm.monitor_interval = 0
+"""No tqdm monitor thread, for every progress bar of the package (the optimiser's, a
+study's, a sweep's): it outlives the bars, even disabled ones, and a study's report forks
+only from a process without other threads; our bars refresh on every update."""
+
 if TYPE_CHECKING:
     import cma
 
