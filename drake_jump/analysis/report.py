@@ -34,7 +34,7 @@ from collections.abc import Callable, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -485,43 +485,36 @@ def write_report(
     out = Path(out_dir).resolve()  # "." or "a/.." name a folder with a parent too
     check_folder_destination(out, MANIFEST, "drake_jump report")
     with build_folder(out) as tmp:
-        files = _write_contents(
-            tmp,
-            runs,
-            loaded,
-            models,
-            analyses,
-            title,
-            formats,
-            animation,
-            replay,
-            stick_interval,
-            chosen,
-            up,
-            trials,
-            angles,
-            workers,
-        )
+        contents = _Contents(
+            runs, loaded, models, analyses, title, formats, animation, replay,
+            stick_interval, chosen, up, trials, angles,
+        )  # fmt: skip
+        files = _write_contents(tmp, contents, workers)
     return Report(out, tuple(files), tuple(runs))
 
 
-def _write_contents(
-    folder: Path,
-    runs: dict[str, SimulationResult],
-    loaded: dict[str, LoadedResult],
-    models: dict[str, Model],
-    analyses: dict[str, JumpAnalysis],
-    title: str,
-    formats: tuple[str, ...],
-    animation: bool,
-    replay: bool,
-    stick_interval: float | None,
-    chosen: tuple[str, ...],
-    up: tuple[str, str] | None = None,
-    trials: Mapping[str, TrialAnalysis] | None = None,
-    angles: Mapping[str, tuple[JointAngleTrial, float]] | None = None,
-    workers: int = 1,
-) -> list[str]:
+class _Contents(NamedTuple):
+    """What a report shows: the arguments of :func:`write_report`, checked and resolved."""
+
+    runs: dict[str, SimulationResult]
+    loaded: dict[str, LoadedResult]
+    models: dict[str, Model]
+    analyses: dict[str, JumpAnalysis]
+    title: str
+    formats: tuple[str, ...]
+    animation: bool
+    replay: bool
+    stick_interval: float | None
+    chosen: tuple[str, ...]
+    up: tuple[str, str] | None
+    trials: Mapping[str, TrialAnalysis] | None
+    angles: Mapping[str, tuple[JointAngleTrial, float]] | None
+
+
+def _write_contents(folder: Path, contents: _Contents, workers: int = 1) -> list[str]:
+    c = contents
+    runs, models, formats, chosen = c.runs, c.models, c.formats, c.chosen
+    stick_interval, animation = c.stick_interval, c.animation
     files: list[str] = []
     stick_options = {} if stick_interval is None else {"interval": stick_interval}
     makers = {
@@ -551,22 +544,7 @@ def _write_contents(
     for drawing in drawings:
         files += drawing.files
     with _drawn(drawings, workers):
-        _write_rest(
-            folder,
-            files,
-            runs,
-            loaded,
-            models,
-            analyses,
-            title,
-            formats,
-            animation,
-            replay,
-            chosen,
-            up,
-            trials,
-            angles,
-        )
+        _write_rest(folder, files, contents)
     return files
 
 
@@ -666,24 +644,13 @@ def _drawn(drawings: Sequence[_Drawing], workers: int):
         _draw_all(there)
 
 
-def _write_rest(
-    folder: Path,
-    files: list[str],
-    runs: dict[str, SimulationResult],
-    loaded: dict[str, LoadedResult],
-    models: dict[str, Model],
-    analyses: dict[str, JumpAnalysis],
-    title: str,
-    formats: tuple[str, ...],
-    animation: bool,
-    replay: bool,
-    chosen: tuple[str, ...],
-    up: tuple[str, str] | None,
-    trials: Mapping[str, TrialAnalysis] | None,
-    angles: Mapping[str, tuple[JointAngleTrial, float]] | None,
-) -> None:
+def _write_rest(folder: Path, files: list[str], contents: _Contents) -> None:
     """Write the files of a report besides its figures and animation, and add their
     names to ``files`` (the figures' and the animation's already)."""
+    c = contents
+    runs, loaded, models, analyses = c.runs, c.loaded, c.models, c.analyses
+    title, formats, animation, replay, chosen = c.title, c.formats, c.animation, c.replay, c.chosen
+    up, trials, angles = c.up, c.trials, c.angles
 
     def text(name: str, content: str) -> None:
         (folder / name).write_text(content, encoding="utf-8")
