@@ -48,12 +48,14 @@ def fold(model):
 def test_largest_pe_force_is_the_largest_of_the_six(model):
     table, const = physics.pack(model.parameters)
     lopt = table[:, physics.LCE_OPT]
-    lce = lopt * 0.9
-    assert physics.largest_pe_force(lce, table, const) == 0.0  # below every PE slack length
-    lce[HAM] = lopt[HAM] * 1.6
-    expected = physics.pe_force(lce[HAM], lopt[HAM], const[physics.R_PE], table[HAM, physics.KPE])
+    lce_rel = np.full(6, 0.9)
+    assert physics.largest_pe_force(lce_rel, table, const) == 0.0  # below every PE slack
+    lce_rel[HAM] = 1.6
+    expected = physics.pe_force(
+        1.6 * lopt[HAM], lopt[HAM], const[physics.R_PE], table[HAM, physics.KPE]
+    )
     assert expected > 0
-    assert physics.largest_pe_force(lce, table, const) == expected
+    assert physics.largest_pe_force(lce_rel, table, const) == expected
 
 
 def test_both_engines_see_the_fold_in_the_pe_element(model, fold):

@@ -155,10 +155,7 @@ def track_extremes(y, args):
     ``args.cm_height`` is its CM height): update the lowest CM height and the largest PE
     force of the jump."""
     args.lowest_cm[0] = min(args.lowest_cm[0], args.cm_height[0])
-    lce = np.empty(N_MUSCLES)
-    for i in range(N_MUSCLES):
-        lce[i] = y[LCE + i] * args.table[i, physics.LCE_OPT]
-    pe = physics.largest_pe_force(lce, args.table, args.const)
+    pe = physics.largest_pe_force(y[LCE : LCE + N_MUSCLES], args.table, args.const)
     if pe > args.peak_pe_force[0]:
         args.peak_pe_force[0] = pe
 

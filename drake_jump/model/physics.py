@@ -213,14 +213,15 @@ def pe_force(l_ce: float, lce_opt: float, r_pe: float, k_pe: float) -> float:
 
 
 @jit
-def largest_pe_force(l_ce: np.ndarray, table: np.ndarray, const: np.ndarray) -> float:
-    """The largest parallel elastic force of the six MTCs (N) at CE lengths ``l_ce`` (m):
-    what a depth limit checks (docs/model.md 2.2 has the PE elements only against
-    overextension, so a jump that stretches them has left the postures the model was
-    built for)."""
+def largest_pe_force(lce_rel: np.ndarray, table: np.ndarray, const: np.ndarray) -> float:
+    """The largest parallel elastic force of the six MTCs (N) at CE lengths ``lce_rel``
+    (relative to each optimum length, as the state holds them): what a depth limit
+    checks (docs/model.md 2.2 has the PE elements only against overextension, so a jump
+    that stretches them has left the postures the model was built for)."""
     largest = 0.0
     for i in range(N_MUSCLES):
-        f = pe_force(l_ce[i], table[i, LCE_OPT], const[R_PE], table[i, KPE])
+        lce_opt = table[i, LCE_OPT]
+        f = pe_force(lce_rel[i] * lce_opt, lce_opt, const[R_PE], table[i, KPE])
         if f > largest:
             largest = f
     return largest

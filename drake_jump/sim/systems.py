@@ -301,7 +301,7 @@ class MuscleTendonSystem(LeafSystem):
     def largest_pe_force(self, context) -> float:
         """The largest parallel elastic force of the six MTCs in ``context`` (N)."""
         x = context.get_continuous_state_vector().CopyToVector()
-        return physics.largest_pe_force(x[N : 2 * N] * self._lopt, self._table, self._const)
+        return physics.largest_pe_force(x[N : 2 * N], self._table, self._const)
 
     # -- calculations
     def _calc(self, context, value) -> None:
