@@ -77,6 +77,11 @@ def _env() -> dict:
     return env
 
 
+def _script(*args: str) -> subprocess.CompletedProcess:
+    """The installed ``drake-jump`` script run with ``args`` in a new process."""
+    return subprocess.run([CLI, *args], capture_output=True, text=True, env=_env(), timeout=120)
+
+
 def _count(store: Path) -> int:
     try:
         db = sqlite3.connect(f"file:{store}?mode=ro", uri=True, timeout=1.0)
@@ -262,13 +267,7 @@ def test_a_bad_sweep_from_the_drake_jump_script_is_one_line_and_exit_2(tmp_path)
     section, message = BAD[0]
     path = _write(tmp_path / "bad.yaml", {**TINY, "sweep": section})
     out = tmp_path / "out"
-    proc = subprocess.run(
-        [CLI, "study", str(path), "--out", str(out), "--no-progress"],
-        capture_output=True,
-        text=True,
-        env=_env(),
-        timeout=120,
-    )
+    proc = _script("study", str(path), "--out", str(out), "--no-progress")
     assert proc.returncode == 2, proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and message in lines[0], proc.stderr
@@ -304,13 +303,7 @@ def test_a_second_run_on_the_same_folder_is_refused_while_one_computes(tiny):
     before = _files(out)
     with open(out / LOCK_NAME, "a+") as handle:
         fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)  # as a running sweep holds it
-        proc = subprocess.run(
-            [CLI, "study", str(out.parent / "tiny.yaml"), "--out", str(out), "--no-progress"],
-            capture_output=True,
-            text=True,
-            env=_env(),
-            timeout=120,
-        )
+        proc = _script("study", str(out.parent / "tiny.yaml"), "--out", str(out), "--no-progress")
     assert proc.returncode == 2, proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "another run is computing this sweep" in lines[0], proc.stderr
