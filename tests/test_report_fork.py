@@ -11,6 +11,8 @@ import sys
 import textwrap
 from pathlib import Path
 
+import pytest
+
 from drake_jump.analysis.report import ANIMATION
 
 SCRIPT = textwrap.dedent(
@@ -72,3 +74,79 @@ def test_two_processes_write_the_same_files_as_one(tmp_path):
     assert one == two  # byte for byte: PNG pixels, the GIF and the tables
     # a failed share of the forked process is drawn again here: the same files again
     assert _files(tmp_path / "redrawn") == one
+
+
+STUDY_SCRIPT = textwrap.dedent(
+    """
+    import os, sys, warnings
+    from dataclasses import replace
+    from pathlib import Path
+
+    from drake_jump.studies import runner
+    from drake_jump.studies.format import study_from_dict
+
+    warnings.filterwarnings("ignore", "This process .* is multi-threaded", DeprecationWarning)
+    out = Path(sys.argv[1])
+    early = [0.111, 0.109, 0.098, 0.101, 0.096, 0.088]
+    study = study_from_dict({
+        "name": "pair",
+        "conditions": [
+            {"name": "early", "control": {"switch_times": early}},
+            {"name": "late", "control": {"switch_times": [t + 0.01 for t in early]}},
+        ],
+        "comparisons": [{
+            "name": "later", "keys": ["apex_height_m"], "report": True,
+            "pairs": [{"baseline": "early", "condition": "late", "label": "10 ms"}],
+        }],
+    })
+    one = runner.StudyOptions(workers=1, progress=False, animation=False, replay=False,
+                              formats=("png",), command="drake-jump study pair")
+    outcome = runner.run_study(study, out / "one", one)
+    two = replace(one, workers=2)
+    parent = os.getpid()
+    real = runner.write_report
+
+    def noted(results, out_dir, **kwargs):
+        if Path(out_dir).name == "report":  # the report of all conditions
+            (out / "main_report_pid").write_text(str(os.getpid()))
+        return real(results, out_dir, **kwargs)
+
+    runner.write_report = noted
+    runner.write_study_folder(outcome, out / "two", two)
+    print("main report forked", (out / "main_report_pid").read_text() != str(parent))
+
+    def fails_in_the_child(*args, **kwargs):
+        if os.getpid() != parent:
+            raise RuntimeError("a failure in the forked process")
+        return real(*args, **kwargs)
+
+    runner.write_report = fails_in_the_child
+    runner.write_study_folder(outcome, out / "redrawn", two)
+    """
+)
+
+
+def _tree(folder: Path) -> dict[str, bytes]:
+    return {
+        str(p.relative_to(folder)): p.read_bytes()
+        for p in folder.rglob("*")
+        if p.suffix in (".png", ".gif", ".csv")
+    }
+
+
+@pytest.mark.heavy
+def test_a_study_folder_written_on_two_processes_is_the_one_written_on_one(tmp_path):
+    """With two drawing processes the study's report of all conditions is written in a
+    forked one while the pairs' reports are written here: the same files."""
+    done = subprocess.run(
+        [sys.executable, "-c", STUDY_SCRIPT, str(tmp_path)],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    # the fork is taken (else this checks nothing)
+    assert "main report forked True" in done.stdout.split("\n"), done.stdout
+    one = _tree(tmp_path / "one")
+    assert {"report/muscles.png", "report/work.csv", "comparisons/later/10_ms/work.png"} <= set(one)
+    assert _tree(tmp_path / "two") == one
+    assert _tree(tmp_path / "redrawn") == one

@@ -603,19 +603,45 @@ def _collector_paused():
         gc.enable()
 
 
-def _child_draws(drawings: Sequence[_Drawing]) -> None:
+def _child_runs(work: Callable[[], Any]) -> None:
     try:
-        _draw_all(drawings)
-    except BaseException:  # noqa: BLE001 - the parent draws them again and reports the error
+        work()
+    except BaseException:  # noqa: BLE001 - the parent runs it again and reports the error
         sys.exit(1)
+
+
+@contextmanager
+def forked(work: Callable[[], Any], enabled: bool = True):
+    """Run ``work`` (which only writes files) in a forked process while the body of the
+    ``with`` runs here, when ``enabled`` and this process may fork (:func:`_can_fork`);
+    else here, before the body. Leaves only when ``work`` is done; ``work`` is run again
+    here if the forked process failed (so that its error is raised here)."""
+    if not enabled or not _can_fork():
+        work()
+        yield
+        return
+    sys.stdout.flush()  # the child must not write out a copy of what is buffered here
+    sys.stderr.flush()
+    child = multiprocessing.get_context("fork").Process(
+        target=_child_runs, args=(work,), daemon=True
+    )
+    child.start()
+    try:
+        yield
+        child.join()
+    finally:
+        if child.is_alive():
+            child.terminate()
+            child.join()
+    if child.exitcode != 0:
+        work()
 
 
 @contextmanager
 def _drawn(drawings: Sequence[_Drawing], workers: int):
     """Draw ``drawings``: with ``workers`` >= 2, those of about half the cost in a forked
-    process while the rest are drawn here and the body of the ``with`` runs, else all
-    here first. Leaves only when all are written; the forked process's share is drawn
-    again here if it failed (so that its error is raised here)."""
+    process (:func:`forked`) while the rest are drawn here and the body of the ``with``
+    runs, else all here first. Leaves only when all are written."""
     if workers < 2 or len(drawings) < 2 or not _can_fork():
         _draw_all(drawings)
         yield
@@ -626,22 +652,9 @@ def _drawn(drawings: Sequence[_Drawing], workers: int):
         side = 0 if load[0] <= load[1] else 1
         (here, there)[side].append(drawing)
         load[side] += drawing.cost
-    sys.stdout.flush()  # the child must not write out a copy of what is buffered here
-    sys.stderr.flush()
-    child = multiprocessing.get_context("fork").Process(
-        target=_child_draws, args=(there,), daemon=True
-    )
-    child.start()
-    try:
+    with forked(lambda: _draw_all(there)):
         _draw_all(here)
         yield
-        child.join()
-    finally:
-        if child.is_alive():
-            child.terminate()
-            child.join()
-    if child.exitcode != 0:
-        _draw_all(there)
 
 
 def _write_rest(folder: Path, files: list[str], contents: _Contents) -> None:

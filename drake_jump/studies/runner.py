@@ -54,7 +54,7 @@ import numpy as np
 from tqdm import tqdm
 
 from drake_jump.analysis.figures import FIGURE_FORMATS
-from drake_jump.analysis.report import write_report
+from drake_jump.analysis.report import forked, write_report
 from drake_jump.control.base import Control, DecisionVariables
 from drake_jump.control.registry import control_from_dict
 from drake_jump.control.switch_time import SwitchTimeControl
@@ -897,10 +897,20 @@ def _drawing_workers(options: StudyOptions) -> int:
     return 1 if options.fast_budget else options.workers
 
 
-def write_comparisons(outcome: StudyOutcome, folder: Path, options: StudyOptions) -> list[str]:
+def _pair_reports(outcome: StudyOutcome) -> bool:
+    """Whether the study folder has reports of compared pairs (:func:`write_comparisons`)."""
+    return any(c.report and c.keys for c in outcome.study.comparisons)
+
+
+def write_comparisons(
+    outcome: StudyOutcome, folder: Path, options: StudyOptions, drawing_workers: int | None = None
+) -> list[str]:
     """Write ``comparisons.csv`` and, per named comparison, ``comparisons/NAME.md``, its
     figures and (``report``) a report per pair; the files written, relative to
-    ``folder``."""
+    ``folder``. ``drawing_workers``: processes that draw each pair's report (default
+    :func:`_drawing_workers`)."""
+    if drawing_workers is None:
+        drawing_workers = _drawing_workers(options)
     results = [
         (c, row["pairs"])
         for c, row in zip(
@@ -940,7 +950,7 @@ def write_comparisons(outcome: StudyOutcome, folder: Path, options: StudyOptions
                     animation=False,
                     replay=False,
                     up=(f"study {outcome.study.name}", "../../.."),
-                    workers=_drawing_workers(options),
+                    workers=drawing_workers,
                 )
                 rel = f"{comparison.name}/{_slug(pair.label)}"
                 files += [f"comparisons/{rel}/{f}" for f in report.files]
@@ -971,19 +981,30 @@ def write_study_folder(outcome: StudyOutcome, out: Path, options: StudyOptions) 
             atomic_write_text(tmp / "published.md", published[0])
             atomic_write_text(tmp / "published.csv", published[1])
         valid = {n: c.result for n, c in outcome.conditions.items() if c.result is not None}
-        if valid:
-            write_report(
-                valid,
-                tmp / "report",
-                models={n: c.model for n, c in outcome.conditions.items() if c.model is not None},
-                title=f"study {outcome.study.name}",
-                formats=options.formats,
-                animation=options.animation,
-                replay=options.replay,
-                up=(f"study {outcome.study.name}", ".."),
-                workers=_drawing_workers(options),
-            )
-        compared = write_comparisons(outcome, tmp, options)
+        workers = _drawing_workers(options)
+        # the report of all conditions and the pairs' reports cost about the same: with
+        # two drawing processes, the first is written in a forked one while the others are
+        # written here (each on one process), else each report shares its own figures
+        split = workers > 1 and bool(valid) and _pair_reports(outcome)
+
+        def main_report() -> None:
+            if valid:
+                write_report(
+                    valid,
+                    tmp / "report",
+                    models={
+                        n: c.model for n, c in outcome.conditions.items() if c.model is not None
+                    },
+                    title=f"study {outcome.study.name}",
+                    formats=options.formats,
+                    animation=options.animation,
+                    replay=options.replay,
+                    up=(f"study {outcome.study.name}", ".."),
+                    workers=1 if split else workers,
+                )
+
+        with forked(main_report, enabled=split):
+            compared = write_comparisons(outcome, tmp, options, 1 if split else workers)
         free = write_free_stimulation(outcome.study, outcome.conditions, tmp)
         settings = outcome.optimizer
         study_json = {
