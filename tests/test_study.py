@@ -19,6 +19,7 @@ from drake_jump.model.manipulations import apply_manipulations
 from drake_jump.model.params import MUSCLE_NAMES, load_parameters
 from drake_jump.model.resources import model_directory
 from drake_jump.model.skeleton import posture_to_positions
+from drake_jump.ocp.optimizer import CmaesSettings
 from drake_jump.studies.families import OPTIMISATION, control_times, optimisation, with_times
 from drake_jump.studies.format import (
     BUILTIN_STUDIES,
@@ -746,6 +747,21 @@ def test_optimizer_settings_of_a_study(no_simulation):
     assert (fast.max_evaluations, fast.cmaes.popsize) == (160, 8)
     with pytest.raises(InputError, match="optimizer: unknown key 'budget'"):
         study_from_dict(family_study({"name": "a"}, optimizer={"budget": 3}))
+    # the CMA-ES settings: step and stopping tests
+    cmaes = {
+        "sigma0": 0.3,
+        "tolfun_m": 1e-7,
+        "stall_tol_m": 1e-5,
+        "stall_generations": 20,
+        "stall_median_gap_m": 1e-4,
+    }
+    tuned = study_from_dict(family_study({"name": "a"}, optimizer=cmaes)).optimizer_settings()
+    assert {k: getattr(tuned.cmaes, k) for k in cmaes} == cmaes
+    assert tuned.cmaes.popsize == CmaesSettings().popsize  # the others keep their defaults
+    with pytest.raises(InputError, match="optimizer: sigma0: must be > 0"):
+        study_from_dict(family_study({"name": "a"}, optimizer={"sigma0": 0}))
+    with pytest.raises(InputError, match="optimizer: stall_generations"):
+        study_from_dict(family_study({"name": "a"}, optimizer={"stall_generations": 2.5}))
     with pytest.raises(InputError, match="fast: optimizer: budget of 4 evaluations is less"):
         study_from_dict(family_study({"name": "a"}, fast={"max_evaluations": 4}))
 

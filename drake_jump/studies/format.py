@@ -15,6 +15,11 @@ the condition)::
     optimizer:                          # optional; settings of every optimisation
       max_evaluations: 5000             #   budget of jumps (default: the optimiser's)
       popsize: 24                       #   CMA-ES population
+      sigma0: 1.0                       #   CMA-ES: initial step, in the variables' scales
+      stall_tol_m: 1.0e-6               #   CMA-ES stall test (see CmaesSettings):
+      stall_generations: 40             #     gain below stall_tol_m over these generations
+      stall_median_gap_m: 1.0e-5        #     with the median this close to the best
+      tolfun_m: 1.0e-6                  #   CMA-ES: pycma's tolfun
       seed: 0
       method: cmaes                     #   cmaes, nlopt or cmaes+nlopt
     fast:                               # optional; the same keys, used in fast mode
@@ -163,7 +168,16 @@ _STUDY_KEYS = (
     "comparisons",
     "published",
 )
-_OPTIMIZER_KEYS = ("method", "seed", "max_evaluations", "popsize")
+_CMAES_KEYS = (
+    "popsize",
+    "sigma0",
+    "tolfun_m",
+    "stall_tol_m",
+    "stall_generations",
+    "stall_median_gap_m",
+)
+"""Keys of an ``optimizer`` mapping that set the CMA-ES settings (:class:`CmaesSettings`)."""
+_OPTIMIZER_KEYS = ("method", "seed", "max_evaluations", *_CMAES_KEYS)
 _PUBLISHED_KEYS = ("source", "conditions")
 _PUBLISHED_VALUE_KEYS = ("mtc_work_J", "total_J", "efficacy_ratio")
 _CONDITION_KEYS = ("name", "description", "manipulations", "start", "control")
@@ -508,8 +522,9 @@ def optimizer_settings(values: Mapping[str, Any]) -> OptimizerSettings:
     """OptimizerSettings of a study file's ``optimizer`` mapping (InputError if bad)."""
     values = _keys(values, "optimizer", _OPTIMIZER_KEYS, ())
     kwargs = {k: values[k] for k in ("method", "seed", "max_evaluations") if k in values}
-    if "popsize" in values:
-        kwargs["cmaes"] = CmaesSettings(popsize=values["popsize"])
+    cmaes = {k: values[k] for k in _CMAES_KEYS if k in values}
+    if cmaes:
+        kwargs["cmaes"] = CmaesSettings(**cmaes)
     try:
         return OptimizerSettings(**kwargs)
     except InputError as err:
