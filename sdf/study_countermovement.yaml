@@ -21,6 +21,11 @@ heel_contact: true
 optimizer:
   max_evaluations: 3000
   popsize: 8
+  # each CMJ starts at the optimum of a long search: a first step of 0.3 of each
+  # variable's scale refines it (with the default 1.0 the first generation's best fell
+  # 0.3-3.3 cm below the optimum and came back within 0.1 mm after 330-1020 jumps;
+  # with 0.3, 0.5-3.2 mm below and 170-420 jumps)
+  sigma0: 0.3
 fast:
   max_evaluations: 16
   popsize: 8

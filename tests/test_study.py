@@ -773,6 +773,7 @@ def test_the_countermovement_study_file(no_simulation):
     assert study.heel_contact
     assert study.optimizer_settings().max_evaluations == 3000  # room to stop on convergence
     assert study.optimizer_settings().cmaes.popsize == 8
+    assert study.optimizer_settings().cmaes.sigma0 == 0.3  # a refinement of its starts
     assert study.optimizer_settings(fast=True).max_evaluations == 16
     for r in rates:
         rate = math.inf if r == "inf" else float(r)
