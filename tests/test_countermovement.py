@@ -237,15 +237,16 @@ def test_diagram_evaluator_matches_the_logged_simulation(cmj_model, cmj):
 
 
 def test_variables_round_trip_and_keep_every_switch_on_after_its_switch_off():
-    """The decision vector: free switch-off times (SOL, GAS) and six switch-on times on a
-    clock on which GLU switches off at 0.3 s; every vector in the bounds is a valid
+    """The decision vector: free switch-off times (GAS, GLU) and six switch-on times on a
+    clock on which SOL switches off at 0.3 s; every vector in the bounds is a valid
     control (a switch-on before its switch-off means no drop), and a control maps back
     to its vector."""
     v = CountermovementVariables.create()
     assert v.names == (
-        "SOL.off", "GAS.off", "SOL.on", "GAS.on", "VAS.on", "RF.on", "GLU.on", "HAM.on"
+        "GAS.off", "GLU.off", "SOL.on", "GAS.on", "VAS.on", "RF.on", "GLU.on", "HAM.on"
     )  # fmt: skip
-    assert v.free_off == ("SOL", "GAS") and v.reference_muscle == "GLU"
+    assert v.free_off == ("GAS", "GLU") and v.reference_muscle == "SOL"
+    own_on = [v.names.index(f"{m}.on") for m in v.free_off]
     rng = np.random.default_rng(0)
     for _ in range(50):
         x = rng.uniform(v.lower, v.upper)
@@ -254,28 +255,28 @@ def test_variables_round_trip_and_keep_every_switch_on_after_its_switch_off():
         control = v.control(x)
         assert np.array_equal(control.vector(), times)
         CountermovementControl.create(control.off_times, control.on_times)  # valid
-        # VAS, RF and HAM switch off with GLU (or at their switch-on, if that is earlier)
+        # VAS, RF and HAM switch off with SOL (or at their switch-on, if that is earlier)
         raw = v.switch_times(x)
         for m in ("VAS", "RF", "HAM"):
             i = family.MUSCLES.index(m)
             assert raw[i] == min(v.reference_off_s, raw[N + i])
-        if np.all(raw[N:] >= v.reference_off_s) and np.all(x[:2] <= x[[2, 3]]):
+        if np.all(raw[N:] >= v.reference_off_s) and np.all(x[:2] <= x[own_on]):
             np.testing.assert_allclose(v.decision_vector(control), x, atol=1e-12)
-    # any clock: the initial times are shifted so that GLU switches off at 0.3 s
+    # any clock: the initial times are shifted so that SOL switches off at 0.3 s
     shifted = CountermovementVariables.create(
-        initial_off_s=[0.12, 0.1, 0.1, 0.1, 0.1, 0.1], initial_on_s=[0.5] * 6
+        initial_off_s=[0.1, 0.12, 0.1, 0.1, 0.08, 0.1], initial_on_s=[0.5] * 6
     )
-    np.testing.assert_allclose(shifted.initial, [0.32, 0.3] + [0.7] * 6, atol=1e-12)
+    np.testing.assert_allclose(shifted.initial, [0.32, 0.28] + [0.7] * 6, atol=1e-12)
     with pytest.raises(InputError, match="unknown variable 'VAS.off'"):
         CountermovementVariables.create(bounds={"VAS.off": (0.0, 0.1)})
     with pytest.raises(InputError, match="bounds of GAS.on are inverted"):
         CountermovementVariables.create(bounds={"GAS.on": (0.3, 0.1)})
-    with pytest.raises(InputError, match=r"initial value of SOL.off \(0.8 s\) lies outside"):
-        CountermovementVariables.create(initial_off_s=[0.5, 0, 0, 0, 0, 0])
+    with pytest.raises(InputError, match=r"initial value of GAS.off \(0.8 s\) lies outside"):
+        CountermovementVariables.create(initial_off_s=[0.0, 0.5, 0, 0, 0, 0])
     with pytest.raises(InputError, match="free switch-off times: unknown muscle 'TA'"):
         CountermovementVariables.create(free_off=["TA"])
-    everyone = CountermovementVariables.create(free_off=family.MUSCLES, reference_muscle="SOL")
-    assert len(everyone.names) == 11 and "SOL.off" not in everyone.names
+    everyone = CountermovementVariables.create(free_off=family.MUSCLES, reference_muscle="HAM")
+    assert len(everyone.names) == 11 and "HAM.off" not in everyone.names
 
 
 def test_the_default_start_is_a_countermovement_within_the_depth_limit(cmj_model):
@@ -294,7 +295,7 @@ def test_the_default_start_is_a_countermovement_within_the_depth_limit(cmj_model
 
 
 def test_tied_switch_offs_change_nothing_in_standing(cmj_model):
-    """The MTCs whose switch-off is tied to GLU's are those without stimulation in
+    """The MTCs whose switch-off is tied to SOL's are those without stimulation in
     standing (a switch-off to the minimum level changes nothing for them), and those
     with a free one are stimulated."""
     stim0 = dict(zip(family.MUSCLES, cmj_model.equilibrium("standing").stim0, strict=True))

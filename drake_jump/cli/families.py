@@ -20,6 +20,7 @@ from typing import Any
 
 from drake_jump.cli.common import parse_interval, parse_rate, parse_times
 from drake_jump.control.base import Control, DecisionVariables
+from drake_jump.control.countermovement import DEFAULT_FREE_OFF as COUNTERMOVEMENT_FREE_OFF
 from drake_jump.control.countermovement import (
     DEFAULT_MINIMUM_STIMULATION,
     DEFAULT_OFF_BOUNDS_S,
@@ -27,6 +28,9 @@ from drake_jump.control.countermovement import (
     DEFAULT_REFERENCE_OFF_S,
     CountermovementControl,
     CountermovementVariables,
+)
+from drake_jump.control.countermovement import (
+    DEFAULT_REFERENCE_MUSCLE as COUNTERMOVEMENT_REFERENCE,
 )
 from drake_jump.control.free import (
     DEFAULT_HORIZON_S,
@@ -300,9 +304,12 @@ COUNTERMOVEMENT = FamilyCommandLine(
         Option(
             ("--off-bounds",),
             DEFAULT_OFF_BOUNDS_S,
-            "bounds of every free switch-off time (SOL, GAS), s, on a clock on which GLU "
+            "bounds of every free switch-off time ({}), s, on a clock on which {} "
             "switches off at {:g} s (default {:g}:{:g})".format(
-                DEFAULT_REFERENCE_OFF_S, *DEFAULT_OFF_BOUNDS_S
+                ", ".join(COUNTERMOVEMENT_FREE_OFF),
+                COUNTERMOVEMENT_REFERENCE,
+                DEFAULT_REFERENCE_OFF_S,
+                *DEFAULT_OFF_BOUNDS_S,
             ),
             type=parse_interval,
             metavar="LO:HI",

@@ -8,8 +8,8 @@ switched *off* (its STIM drops to a minimum level), the body sinks, and later sw
 (Bobbert & Casius 2005, MSSE 37:440-446).
 
 The decision variables (:class:`CountermovementVariables`) are the switch-off times of
-the MTCs stimulated in standing (GLU's fixed, SOL's and GAS's free; the others switch
-off with GLU) and the six switch-on times; a switch-on before its switch-off means no
+the MTCs stimulated in standing (SOL's fixed, GAS's and GLU's free; the others switch
+off with SOL) and the six switch-on times; a switch-on before its switch-off means no
 drop, so every vector within the bounds is a valid control.
 
 >>> control = CountermovementControl.create(off_times=[0.0] * 6, on_times=[0.25] * 6)
@@ -269,35 +269,40 @@ OFF, ON = "off", "on"
 """The two kinds of variable: ``SOL.off`` (a switch-off time) and ``SOL.on`` (a switch-on
 time), both s on the variables' clock, on which the reference MTC switches off at
 :data:`DEFAULT_REFERENCE_OFF_S`."""
-DEFAULT_REFERENCE_MUSCLE = "GLU"
-"""The MTC whose switch-off time is fixed: the one most stimulated in standing (STIM0
-0.08 in the revised set; SOL 0.04, GAS 0.02)."""
+DEFAULT_REFERENCE_MUSCLE = "SOL"
+"""The MTC whose switch-off time is fixed: SOL, whose switch-off starts the fall. The
+optimum lies at the end of a ridge on which GLU switches off ever earlier than SOL while
+every switch-on moves later with it: with SOL as the reference that ridge is one
+variable (``GLU.off``), with GLU (the MTC most stimulated in standing) a diagonal of
+seven, which CMA-ES climbed by tenths of a millimetre per thousand jumps (the default
+optimisation, ``drake-jump optimize --control countermovement``, stopped on its budget
+of 5000 jumps at 1.44087 m; from this reference and start it converges after 2160 jumps
+at 1.44098 m, README *Countermovement jumps*)."""
 DEFAULT_REFERENCE_OFF_S = 0.3
 """s: the fixed switch-off time of the reference MTC, so that another MTC may switch off
 up to 0.3 s before it with every variable >= 0 (at dSTIM/dt 2.5/s SOL switched off 0.19 s
 before GLU in the optimum of twelve free times). Only differences matter: each candidate is
 simulated with its first switch-off at t = 0."""
-DEFAULT_FREE_OFF = ("SOL", "GAS")
+DEFAULT_FREE_OFF = ("GAS", "GLU")
 """MTCs besides the reference whose switch-off time is a variable: those stimulated in
 standing. The others switch off with the reference: in the standing equilibrium of the
 revised set VAS and RF have STIM0 = 0 and HAM 1e-8, so their switch-off changes nothing
 and its time would be a variable the apex does not depend on (CMA-ES wanders along such
 directions)."""
-DEFAULT_INITIAL_OFF_S = (0.0, 0.14759007, 0.001295983, 0.001295983, 0.001295983, 0.001295983)
-"""s, SOL..HAM: initial switch-off times (any clock: they are shifted so that GLU's is at
-:data:`DEFAULT_REFERENCE_OFF_S`), with :data:`DEFAULT_INITIAL_ON_S` an optimum at
-dSTIM/dt inf with these variables (the best of three seeds, apex 1.4402 m on the compiled
-engine; the study, with SOL as the reference, reaches 1.4410 m, README *Countermovement
-jumps*). A plain start (every MTC switched off at once, switched
-on 0.23-0.26 s later) reached only 1.398 m in 1200 jumps with these scales, which suit
-refining an optimum more than finding one."""
+DEFAULT_INITIAL_OFF_S = (0.057621493, 0.355580219, 0.057621493, 0.057621493, 0.0, 0.057621493)
+"""s, SOL..HAM: initial switch-off times (any clock: they are shifted so that the
+reference's is at :data:`DEFAULT_REFERENCE_OFF_S`), with :data:`DEFAULT_INITIAL_ON_S` the
+optimum of ``drake-jump study countermovement`` at dSTIM/dt inf (the best of three seeds,
+apex 1.44097 m on the compiled engine; GLU switches off 58 ms before SOL). A plain start
+(every MTC switched off at once, switched on 0.23-0.26 s later) reached only 1.398 m in
+1200 jumps with scales like these, which suit refining an optimum more than finding one."""
 DEFAULT_INITIAL_ON_S = (
-    0.510442479,
-    0.490804828,
-    0.504480369,
-    0.126369844,
-    0.345133294,
-    0.394404717,
+    0.625894170,
+    0.611447282,
+    0.631007743,
+    0.148159099,
+    0.398787563,
+    0.404424624,
 )
 """s, SOL..HAM: initial switch-on times, on the clock of :data:`DEFAULT_INITIAL_OFF_S`."""
 DEFAULT_OFF_BOUNDS_S = (0.0, 0.6)
@@ -312,24 +317,23 @@ DEFAULT_OFF_SCALE_S = 0.005
 DEFAULT_ON_SCALE_S = 0.01
 """s: default scale of a switch-on time without its own in :data:`DEFAULT_SCALES_S`."""
 DEFAULT_SCALES_S: dict[str, float] = {
-    "SOL.off": 0.0003,
     "GAS.off": 0.01,
+    "GLU.off": 0.01,
     "SOL.on": 0.007,
     "GAS.on": 0.01,
     "VAS.on": 0.001,
-    "RF.on": 0.0003,
+    "RF.on": 0.0005,
     "GLU.on": 0.0005,
     "HAM.on": 0.0015,
 }
-"""s: the scale of each default variable, matched to the apex's sensitivity to it: the
-change that costs about 1 mm of objective (mean of moving it 2 ms earlier and later at the
-optimum of twelve free times at dSTIM/dt inf, fitted as a parabola). The depth of the
-countermovement moves 3.7 mm per ms of SOL's switch-off relative to GLU's, and the depth
-limit makes the objective steep there (SOL.off 0.3 ms, RF.on 0.3 ms), while SOL's and
-GAS's switch-on and GAS's switch-off hardly matter (7-14 ms). With one scale for every
-time (0.03 s) CMA-ES spent its first thousand jumps learning these ratios; three seeds
-from the same start then differed by up to 1 mm after 1200 jumps (dSTIM/dt 10/s), with
-these by 0.012 mm."""
+"""s: the scale of each default variable, matched to the apex's sensitivity to it: about
+the change that costs 1 mm of objective (moving a time 2 ms earlier and later at an
+optimum at dSTIM/dt inf, fitted as a parabola). The depth limit makes the objective steep
+in the switch-ons of RF, VAS and GLU (0.5-1 ms), while SOL's and GAS's times hardly matter
+(7-10 ms) and GLU's switch-off moves along the ridge of :data:`DEFAULT_REFERENCE_MUSCLE`
+(10 ms). With one scale for every time (0.03 s) CMA-ES spent its first thousand jumps
+learning such ratios; three seeds from the same start then differed by up to 1 mm after
+1200 jumps (dSTIM/dt 10/s), with matched scales by hundredths of a millimetre."""
 DEFAULT_DEPTH_LIMIT = "squat"
 """The CM may not go below its height in the set's squat posture (0.736 m in the revised
 set; "grid point 22", the deepest start of the published squat jumps). Our choice:
