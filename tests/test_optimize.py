@@ -16,6 +16,7 @@ import pickle
 import signal
 import subprocess
 import sys
+import threading
 import time
 from dataclasses import replace
 
@@ -234,6 +235,38 @@ def test_threads_give_the_single_thread_result(problem):
         else f"in-process ({parallel.usable_cores()} threads)"
     )
     default.close()
+
+
+def test_threads_take_the_next_candidate_when_done_with_one(problem, monkeypatch):
+    """A slow candidate does not hold back the rest of its population: while one thread
+    is on it the other takes every other candidate (with a fixed share per thread the
+    first candidate would wait for three of its own share here, and time out). The
+    outcomes come back in the population's order, those of one thread."""
+    rest_done = threading.Event()
+    taken: list[int] = []
+    real = parallel._outcome
+
+    def outcome(evaluator, init, variables, x):
+        index = rows.index(list(x))
+        if index == 0:
+            assert rest_done.wait(timeout=30), "the other candidates waited for the slow one"
+        result = real(evaluator, init, variables, x)
+        taken.append(index)
+        if len(taken) == 7 and 0 not in taken:
+            rest_done.set()
+        return result
+
+    population = np.tile(problem.variables.initial, (8, 1))
+    population[:, 0] += np.arange(8) * 1e-4  # s: eight different jumps
+    rows = population.tolist()
+    one = PopulationEvaluator(problem.spec(), threads=1)
+    alone = one(population)
+    one.close()
+    monkeypatch.setattr(parallel, "_outcome", outcome)
+    with PopulationEvaluator(problem.spec(), threads=2) as two:
+        shared = two(population)
+    assert rest_done.is_set() and taken[-1] == 0
+    assert shared == alone
 
 
 def test_the_diagram_runs_on_one_thread_and_threads_are_checked(problem, diagram_problem):

@@ -18,7 +18,10 @@ one thread.
 
 One task carries a *chunk* of the population (about popsize / workers candidates),
 not one candidate: a task costs milliseconds of overhead, comparable to a compiled
-jump. Every back end is driven through :meth:`concurrent.futures.Executor.map`: a
+jump. Threads in this process share the population instead: each takes the next
+candidate when it has finished one, so that a stiff jump (up to a hundred times as long
+as most) does not keep the other threads waiting. The processes are driven through
+:meth:`concurrent.futures.Executor.map`: a
 :class:`~concurrent.futures.ProcessPoolExecutor` on one machine, and
 ``distributed.Client.get_executor()`` (also a ``concurrent.futures.Executor``) on a
 Dask cluster, so the optimiser's loop is the same for both.
@@ -43,6 +46,7 @@ import time
 from collections.abc import Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor
 from dataclasses import dataclass, field
+from queue import Empty, SimpleQueue
 from typing import Any
 
 import numpy as np
@@ -192,36 +196,47 @@ def evaluate_chunk(
     compiled jump is a KeyboardInterrupt, whatever numba made of it (:func:`interrupted_by`).
     """
     evaluator, init = _evaluator_for(spec)
-    variables = spec.variables
-    out = []
-    for x in candidates:
+    return [_outcome(evaluator, init, spec.variables, x) for x in candidates]
+
+
+def _outcome(
+    evaluator: Any, init: InitialState, variables: DecisionVariables, x: Sequence[float]
+) -> tuple[float, float, bool, float, float]:
+    """One candidate's outcome tuple (see :func:`evaluate_chunk`)."""
+    try:
+        o = evaluator(variables.control(np.asarray(x, float)), init)
+        return (
+            float(o.apex_height_m),
+            float(o.takeoff_time_s),
+            bool(o.took_off),
+            float(o.lowest_cm_height_m),
+            float(o.peak_pe_force_N),
+        )
+    except (DrakeJumpError, RuntimeError):
+        f = FAILED
+        return (
+            f.apex_height_m,
+            f.takeoff_time_s,
+            f.took_off,
+            f.lowest_cm_height_m,
+            f.peak_pe_force_N,
+        )
+    except SystemError as err:
+        if interrupted_by(err):
+            raise KeyboardInterrupt from err
+        raise
+
+
+def _evaluate_pulled(spec: EvaluationSpec, candidates: list, todo: SimpleQueue, out: list) -> None:
+    """On one of several threads: the outcomes of the candidates whose indices it takes
+    from ``todo`` (until it is empty), into ``out`` at those indices."""
+    evaluator, init = _evaluator_for(spec)
+    while True:
         try:
-            o = evaluator(variables.control(np.asarray(x, float)), init)
-            out.append(
-                (
-                    float(o.apex_height_m),
-                    float(o.takeoff_time_s),
-                    bool(o.took_off),
-                    float(o.lowest_cm_height_m),
-                    float(o.peak_pe_force_N),
-                )
-            )
-        except (DrakeJumpError, RuntimeError):
-            f = FAILED
-            out.append(
-                (
-                    f.apex_height_m,
-                    f.takeoff_time_s,
-                    f.took_off,
-                    f.lowest_cm_height_m,
-                    f.peak_pe_force_N,
-                )
-            )
-        except SystemError as err:
-            if interrupted_by(err):
-                raise KeyboardInterrupt from err
-            raise
-    return out
+            i = todo.get_nowait()
+        except Empty:
+            return
+        out[i] = _outcome(evaluator, init, spec.variables, candidates[i])
 
 
 def interrupted_by(err: BaseException) -> bool:
@@ -397,6 +412,7 @@ class PopulationEvaluator:
         self.spec = spec
         self._own_client = None
         self._own_executor: Executor | None = None
+        self._threads = False
         self.backend = "in-process"
         if executor is not None:
             self.executor: Executor | None = executor
@@ -428,6 +444,7 @@ class PopulationEvaluator:
             )
             self.n_chunks = n_chunks or threads
             self.backend = f"in-process ({threads} threads)"
+            self._threads = True
         else:
             self.executor = None
             self.n_chunks = 1
@@ -445,6 +462,28 @@ class PopulationEvaluator:
         rows = population.tolist()
         if self.executor is None or len(rows) == 0:
             raw = evaluate_chunk(self.spec, rows)
+        elif self._threads:
+            # each thread takes the next candidate when it is done with one: a stiff jump
+            # takes up to a hundred times as long as most, and a fixed share per thread
+            # would keep the others waiting for the thread that drew it
+            todo: SimpleQueue = SimpleQueue()
+            for i in range(len(rows)):
+                todo.put(i)
+            raw = [None] * len(rows)
+            tasks = [
+                self.executor.submit(_evaluate_pulled, self.spec, rows, todo, raw)
+                for _ in range(min(self.n_chunks, len(rows)))
+            ]
+            try:
+                for task in tasks:
+                    task.result()
+            except BaseException:  # Ctrl-C, a failure: the threads take nothing more
+                while True:
+                    try:
+                        todo.get_nowait()
+                    except Empty:
+                        break
+                raise
         else:
             n = min(self.n_chunks, len(rows))
             bounds = np.linspace(0, len(rows), n + 1).round().astype(int)
