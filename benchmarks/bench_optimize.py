@@ -74,7 +74,9 @@ import drake_jump.ocp.parallel as parallel
 import drake_jump.ocp.problem as problem
 import drake_jump.sim.model as sim_model
 
-SPENT, STACK = {}, []
+import threading
+SPENT, LOCAL, MAIN = {}, threading.local(), threading.main_thread()
+OFF_MAIN = [0.0]  # s: phases timed on the evaluation threads (within "simulation")
 
 def timed(owner, name, phase, static=None, first=None):
     original = getattr(owner, name)
@@ -82,18 +84,21 @@ def timed(owner, name, phase, static=None, first=None):
     calls = []
 
     def wrapper(*args, **kwargs):
+        stack = LOCAL.__dict__.setdefault("stack", [])  # each thread's own nesting
         t = time.perf_counter()
-        STACK.append(0.0)
+        stack.append(0.0)
         try:
             return function(*args, **kwargs)
         finally:
             total = time.perf_counter() - t
-            nested = STACK.pop()
+            nested = stack.pop()
             key = first if first is not None and not calls else phase
             calls.append(1)
             SPENT[key] = SPENT.get(key, 0.0) + total - nested
-            if STACK:
-                STACK[-1] += total
+            if stack:
+                stack[-1] += total
+            elif threading.current_thread() is not MAIN:
+                OFF_MAIN[0] += total
 
     setattr(owner, name, static(wrapper) if static else wrapper)
 
@@ -102,9 +107,9 @@ timed(sim_model.Model, "equilibrium", "equilibrium")
 timed(problem.OptimalControlProblem, "create", "model", static=classmethod)
 timed(parallel.PopulationEvaluator, "__init__", "codegen + compiled load")
 timed(fast_evaluator.CompiledEvaluator, "compiled", "codegen + compiled load")
-timed(parallel, "evaluate_chunk", "simulation")
+timed(parallel.PopulationEvaluator, "__call__", "simulation")
 FIRST = "first jump (compile or load)"
-timed(fast_evaluator.CompiledEvaluator, "takeoff", "simulation", first=FIRST)
+timed(fast_evaluator.CompiledEvaluator, "takeoff", "simulation_t", first=FIRST)
 timed(cli_optimize, "optimize", "optimiser")
 timed(optimizer, "write_checkpoint", "checkpoint writes")
 timed(optimizer, "tqdm", "progress bar")
@@ -112,6 +117,10 @@ timed(cli_optimize, "result_record", "Diagram re-run of the optimum")
 timed(cli_optimize, "emit_json", "file writes")
 code = cli_main(["optimize", "--no-progress", "--json", sys.argv[1], *sys.argv[2:]])
 total = time.perf_counter() - T0
+# the main thread waits in "simulation" while the threads load (or compile) the compiled
+# path and run the first jump: those are their own phases
+SPENT["simulation"] = SPENT.get("simulation", 0.0) - OFF_MAIN[0] + SPENT.get("simulation_t", 0.0)
+SPENT.pop("simulation_t", None)
 SPENT["imports"] = T_IMPORTS
 SPENT["rest of the command (parse, print)"] = total - sum(SPENT.values())
 record = json.load(open(sys.argv[1]))
