@@ -75,8 +75,9 @@ import drake_jump.ocp.problem as problem
 import drake_jump.sim.model as sim_model
 
 import threading
-SPENT, LOCAL, MAIN = {}, threading.local(), threading.main_thread()
-OFF_MAIN = [0.0]  # s: phases timed on the evaluation threads (within "simulation")
+MAIN, LOCAL = threading.main_thread(), threading.local()
+SPENT = {}  # phase -> s, on this (the main) thread
+THREADS = {}  # evaluation thread -> {phase: s}: the first jump and its loading there
 
 def timed(owner, name, phase, static=None, first=None):
     original = getattr(owner, name)
@@ -94,11 +95,11 @@ def timed(owner, name, phase, static=None, first=None):
             nested = stack.pop()
             key = first if first is not None and not calls else phase
             calls.append(1)
-            SPENT[key] = SPENT.get(key, 0.0) + total - nested
+            thread = threading.current_thread()
+            spent = SPENT if thread is MAIN else THREADS.setdefault(thread, {})
+            spent[key] = spent.get(key, 0.0) + total - nested
             if stack:
                 stack[-1] += total
-            elif threading.current_thread() is not MAIN:
-                OFF_MAIN[0] += total
 
     setattr(owner, name, static(wrapper) if static else wrapper)
 
@@ -109,7 +110,7 @@ timed(parallel.PopulationEvaluator, "__init__", "codegen + compiled load")
 timed(fast_evaluator.CompiledEvaluator, "compiled", "codegen + compiled load")
 timed(parallel.PopulationEvaluator, "__call__", "simulation")
 FIRST = "first jump (compile or load)"
-timed(fast_evaluator.CompiledEvaluator, "takeoff", "simulation_t", first=FIRST)
+timed(fast_evaluator.CompiledEvaluator, "takeoff", "simulation", first=FIRST)
 timed(cli_optimize, "optimize", "optimiser")
 timed(optimizer, "write_checkpoint", "checkpoint writes")
 timed(optimizer, "tqdm", "progress bar")
@@ -119,8 +120,13 @@ code = cli_main(["optimize", "--no-progress", "--json", sys.argv[1], *sys.argv[2
 total = time.perf_counter() - T0
 # the main thread waits in "simulation" while the threads load (or compile) the compiled
 # path and run the first jump: those are their own phases
-SPENT["simulation"] = SPENT.get("simulation", 0.0) - OFF_MAIN[0] + SPENT.get("simulation_t", 0.0)
-SPENT.pop("simulation_t", None)
+# the main thread waits in "simulation" while the evaluation threads, side by side, load
+# (or compile) the compiled path and run their first jump: the slowest thread's times
+# of those are their phases (wall time), the rest is simulation
+for phase in {p for spent in THREADS.values() for p in spent} - {"simulation"}:
+    slowest = max(spent.get(phase, 0.0) for spent in THREADS.values())
+    SPENT[phase] = SPENT.get(phase, 0.0) + slowest
+    SPENT["simulation"] = SPENT.get("simulation", 0.0) - slowest
 SPENT["imports"] = T_IMPORTS
 SPENT["rest of the command (parse, print)"] = total - sum(SPENT.values())
 record = json.load(open(sys.argv[1]))
