@@ -29,9 +29,7 @@ from drake_jump.control.countermovement import (
     CountermovementControl,
     CountermovementVariables,
 )
-from drake_jump.control.countermovement import (
-    DEFAULT_REFERENCE_MUSCLE as COUNTERMOVEMENT_REFERENCE,
-)
+from drake_jump.control.countermovement import DEFAULT_REFERENCE_MUSCLE as COUNTERMOVEMENT_REFERENCE
 from drake_jump.control.free import (
     DEFAULT_HORIZON_S,
     DEFAULT_INITIAL_SWITCH_TIMES,

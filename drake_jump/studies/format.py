@@ -110,7 +110,7 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -168,15 +168,9 @@ _STUDY_KEYS = (
     "comparisons",
     "published",
 )
-_CMAES_KEYS = (
-    "popsize",
-    "sigma0",
-    "tolfun_m",
-    "stall_tol_m",
-    "stall_generations",
-    "stall_median_gap_m",
-)
-"""Keys of an ``optimizer`` mapping that set the CMA-ES settings (:class:`CmaesSettings`)."""
+_CMAES_KEYS = tuple(f.name for f in fields(CmaesSettings))
+"""Keys of an ``optimizer`` mapping that set the CMA-ES settings: the fields of
+:class:`CmaesSettings`."""
 _OPTIMIZER_KEYS = ("method", "seed", "max_evaluations", *_CMAES_KEYS)
 _PUBLISHED_KEYS = ("source", "conditions")
 _PUBLISHED_VALUE_KEYS = ("mtc_work_J", "total_J", "efficacy_ratio")
