@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -144,24 +145,50 @@ def test_height_alone_scales_every_segment_alike(tmp_path):
     )
 
 
-@pytest.mark.parametrize(
-    "kwargs",
-    [
-        {"body_mass": 0.0, "height": 1.8},
-        {"body_mass": -70.0, "height": 1.8},
-        {"body_mass": math.nan, "height": 1.8},
-        {"body_mass": 70.0, "height": 0.99},
-        {"body_mass": 70.0, "height": 2.51},
+BAD_SUBJECTS = [
+    # (the Subject's arguments, the message's subject and problem, with the value given)
+    ({"body_mass": 0.0, "height": 1.8}, r"body mass: must be a finite number > 0 kg, got 0\.0"),
+    ({"body_mass": -70.0, "height": 1.8}, r"body mass: must be a finite number > 0 kg, got -70"),
+    ({"body_mass": math.nan, "height": 1.8}, r"body mass: must be a finite number > 0 kg, got nan"),
+    ({"body_mass": 70.0, "height": 0.99}, r"height: must lie in 1\.0-2\.5 m, got 0\.99"),
+    ({"body_mass": 70.0, "height": 2.51}, r"height: must lie in 1\.0-2\.5 m, got 2\.51"),
+    (
         {"body_mass": 70.0, "height": 1.8, "segment_lengths": (0.1, 0.4, 0.4)},
+        r"segment lengths: expected 4 \(foot, shank, thigh, HAT\), got 3",
+    ),
+    (
         {"body_mass": 70.0, "height": 1.8, "segment_lengths": (0.1, 0.4, -0.4, 0.8)},
+        r"segment length of the thigh: must be > 0 m, got -0\.4",
+    ),
+    (
         {"body_mass": 70.0, "height": 1.8, "isometric_moments": {"elbow": 50.0}},
+        r"isometric moments: unknown joint 'elbow'",
+    ),
+    (
         {"body_mass": 70.0, "height": 1.8, "isometric_moments": {"knee": 0.0}},
-    ],
-)
-def test_bad_subjects_are_one_line_errors(kwargs):
-    with pytest.raises(InputError) as err:
+        r"isometric moment at the knee: must be > 0 N m, got 0\.0",
+    ),
+]
+
+
+@pytest.mark.parametrize(("kwargs", "message"), BAD_SUBJECTS)
+def test_bad_subjects_are_one_line_errors(kwargs, message):
+    with pytest.raises(InputError, match=message) as err:
         Subject(**kwargs)
     assert "\n" not in str(err.value)
+
+
+def test_the_bad_subject_messages_tell_the_errors_apart():
+    """Each case's ``match`` fails on the other cases' errors (those of another subject
+    or value): the test above checks which error, not only that there is one."""
+    messages = []
+    for kwargs, _ in BAD_SUBJECTS:
+        with pytest.raises(InputError) as err:
+            Subject(**kwargs)
+        messages.append(str(err.value))
+    for i, (_, pattern) in enumerate(BAD_SUBJECTS):
+        matched = [j for j, text in enumerate(messages) if re.search(pattern, text)]
+        assert matched == [i], (pattern, [messages[j] for j in matched])
 
 
 def test_scale_command_writes_a_loadable_set(tmp_path, capsys):
@@ -190,21 +217,37 @@ def test_scale_command_writes_a_loadable_set(tmp_path, capsys):
 
 
 @pytest.mark.parametrize(
-    "extra",
+    ("extra", "message"),
     [
-        ["--body-mass", "0", "--height", "1.8"],
-        ["--body-mass", "-3", "--height", "1.8"],
-        ["--body-mass", "70", "--height", "0.5"],
-        ["--body-mass", "70", "--height", "3"],
-        ["--body-mass", "70", "--height", "1.8", "--segment-lengths", "0.1,0.4"],
-        ["--body-mass", "70", "--height", "1.8", "--isometric-moments", "knee"],
-        ["--body-mass", "70", "--height", "1.8", "--isometric-moments", "neck=3"],
-        ["--body-mass", "70", "--height", "1.8", "--isometric-moments", "knee=20"],
+        (
+            ["--body-mass", "0", "--height", "1.8"],
+            r"body mass: must be a finite number > 0 kg, got 0\.0$",
+        ),
+        (["--body-mass", "-3", "--height", "1.8"], r"body mass: .*got -3\.0$"),
+        (["--body-mass", "70", "--height", "0.5"], r"height: must lie in 1\.0-2\.5 m, got 0\.5$"),
+        (["--body-mass", "70", "--height", "3"], r"height: must lie in 1\.0-2\.5 m, got 3\.0$"),
+        (
+            ["--body-mass", "70", "--height", "1.8", "--segment-lengths", "0.1,0.4"],
+            r"--segment-lengths '0\.1,0\.4': expected 4 comma-separated lengths",
+        ),
+        (
+            ["--body-mass", "70", "--height", "1.8", "--isometric-moments", "knee"],
+            r"--isometric-moments 'knee': expected JOINT=NM",
+        ),
+        (
+            ["--body-mass", "70", "--height", "1.8", "--isometric-moments", "neck=3"],
+            r"--isometric-moments: unknown joint 'neck'",
+        ),
+        (  # a valid subject too weak at the knee to hold the squat
+            ["--body-mass", "70", "--height", "1.8", "--isometric-moments", "knee=20"],
+            r"no static equilibrium in squat .*the MTCs cannot balance the gravitational moments",
+        ),
     ],
 )
-def test_scale_command_bad_input(extra, tmp_path, capsys):
+def test_scale_command_bad_input(extra, message, tmp_path, capsys):
     out = tmp_path / "s.yaml"
     assert main(["scale", *extra, "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip()
-    assert err.startswith("drake-jump scale: error:") and "\n" not in err
+    assert err.startswith("drake-jump scale: error: ") and "\n" not in err
+    assert re.search(message, err.removeprefix("drake-jump scale: error: ")), err
     assert list(tmp_path.iterdir()) == []
