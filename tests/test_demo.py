@@ -115,10 +115,20 @@ def test_efficacy_explains_the_differences(demo, jumps):
         assert lost > best["rotational_energy_J"] + best["relative_motion_energy_J"]
 
 
-@pytest.mark.parametrize("lengths", ["abc", "0.1", "-1", ""])
-def test_cli_bad_wire_lengths(lengths, tmp_path, capsys):
+@pytest.mark.parametrize(
+    ("lengths", "message"),
+    [
+        ("abc", "--wire-lengths: 'abc' is not a number of metres"),
+        ("0.1", "wire length 0.1 m: shorter than the attachment distance at release"),
+        ("-1", "--wire-lengths: '-1' must be a finite length > 0 m"),
+        ("", "--wire-lengths: give at least one length"),
+    ],
+)
+def test_cli_bad_wire_lengths(lengths, message, tmp_path, capsys):
     assert main(["demo", "efficacy", "--wire-lengths", lengths, "--out", str(tmp_path)]) == 2
-    assert "error" in capsys.readouterr().err
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"drake-jump demo: error: {message}") and "\n" not in err, err
+    assert list(tmp_path.iterdir()) == []  # refused before writing anything
 
 
 def test_cli_writes_the_folder(tmp_path, capsys):
