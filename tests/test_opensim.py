@@ -180,28 +180,91 @@ def optimal_jump(model):
     return control, drake_jump.simulate(model, control)
 
 
+FORWARD_RUN = DATA / "opensim_forward_run.json"
+"""The OpenSim run of the test below, recorded by tests/data/opensim_forward_run.py (its
+command, versions, commit and machine are in the file)."""
+OPENSIM_HEIGHT_TOL = 1e-3
+"""m, OpenSim's apex and CM heights against the record. Made 10x coarser (1e-5) or finer
+(1e-7), OpenSim's integrator accuracy moves the apex by +0.031 / -0.009 mm and the CM at
+the sample times by at most 0.059 mm (the record's three runs); another machine's last
+bits change the adaptive step sequence, an effect of the order of that integrator error.
+1 mm is 17x the largest of those, and 1/69 of what a 20 ms late switch of every MTC
+does to the apex (-69 mm)."""
+OPENSIM_VELOCITY_TOL = 1e-2
+"""m/s, OpenSim's vertical CM velocity against the record: 10x in accuracy moves it by
+0.09 mm/s at the end and at most 0.28 mm/s at the sample times (linear interpolation
+between states some 1.5-2 ms apart at 1e-5); 1 cm/s is 35x that, and 1/6 of what a
+20 ms late switch does at the end (-58 mm/s)."""
+END_TIME_TOL = 1e-5
+"""s, drake_jump's take-off time (where the OpenSim run ends) against the record's: the
+Diagram's witness locates it far closer than that on any machine, and 10 us moves
+OpenSim's end state by under 0.05 mm (vz (1 + a_z / g) dt, vz < 2.7 m/s, a_z < g)."""
+MODEL_APEX_TOL = 15e-3
+"""m, OpenSim's apex against drake_jump's: not a tolerance of numerics but of models,
+their muscle curves and activation dynamics differ (the record: -7.6 mm, README); twice
+that bounds the export's mapping whatever the record, and a 20 ms late switch of the
+export's excitations (-76 mm) is far outside it."""
+MODEL_VELOCITY_TOL = 0.15
+"""m/s, OpenSim's vertical CM velocity at drake_jump's take-off against drake_jump's
+(the record: +0.068 m/s, OpenSim being lower and faster there): twice that, as above."""
+
+
 def test_forward_simulation_in_opensim(model, exported, optimal_jump):
+    record = json.loads(FORWARD_RUN.read_text())
     control, ours = optimal_jump
     t_to = ours.summary["takeoff_time_s"]
-    run = simulate_in_opensim(exported, model, control, ours.initial_state, t_to)
+    # the inputs of the record: its switch times, and drake_jump's take-off as its end
+    assert record["switch_times_s"] == dict(
+        zip(MUSCLE_NAMES, control.switch_on_times.tolist(), strict=True)
+    )
+    assert t_to == pytest.approx(record["end_time_s"], abs=END_TIME_TOL)
+    assert record["accuracy"] == 1e-6
+    run = simulate_in_opensim(exported, model, control, ours.initial_state, t_to, accuracy=1e-6)
     for values in (run.q, run.cm_position, run.cm_velocity, run.vertical_force):
         assert np.all(np.isfinite(values))
     assert run.time[-1] == pytest.approx(t_to, abs=1e-12)
-    # the start is the same static state: OpenSim's tendon forces are ours
+    # the start is the same static state: OpenSim's tendon forces are ours, its CM ours
     np.testing.assert_allclose(run.initial_tendon_force, ours.initial_state.tendon_force, rtol=1e-6)
     assert run.vertical_force[0] == pytest.approx(ours.ground_reaction_force[0, 1], rel=1e-5)
+    np.testing.assert_allclose(run.cm_position[0], ours.cm_position[0], rtol=0, atol=TOL)
     # it extends (knee and hip open, the foot plantar-flexes) and the CM rises
     assert run.q[-1, 2] < run.q[0, 2] - 1.0
     assert run.q[-1, 3] > run.q[0, 3] + 1.0
     assert run.q[-1, 0] < run.q[0, 0]
-    assert run.cm_position[-1, 1] > run.cm_position[0, 1] + 0.2
-    assert run.cm_velocity[-1, 1] > 1.0
-    apex = ours.summary["apex_height_m"]
+    # against the record of this run (OpenSim's numbers, tolerances above)
+    expected = record["opensim"]
+    times = record["sample_times_s"]
+    z = np.interp(times, run.time, run.cm_position[:, 1])
+    vz = np.interp(times, run.time, run.cm_velocity[:, 1])
+    apex, end_vz = run.apex_height_m, float(run.cm_velocity[-1, 1])
     print(
-        f"\napex: drake_jump {apex:.4f} m, OpenSim at drake_jump's take-off ({t_to:.4f} s) "
-        f"{run.apex_height_m:.4f} m ({(run.apex_height_m - apex) * 1000:+.1f} mm); "
-        f"OpenSim {run.wall_time_s * 1000:.0f} ms"
+        f"\nOpenSim against its record: apex {apex:.5f} m "
+        f"({(apex - expected['apex_height_m']) * 1000:+.3f} mm), take-off vz {end_vz:.4f} m/s "
+        f"({(end_vz - expected['end_vertical_velocity_m_s']) * 1000:+.3f} mm/s), CM at "
+        + ", ".join(
+            f"{t:g} s {(zk - e) * 1000:+.3f} mm"
+            for t, zk, e in zip(times, z, expected["cm_height_m"], strict=True)
+        )
     )
+    assert apex == pytest.approx(expected["apex_height_m"], abs=OPENSIM_HEIGHT_TOL)
+    assert end_vz == pytest.approx(expected["end_vertical_velocity_m_s"], abs=OPENSIM_VELOCITY_TOL)
+    assert float(run.cm_position[-1, 1]) == pytest.approx(
+        expected["end_cm_height_m"], abs=OPENSIM_HEIGHT_TOL
+    )
+    np.testing.assert_allclose(z, expected["cm_height_m"], rtol=0, atol=OPENSIM_HEIGHT_TOL)
+    np.testing.assert_allclose(
+        vz, expected["cm_vertical_velocity_m_s"], rtol=0, atol=OPENSIM_VELOCITY_TOL
+    )
+    # against drake_jump's own jump: the same skeleton and start, other muscle models
+    ours_apex = ours.summary["apex_height_m"]
+    ours_vz = ours.summary["takeoff_vertical_velocity_m_s"]
+    print(
+        f"apex: drake_jump {ours_apex:.4f} m, OpenSim at drake_jump's take-off ({t_to:.4f} s) "
+        f"{apex:.4f} m ({(apex - ours_apex) * 1000:+.1f} mm); take-off vz {ours_vz:.3f} "
+        f"against {end_vz:.3f} m/s; OpenSim {run.wall_time_s * 1000:.0f} ms"
+    )
+    assert apex == pytest.approx(ours_apex, abs=MODEL_APEX_TOL)
+    assert end_vz == pytest.approx(ours_vz, abs=MODEL_VELOCITY_TOL)
 
 
 def test_jump_files(model, optimal_jump, tmp_path):
