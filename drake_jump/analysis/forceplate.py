@@ -15,16 +15,24 @@ tests on analytic cases (tests/test_forceplate.py):
    more than 2.5 % of its mean (standard deviation) is no quiet standing.
 2. **Movement onset**: the first sample after the quiet phase where |F - BW| exceeds
    max(5 SD of the quiet phase, 1 % of BW), moved back by 30 ms (Owen et al.).
-3. **Take-off**: the first sample after the onset that starts 10 ms below the flight
-   threshold (default the larger of 20 N and 5 SD of the quiet phase); the take-off
-   instant is where the line through the last two samples above it reaches zero force
-   (at most two samples after the last).
-4. **Landing**: the first sample after take-off that starts 10 ms above the threshold;
-   the instant where the line through it and the next sample leaves zero (at most two
-   samples before it).
+3. **Take-off**: the instant the force reaches zero (the impulse up to it is the
+   take-off momentum). The flight threshold (default the larger of 20 N and 5 SD of the
+   quiet phase) only finds the flight: the first run of 10 ms below it after the onset,
+   up to the next run of 10 ms above it (the landing). The instant is the zero of a
+   hinge, a straight line falling to zero force and zero after, fitted by least squares
+   to the samples from the last two above 10 % of body weight before the flight to the
+   middle of the flight. Hence it is exact, for any fall rate, for a force falling
+   linearly to zero from those two samples on, and may lie several samples after the
+   threshold crossing (a slow fall); with noise it weighs every sample of the final
+   fall and of the flight alike, none chosen by its value near zero, so it is not
+   biased early (a line through the last two samples above the threshold, clamped to
+   two samples after them, was: up to 3 samples on a slow fall).
+4. **Landing**: the same fit mirrored in time, from the middle of the flight to the
+   first two samples above 10 % of body weight after the landing's threshold crossing.
 5. **Velocity** of the CM from rest at the end of the quiet phase (so no impulse before
    the detected onset is missed): v(t) = integral of (F - BW) / m dt (trapezoid rule,
-   exact for a force linear between samples), to the take-off instant.
+   exact for a force linear between samples) to the last sample before take-off, and
+   on to take-off with the force falling linearly from that sample to zero.
 
 Metrics (:class:`JumpMetrics`): take-off velocity v_TO; jump height by impulse-momentum
 v_TO^2 / (2 g) and by flight time g T^2 / 8 (both the rise of the CM from take-off to
@@ -78,6 +86,9 @@ ONSET_BACKUP_S = 0.030
 """The onset is moved back by 30 ms from the threshold crossing (Owen et al. 2014)."""
 FLIGHT_THRESHOLD_N = 20.0
 """Force below which the body is in flight, N, at least (else 5 SD of the quiet phase)."""
+FIT_LEVEL_BW = 0.1
+"""The take-off (landing) fit starts (ends) with the last (first) two samples above this
+fraction of body weight: the final unloading, on a plate's noise still a fall of many SD."""
 MIN_PHASE_S = 0.010
 """Flight and landing each start with a run of samples at least this long (so that noise
 crossing the threshold for a sample or two is neither)."""
@@ -550,31 +561,39 @@ def analyse_trial(
             f"{where}: the trial never leaves the plate (the force never falls below "
             f"{flight_threshold:g} N after the onset at {t[onset]:.3f} s)"
         )
-    k = crossing + int(below[0])  # first sample in flight
+    k = crossing + int(below[0])  # the first sample of the run in flight
+    above = _runs(f[k:] > flight_threshold, run)
+    j = k + int(above[0]) if above.size else None  # the first of the run on the plate again
+    middle = t.size if j is None else (k + j) // 2  # the middle of the flight
+    # take-off: the zero of a line falling to zero force, zero after (a hinge) fitted to
+    # the samples from the last two above the fit level to the middle of the flight
+    level = FIT_LEVEL_BW * weight
+    on_plate = np.flatnonzero(f[crossing:k] > level)
+    a = crossing + (int(on_plate[-1]) if on_plate.size else 0) - 1
+    t_to = _hinge_zero(t[a:middle], f[a:middle])
+    q = int(np.searchsorted(t, t_to, side="left")) - 1  # the last sample before take-off
     # CM velocity from rest at the end of the quiet phase (the body is still there, so
-    # no impulse before the detected onset is missed), to the sample before take-off
+    # no impulse before the detected onset is missed), to the last sample before
+    # take-off, then to take-off with the force falling linearly to zero
     acc = (f - weight) / mass
-    seg = slice(last_quiet, k)
+    seg = slice(last_quiet, q + 1)
     dt = np.diff(t[seg])
     velocity = np.concatenate([[0.0], np.cumsum((acc[seg][1:] + acc[seg][:-1]) / 2 * dt)])
-    # take-off: the force's fall, extrapolated from the last two samples on the plate,
-    # reaches zero (between the last sample on the plate and the first in flight)
-    t_to = _zero_crossing(t, f, k - 1, min(k + 1, t.size - 1), k - 2, k - 1)
     a_to = -weight / mass
-    v_to = float(velocity[-1] + (acc[k - 1] + a_to) / 2 * (t_to - t[k - 1]))
+    v_to = float(velocity[-1] + (acc[q] + a_to) / 2 * (t_to - t[q]))
     rise = float(
-        np.sum((velocity[1:] + velocity[:-1]) / 2 * dt)
-        + (velocity[-1] + v_to) / 2 * (t_to - t[k - 1])
+        np.sum((velocity[1:] + velocity[:-1]) / 2 * dt) + (velocity[-1] + v_to) / 2 * (t_to - t[q])
     )
     power = f[seg] * velocity
-    # landing: the rise of the first two samples above the threshold, extrapolated to zero
+    # landing: the same fit, mirrored in time, from the middle of the flight to the first
+    # two samples above the fit level
     landing_time = None
-    above = _runs(f[k:] > flight_threshold, run)
-    if above.size:
-        j = k + int(above[0])
-        landing_time = (
-            _zero_crossing(t, f, max(j - 2, k), j, j + 1, j) if j + 1 < t.size else float(t[j])
-        )
+    if j is not None:
+        on_plate = np.flatnonzero(f[j:] > level)
+        c = j + int(on_plate[0]) + 1 if on_plate.size else t.size
+        if c < t.size:
+            back = slice(c, middle - 1, -1)
+            landing_time = -_hinge_zero(-t[back], f[back])
     flight = None if landing_time is None else landing_time - t_to
     metrics = JumpMetrics(
         body_weight_n=weight,
@@ -588,8 +607,8 @@ def analyse_trial(
         takeoff_velocity_m_s=v_to,
         jump_height_impulse_m=max(v_to, 0.0) ** 2 / (2 * GRAVITY),
         jump_height_flight_m=None if flight is None else GRAVITY * flight**2 / 8,
-        peak_force_n=float(np.max(f[onset:k])),
-        peak_force_bw=float(np.max(f[onset:k]) / weight),
+        peak_force_n=float(np.max(f[onset : q + 1])),
+        peak_force_bw=float(np.max(f[onset : q + 1]) / weight),
         time_to_takeoff_s=float(t_to - t[onset]),
         peak_power_w=float(np.max(power)),
         net_impulse_ns=mass * v_to,
@@ -641,12 +660,42 @@ def _runs(flags: np.ndarray, length: int) -> np.ndarray:
     return np.flatnonzero(window == length)
 
 
-def _zero_crossing(t: np.ndarray, f: np.ndarray, lo: int, hi: int, c: int, near: int) -> float:
-    """Where the line through the samples ``near`` and ``c`` (two on the plate) is at
-    zero force, clamped to [t[lo], t[hi]]."""
-    slope = (f[c] - f[near]) / (t[c] - t[near])
-    crossing = t[near] - f[near] / slope if slope != 0 else t[near]
-    return float(min(max(crossing, t[lo]), t[hi]))
+def _hinge_zero(t: np.ndarray, f: np.ndarray) -> float:
+    """The instant t_c of the least-squares hinge through the samples (t, f): a line
+    falling to zero force at t_c, zero after; t_c between ``t[1]`` and ``t[-1]`` (at
+    least two samples on the line). ``t`` increasing, the first samples on the plate
+    and the last ones in flight.
+
+    For each interval [t_j, t_j+1] the hinge with its zero there is the least-squares
+    line through the samples 0..j (if its zero does fall there), for each sample m the
+    line through the samples 0..m-1 with its zero at t_m; the hinge is the one of these
+    with the least sum of squares (of the samples after the zero: their force)."""
+    origin = float(t[0])
+    t = t - origin  # sums of powers of t without cancellation
+    n = np.arange(1, t.size + 1)
+    st, stt = np.cumsum(t), np.cumsum(t * t)
+    sf, stf, sff = np.cumsum(f), np.cumsum(t * f), np.cumsum(f * f)
+    after = sff[-1] - sff  # sum of f^2 over the samples after each one
+    # the zero between samples j and j + 1 (j = 1 .. size - 2)
+    i = np.arange(1, t.size - 1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        beta = (n[i] * stf[i] - st[i] * sf[i]) / (n[i] * stt[i] - st[i] ** 2)
+        alpha = (sf[i] - beta * st[i]) / n[i]
+        zero = -alpha / beta
+    inside = (beta < 0) & (zero >= t[i]) & (zero <= t[i + 1])
+    costs = [sff[i] - alpha * sf[i] - beta * stf[i] + after[i]]
+    zeros = [np.where(inside, zero, np.nan)]
+    # the zero on sample m (m = 1 .. size - 1): the line s (t_m - t) through 0 .. m - 1
+    m = np.arange(1, t.size)
+    fd = t[m] * sf[m - 1] - stf[m - 1]
+    dd = t[m] ** 2 * n[m - 1] - 2 * t[m] * st[m - 1] + stt[m - 1]
+    costs.append(sff[m - 1] - np.where(fd > 0, fd**2 / dd, 0.0) + after[m - 1])
+    zeros.append(np.where(fd > 0, t[m], np.nan))
+    cost, zero = np.concatenate(costs), np.concatenate(zeros)
+    valid = np.flatnonzero(np.isfinite(zero))
+    if valid.size == 0:  # no falling line: the last sample
+        return float(t[-1] + origin)
+    return float(zero[valid[np.argmin(cost[valid])]] + origin)
 
 
 # ----------------------------------------------------------------------------- tables, figure
