@@ -13,6 +13,7 @@ import hashlib
 import json
 import multiprocessing
 import os
+import shutil
 import subprocess
 import sys
 import textwrap
@@ -25,8 +26,8 @@ from drake_jump.control.base import StimulationKernel
 from drake_jump.control.switch_time import SwitchTimeControl
 from drake_jump.fast import codegen
 from drake_jump.fast.evaluator import CompiledEvaluator
-from drake_jump.fast.integrator import _muscles_and_dynamics
 from drake_jump.model import equilibrium
+from drake_jump.util import cache
 
 JUMP = textwrap.dedent(
     """
@@ -132,22 +133,23 @@ def test_the_module_records_every_source_it_compiles_in(model):
     kernel = SwitchTimeControl.create([0.1] * 6).kernel
     skeleton, _ = codegen.skeleton_source(model.plant, heel=True)
     text = codegen.jump_source(skeleton, kernel)
-    assert "drake_jump.control.switch_time" in codegen.compiled_sources([kernel.stimulation])
-    # the muscles' part of the right-hand side calls physics as ``physics.name``
-    assert "drake_jump.model.physics" in codegen.compiled_sources([_muscles_and_dynamics])
-    files = {
-        name: Path(sys.modules[name].__file__)
-        for name in (
-            "drake_jump.control.switch_time",
-            "drake_jump.model.physics",
-            "drake_jump.fast.integrator",
-            "drake_jump.fast.codegen",
-        )
-    }
-    files["drake_jump.fast.integrator_template"] = codegen.TEMPLATE
-    for name, path in files.items():
+    assert f"# {cache.versions()}" in text
+    # the kernel's and the integrator's modules, and what they import (physics through
+    # ``from drake_jump.model import physics``; the parameters through physics)
+    for name in (
+        "drake_jump.control.switch_time",
+        "drake_jump.control.base",
+        "drake_jump.model.physics",
+        "drake_jump.model.params",
+        "drake_jump.model.numba_cache",
+        "drake_jump.fast.integrator",
+        "drake_jump.fast.codegen",
+    ):
+        path = Path(sys.modules[name].__file__)
         digest = hashlib.sha256(path.read_bytes()).hexdigest()
-        assert f"# {name} sha256 {digest}" in text
+        assert f"# {cache.source_label(path.resolve())} sha256 {digest}" in text, name
+    digest = hashlib.sha256(codegen.TEMPLATE.read_bytes()).hexdigest()
+    assert f"# drake_jump/fast/integrator_template.py sha256 {digest}" in text
 
 
 def test_a_kernel_that_is_not_module_level_is_refused(model):
@@ -230,3 +232,74 @@ def test_the_cached_equilibrium_is_the_solved_one_bit_for_bit(tmp_path, monkeypa
     again = equilibrium.solve_equilibrium(model.parameters, phi, gravity)
     assert again.stim0 == solved.stim0
     assert json.loads(files[0].read_text())["stim0"] == list(solved.stim0)
+
+
+# ------------------------------------------------------- caches follow the sources they are made of
+
+ENGINES = textwrap.dedent(
+    """
+    import json
+    import drake_jump
+    from drake_jump.fast.evaluator import CompiledEvaluator
+    times = [0.111, 0.109, 0.098, 0.101, 0.096, 0.088]
+    model = drake_jump.load_model("revised")
+    init = model.equilibrium()
+    control = drake_jump.SwitchTimeControl.create(times)
+    evaluator = CompiledEvaluator(model)
+    fast = evaluator(control, init).apex_height_m
+    module = evaluator.compiled(control.kernel)
+    diagram = drake_jump.simulate(model, times, initial_state=init).summary["apex_height_m"]
+    print(json.dumps({
+        "package": drake_jump.__file__,
+        "fast": fast.hex(),
+        "diagram": diagram.hex(),
+        "fast_m": fast,
+        "diagram_m": diagram,
+        "compiled": sum(module.integrate.stats.cache_misses.values()),
+    }))
+    """
+)
+
+
+def _engines(source: Path, cache_dir: Path) -> subprocess.Popen:
+    """Both engines' apex of published run A's switch times, in a new process that
+    imports the package from ``source`` and keeps its caches in ``cache_dir``."""
+    env = dict(os.environ, DRAKE_JUMP_CACHE=str(cache_dir), PYTHONPATH=str(source))
+    return subprocess.Popen(
+        [sys.executable, "-c", ENGINES], env=env, stdout=subprocess.PIPE, text=True, cwd=source
+    )
+
+
+@pytest.mark.heavy
+def test_an_edited_physics_function_is_followed_by_both_engines_with_warm_caches(tmp_path):
+    """A copy of the package (the source tree's ``drake_jump/`` and ``sdf/``) is run once,
+    which fills its caches; then the calcium dynamics in ``model/physics.py`` is made 1.3
+    times faster. With the same, warm caches both engines give the new physics at once:
+    the same bits as a process with empty caches, and not the old apex."""
+    import drake_jump
+
+    root = Path(drake_jump.__file__).resolve().parents[1]
+    source = tmp_path / "src"
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
+    shutil.copytree(root / "drake_jump", source / "drake_jump", ignore=ignore)
+    shutil.copytree(root / "sdf", source / "sdf", ignore=ignore)
+    warm = tmp_path / "warm"
+    before = _result(_engines(source, warm))
+    assert Path(before["package"]).resolve().is_relative_to(source.resolve())
+
+    physics = source / "drake_jump" / "model" / "physics.py"
+    text = physics.read_text()
+    old = "    return m * (c * stim - gamma)\n"
+    assert text.count(old) == 1  # calcium_derivative's body
+    physics.write_text(text.replace(old, "    return 1.3 * m * (c * stim - gamma)\n"))
+    edited = [_engines(source, warm), _engines(source, tmp_path / "empty")]
+    after, fresh = (_result(p) for p in edited)
+
+    for engine in ("fast", "diagram"):
+        assert after[engine] == fresh[engine], engine  # nothing stale: the same bits
+        # the edit matters: 1.3 times faster calcium dynamics move run A's apex by
+        # about a millimetre (1.3 mm when measured), far above round-off
+        assert abs(after[f"{engine}_m"] - before[f"{engine}_m"]) > 1e-4, engine
+    assert after["compiled"] > 0  # the warm cache's integrator was compiled again
+    # the engines agree on the new physics as they do on the old (0.01 mm)
+    assert abs(after["fast_m"] - after["diagram_m"]) < 1e-5

@@ -12,10 +12,8 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import os
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from importlib.metadata import version
 from pathlib import Path
 from typing import Any
 
@@ -24,6 +22,7 @@ import numpy as np
 from drake_jump.model import physics
 from drake_jump.model.params import MUSCLE_NAMES, HeelContactParameters, ModelParameters
 from drake_jump.model.skeleton import geometry_angles, posture_to_positions
+from drake_jump.util.cache import cache_folder, content_key
 from drake_jump.util.errors import EquilibriumError, InputError
 from drake_jump.util.files import atomic_write_text
 
@@ -152,26 +151,18 @@ def _muscle_state_from_force(f_se, l_oi, table, const):
     return l_ce, f_isom, f_pe, q
 
 
-_SOLVER_SOURCES = (Path(__file__), Path(physics.__file__))
-"""The code a solved equilibrium depends on besides its inputs (its on-disk cache key)."""
-
-
 def _cache_file(table: np.ndarray, const: np.ndarray, posture_phi, gravity) -> Path | None:
     """The cache file of an equilibrium: a hash of everything it is computed from (the
-    packed parameters, the posture and the generalized gravity, bit for bit, this
-    solver's and the muscle model's source, the versions of SciPy and NumPy), in
+    packed parameters, the posture and the generalized gravity, bit for bit, and the
+    content of this solver's source and of every package module it imports, with the
+    libraries' versions: :func:`~drake_jump.util.cache.content_key`), in
     ``$DRAKE_JUMP_CACHE/equilibrium`` (default ``~/.cache/drake_jump``); None if the
     folder cannot be made."""
-    h = hashlib.sha256()
-    for path in _SOLVER_SOURCES:
-        h.update(path.read_bytes())
-    h.update(f"scipy {version('scipy')} numpy {np.__version__}".encode())
+    h = hashlib.sha256(content_key(__file__).encode())
     for array in (table, const, posture_phi, gravity):
         h.update(np.ascontiguousarray(array, dtype=float).tobytes())
-    root = os.environ.get("DRAKE_JUMP_CACHE") or Path.home() / ".cache" / "drake_jump"
-    folder = Path(root) / "equilibrium"
     try:
-        folder.mkdir(parents=True, exist_ok=True)
+        folder = cache_folder("equilibrium")
     except OSError:
         return None
     return folder / f"{h.hexdigest()[:32]}.json"

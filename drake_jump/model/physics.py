@@ -13,12 +13,10 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
+from drake_jump.model.numba_cache import jit
 from drake_jump.model.params import JOINT_NAMES, MUSCLE_NAMES, ModelParameters, pe_stiffness
-
-jit = numba.njit(cache=True, fastmath=False, nogil=True)
 
 # ---------------------------------------------------------------- packed parameters
 # Column of the per-MTC parameter table (shape (6, N_MUSCLE_COLUMNS)).
