@@ -303,3 +303,44 @@ def test_an_edited_physics_function_is_followed_by_both_engines_with_warm_caches
     assert after["compiled"] > 0  # the warm cache's integrator was compiled again
     # the engines agree on the new physics as they do on the old (0.01 mm)
     assert abs(after["fast_m"] - after["diagram_m"]) < 1e-5
+
+
+def test_cache_info_and_clear_from_the_command_line(tmp_path, monkeypatch, capsys, model):
+    from drake_jump.cli import main
+
+    monkeypatch.setenv("DRAKE_JUMP_CACHE", str(tmp_path / "c"))
+    phi = model.resolve_posture(None)[1]
+    equilibrium.solve_equilibrium(model.parameters, phi, model.gravity_generalized_forces(phi))
+    codegen.skeleton_source(model.plant, heel=False)
+    (tmp_path / "c" / "mine.txt").write_text("not the cache's")  # a shared folder
+    assert main(["cache", "info"]) == 0
+    out = capsys.readouterr().out
+    assert f"cache folder: {tmp_path / 'c'}" in out
+    rows = {line.split()[0]: int(line.split()[1]) for line in out.splitlines()[1:4]}
+    assert rows["compiled"] == 1 and rows["equilibrium"] == 1
+    assert cache.versions() in out
+    assert main(["cache", "clear"]) == 0
+    assert "removed 2 files" in capsys.readouterr().out
+    assert sorted(p.name for p in (tmp_path / "c").iterdir()) == ["mine.txt"]
+    assert main(["cache", "info"]) == 0
+    assert "total             0 files" in capsys.readouterr().out
+
+
+def test_a_source_closure_follows_imports_of_every_form(tmp_path):
+    closure = {cache.source_label(p) for p in cache.source_closure(codegen.TEMPLATE)}
+    # ``from drake_jump.fast.integrator import ...``, ``from drake_jump.model import
+    # physics`` and, through physics, its parameters and errors
+    assert {
+        "drake_jump/fast/integrator_template.py",
+        "drake_jump/fast/integrator.py",
+        "drake_jump/model/physics.py",
+        "drake_jump/model/params.py",
+        "drake_jump/util/errors.py",
+    } <= closure
+    # a file outside the package: absolute imports only; relative ones inside it
+    outside = tmp_path / "family.py"
+    outside.write_text("import math\nimport drake_jump.control.base\n")
+    names = {cache.source_label(p) for p in cache.source_closure(outside)}
+    assert "drake_jump/control/base.py" in names and str(outside.resolve()) in names
+    inside = {cache.source_label(p) for p in cache.source_closure(equilibrium.__file__)}
+    assert "drake_jump/model/physics.py" in inside

@@ -34,6 +34,7 @@ COMMANDS: dict[str, str] = {
     "export": "drake_jump.cli.export",
     "scale": "drake_jump.cli.scale",
     "forceplate": "drake_jump.cli.forceplate",
+    "cache": "drake_jump.cli.cache",
 }
 """Each sub-command's name and the module that registers it, in the order of --help."""
 
