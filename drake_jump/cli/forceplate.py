@@ -82,6 +82,13 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--body-mass: must be > 0 kg, got {args.body_mass}")
     analysis = analyse_trial(read_trial(args.file), args.body_mass, quiet, args.threshold)
     m = analysis.metrics.to_dict()
+    if args.json is not None:
+        emit_json(
+            {**m, "file": str(args.file), "provenance": provenance("measured trial")},
+            args.json,
+        )
+    if args.json == "-":  # standard output is the JSON alone
+        return 0
     print(
         f"{args.file}: {analysis.trial.time.size} samples at {analysis.trial.sample_rate:.0f} Hz; "
         f"body weight {m['body_weight_n']:.1f} N (SD {m['quiet_sd_n']:.1f} N in quiet standing)"
@@ -93,11 +100,6 @@ def run(args: argparse.Namespace) -> int:
     for key, label, spec in METRIC_COLUMNS:
         value = m[key]
         print(f"  {label:28s} " + ("-" if value is None else spec.format(value)))
-    if args.json is not None:
-        emit_json(
-            {**m, "file": str(args.file), "provenance": provenance("measured trial")},
-            args.json,
-        )
     return 0
 
 
