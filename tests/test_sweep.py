@@ -18,7 +18,11 @@ from pathlib import Path
 import pytest
 import yaml
 
+import drake_jump
 from drake_jump.cli import main
+from drake_jump.model.manipulations import apply_manipulations
+from drake_jump.model.params import MUSCLE_NAMES
+from drake_jump.sim.model import manipulated_model
 from drake_jump.studies.format import load_study
 from drake_jump.studies.sweep import (
     BUILTIN_SWEEPS,
@@ -187,6 +191,52 @@ def test_points_keys_and_store(tiny):
     again = sweep_command(path, out, workers=1, fast=False, progress=False, stream=io.StringIO())
     assert again.computed == 0
     assert read_store(out / STORE_NAME) == rows
+
+
+FIXED_APEX_TOL = 1e-9
+"""m: a point's fixed apex against drake_jump.simulate of its model with the reference's
+switch times. The sweep simulates that jump the same way (drake_jump.simulate, on the
+Diagram) in this process, and the two agreed to the last bit at every point of the tiny
+sweep; a nanometre leaves room only for a different order of floating-point sums. The
+compiled engine differs from the Diagram by about 0.01 mm, and a point's own optimum
+moves the apex by 2.6-17 mm at the tiny sweep's points, both far outside it."""
+FIXED_REL_TOL = 1e-9
+"""The fixed work and efficacy against the same simulation: as FIXED_APEX_TOL."""
+
+
+@pytest.mark.heavy
+def test_fixed_numbers_are_the_points_model_under_the_references_control(tiny):
+    """Each point's "fixed" numbers (the reference's control on the point's model) are
+    those of drake_jump.simulate of the point's manipulated model with the reference
+    row's switch times, not of the point's own optimum."""
+    path, out, _ = tiny
+    sweep = load_sweep(path)
+    by = _by_id(read_store(out / STORE_NAME))
+    reference_times = [by[REFERENCE][f"switch_{m}_s"] for m in MUSCLE_NAMES]
+    own_optimum_differs = []
+    for pid, row in by.items():
+        assert row["status"] == "ok", (pid, row["error"])
+        manipulations = json.loads(row["manipulations"])
+        model = manipulated_model(apply_manipulations(sweep.parameters, manipulations))
+        fixed = drake_jump.simulate(model, switch_times=reference_times).summary
+        assert row["fixed_apex_m"] == pytest.approx(
+            fixed["apex_height_m"], rel=0, abs=FIXED_APEX_TOL
+        ), pid
+        assert row["fixed_total_work_J"] == pytest.approx(
+            fixed["total_mtc_work_J"], rel=FIXED_REL_TOL
+        ), pid
+        assert row["fixed_efficacy"] == pytest.approx(fixed["efficacy_ratio"], rel=FIXED_REL_TOL), (
+            pid
+        )
+        times = [row[f"switch_{m}_s"] for m in MUSCLE_NAMES]
+        if times != reference_times:
+            own_optimum_differs.append(pid)
+            # the re-optimised jump is another jump than the fixed one
+            assert abs(row["apex_m"] - row["fixed_apex_m"]) > 1e3 * FIXED_APEX_TOL, pid
+    # the check can tell the two controls apart only where a point's optimum is not the
+    # reference's (with 16 evaluations some points keep the reference's best candidate;
+    # in the recorded run 5 of 8 did not, among them tornado/VAS fmax/1.1 at +17 mm)
+    assert own_optimum_differs, "every point kept the reference's control: nothing checked"
 
 
 def test_builtin_sweeps_load():
