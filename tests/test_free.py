@@ -209,15 +209,26 @@ def bang_bang_apex(compiled, start):
 
 
 @pytest.mark.parametrize("method", ["cmaes", "ipopt"])
-def test_free_optimum_is_never_below_the_bang_bang_optimum(method, model, bang_bang_apex):
-    """Warm started at the bang-bang optimum, a small budget: the free-form result is at
-    least the bang-bang apex (within 0.05 mm), whatever the back end."""
-    variables = FreeStimulationVariables.create(nodes=2)
+def test_free_optimisation_improves_on_a_warm_start_and_never_ends_below_it(
+    method, model, compiled, bang_bang_apex
+):
+    """Warm started at a one-switch control that is not optimal (published run A's
+    switch times, 2 cm below the bang-bang optimum), a small budget: whatever the back
+    end, the free-form result improves on its start, and is a free control."""
+    run_a = SwitchTimeControl.create([0.111, 0.109, 0.098, 0.101, 0.096, 0.088])
+    variables = FreeStimulationVariables.around(run_a, nodes=2)
     problem = OptimalControlProblem.create(model, variables)
-    settings = OptimizerSettings(method=method, max_evaluations=40, cmaes=CmaesSettings(popsize=8))
+    start = problem.objective(compiled(problem.control(variables.initial), problem.initial_state))
+    assert start < bang_bang_apex - 0.01
+    settings = OptimizerSettings(method=method, max_evaluations=80, cmaes=CmaesSettings(popsize=8))
     result = optimize(problem, settings)
-    assert result.evaluations <= 40
-    assert result.apex_height_m >= bang_bang_apex - 5e-5
+    assert result.evaluations <= 80
+    # the start is evaluated and the best evaluated point returned: never below it
+    assert result.apex_height_m >= start
+    # and it is improved on: in 80 evaluations CMA-ES gained 20 mm and IPOPT (one
+    # finite-difference gradient, then its first steps) 0.3 mm; 0.1 mm is ten times
+    # the engines' agreement, far above round-off
+    assert result.apex_height_m > start + 1e-4
     assert isinstance(result.control, FreeStimulationControl)
     assert result.describe()["control"]["family"] == "free"
 

@@ -177,10 +177,6 @@ class DecisionVariables(ABC):
     default_minimum_cm_height: ClassVar[str | None] = None
     """Default limit of how low the CM may go in an optimisation: a posture name (its CM
     height at rest) or None (no limit)."""
-    evaluate_initial: ClassVar[bool] = False
-    """Whether CMA-ES evaluates the initial values first (a family whose start is a warm
-    start, the optimum of a smaller family inside it: the result is then never below it)."""
-
     @property
     @abstractmethod
     def variables(self) -> tuple[Variable, ...]:

@@ -429,7 +429,6 @@ class FreeStimulationVariables(DecisionVariables):
     as the switch-time family does."""
 
     family: ClassVar[type[Control]] = FreeStimulationControl
-    evaluate_initial: ClassVar[bool] = True
 
     def __post_init__(self) -> None:
         if self.reference_muscle not in MUSCLES:

@@ -17,6 +17,10 @@ it never asks which stimulation family it runs. Back ends:
   the problem's engine: central differences of a step of ``fd_step`` scales per
   variable (one-sided at a bound), each gradient's points evaluated in parallel.
 
+Every back end evaluates the start first (CMA-ES before its first generation; NLopt and
+IPOPT begin there) and returns the best point it has evaluated, so a result is never
+below its start.
+
 Long runs write a checkpoint atomically after every generation (every
 ``evaluations_per_checkpoint`` evaluations for NLopt, :mod:`drake_jump.ocp.checkpoint`);
 :func:`optimize` with ``resume=True`` continues from it and reaches the same result as an
@@ -525,10 +529,10 @@ class _Run:
             self.population_evaluator = self.make_population_evaluator()
         if s.es is None:
             s.es = self.new_es()
-            if self.variables.evaluate_initial:
-                # a warm start: its own objective is a lower bound of the result
-                x0 = self.variables.initial
-                self.note(x0, self.score(self.population_evaluator(x0[np.newaxis])[0]))
+            # the start is evaluated first: a warm start (a neighbouring optimum, the
+            # optimum of a smaller family) is then a lower bound of the result
+            x0 = self.variables.initial
+            self.note(x0, self.score(self.population_evaluator(x0[np.newaxis])[0]))
         es = s.es
         c = self.settings.cmaes
         while True:
