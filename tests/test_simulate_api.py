@@ -104,7 +104,11 @@ def test_ramp_is_slower_than_bang_bang(model, run_a_switch_times):
         ramp.initial_state.stim0[i] + 5.0 * (ramp.time[k] - run_a_switch_times[i])
     )
     end = run_a_switch_times[i] + (1.0 - ramp.initial_state.stim0[i]) / 5.0
-    assert np.all(ramp.stim[ramp.time >= end, i] == 1.0)
+    after = ramp.stim[ramp.time >= end, i]
+    assert after.size > 0 and np.all(after <= 1.0)  # the ramp is clamped at full STIM
+    # full from its end on: ``end`` is computed here in another order than the kernel's
+    # stim0 + rate (t - t_on), so at t = end the two differ by rounding (~1e-16)
+    np.testing.assert_allclose(after, 1.0, rtol=0, atol=1e-12)
     # a slower rise of STIM gives a slower rise of force: lower peak GRF
     assert ramp.summary["peak_vertical_grf_N"] < bang.summary["peak_vertical_grf_N"]
 
