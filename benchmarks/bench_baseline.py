@@ -12,9 +12,11 @@ minutes, so they are compared here, on demand:
     .venv/bin/python benchmarks/bench_baseline.py --record [--out FILE]
 
 The default prints, per condition (strengthening) and per dSTIM/dt (countermovement),
-the recorded and the new numbers and their difference, and exits 1 if an apex differs
-by more than 1e-9 m or an evaluation count or switch time differs (the studies are
-deterministic: same seeds, same arithmetic; a difference means the numbers changed).
+the recorded and the new numbers and their difference, and exits 1 if a result differs
+from the record by more than an optimum's precision (the tolerances of
+tests/test_redesign_baseline.py: apex 0.01 mm, switch times 1 ms, work 0.5 J). The
+evaluation counts are printed beside the record's but not compared: they are the
+optimiser's path, which another CPU's last bits change.
 
 ``--record`` (re)writes the record from the *installed* package (run it with the venv of
 the code to record, from anywhere): run A through ``drake-jump simulate`` and the
@@ -40,9 +42,13 @@ from pathlib import Path
 
 BASELINE = Path(__file__).resolve().parents[1] / "tests" / "data" / "redesign_baseline.json"
 RUN_A_SWITCH_TIMES = [0.111, 0.109, 0.098, 0.101, 0.096, 0.088]
-APEX_TOLERANCE_M = 1e-9
-"""Deterministic arithmetic: a re-run of the same code gives the same bits; 1e-9 m only
-allows for another machine's last-bit differences in libm."""
+APEX_TOLERANCE_M = 1e-5
+"""m: an optimum's apex, as tests/test_redesign_baseline.py's OPTIMUM_APEX_M (ten times
+CMA-ES's stopping tolerance; a tenth of the 0.11 mm to the second optimum)."""
+SWITCH_TOLERANCE_S = 1e-3
+"""s: an optimum's switch times (a flat optimum: seeds end 0.3 ms apart)."""
+WORK_TOLERANCE_J = 0.5
+"""J: total or per-phase MTC work of an optimum (seeds' optima differ by 0.02 J)."""
 
 
 def compiled_takeoff(model, switch_times, initial_state, ramp_rate=math.inf):
@@ -332,13 +338,17 @@ class Comparison:
         if not ok:
             self.failures.append(label)
 
+    def path(self, label: str, old, new) -> None:
+        """An optimiser's path (an evaluation count): printed, not compared."""
+        print(f"    {label:28s} {old!s:>20s} {new!s:>20s}   (path, not compared)")
+
     def times(self, label: str, old: dict | None, new: dict | None) -> None:
-        """Switch times (s) per MTC: the largest difference, at 1e-9 s."""
+        """Switch times (s) per MTC: the largest difference, at SWITCH_TOLERANCE_S."""
         if not old or not new:
             self.exact(label, old is None, new is None)
             return
         diff = max(abs(float(new[m]) - float(old[m])) for m in old)
-        ok = diff <= 1e-9 and set(old) == set(new)
+        ok = diff <= SWITCH_TOLERANCE_S and set(old) == set(new)
         print(
             f"    {label:28s} {'':>20s} {'':>20s}   max |diff| {diff:.3e} s"
             + ("" if ok else "   DIFFERS")
@@ -362,10 +372,15 @@ def compare_strengthening(recorded: dict, tmp: Path, workers: int, cmp: Comparis
         cmp.exact("status", old["status"], new["status"])
         cmp.number("apex (m)", old["apex_height_m"], new["apex_height_m"], APEX_TOLERANCE_M, "m")
         cmp.number(
-            "total MTC work (J)", old["total_mtc_work_J"], new["total_mtc_work_J"], 1e-7, "J"
+            "total MTC work (J)",
+            old["total_mtc_work_J"],
+            new["total_mtc_work_J"],
+            WORK_TOLERANCE_J,
+            "J",
         )
-        cmp.number("efficacy", old["efficacy_ratio"], new["efficacy_ratio"], 1e-9, "")
-        cmp.exact("evaluations", old["evaluations"], new["evaluations"])
+        # efficacy: the work's relative tolerance (0.5 J of 650 J)
+        cmp.number("efficacy", old["efficacy_ratio"], new["efficacy_ratio"], 1e-3, "")
+        cmp.path("evaluations", old["evaluations"], new["evaluations"])
         cmp.times("switch times", old["switch_times_s"], new["switch_times_s"])
     for name in set(conditions) - set(recorded["conditions"]):
         cmp.failures.append(f"{name}: not in the record")
@@ -390,14 +405,14 @@ def compare_countermovement(recorded: dict, tmp: Path, workers: int, cmp: Compar
             cmp.number(key, old[key], new.get(key), APEX_TOLERANCE_M, "m")
         for key, tolerance, unit in (
             ("cmj_lowest_cm_m", APEX_TOLERANCE_M, "m"),
-            ("cmj_propulsion_work_J", 1e-7, "J"),
-            ("sj_work_J", 1e-7, "J"),
+            ("cmj_propulsion_work_J", WORK_TOLERANCE_J, "J"),
+            ("sj_work_J", WORK_TOLERANCE_J, "J"),
         ):
             if cmp.reported(key, new):
                 cmp.number(key, old[key], new[key], tolerance, unit)
         for key in ("cmj_evaluations", "sj_evaluations"):
             if cmp.reported(key, new):
-                cmp.exact(key, old[key], new[key])
+                cmp.path(key, old[key], new[key])
         for key in ("cmj_off_times_s", "cmj_on_times_s", "sj_switch_times_s"):
             if key in old and cmp.reported(key, new):
                 cmp.times(key, old[key], new[key])
@@ -430,7 +445,7 @@ def main() -> int:
     if cmp.failures:
         print(f"\nDIFFERENT from the record: {', '.join(cmp.failures)}")
         return 1
-    print("\nsame as the record")
+    print("\nthe same results as the record (to an optimum's precision)")
     return 0
 
 
