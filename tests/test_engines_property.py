@@ -1,5 +1,10 @@
 """Property: the Diagram and the compiled evaluator simulate the same squat jump.
 
+Both engines call one muscle kernel (drake_jump.model.physics.evaluate_mtcs), so their
+agreement says nothing of the kernel itself: tests/test_muscle_equations.py compares it,
+and both engines' right-hand sides built on it, with an independent evaluation of
+the model's equations (MODEL.md, docs/model.md).
+
 Drawn (hypothesis): a parameter set (``revised``, ``original``), one manipulation
 (none, ``strengthen:VAS,RF:1.2``, ``tendon-compliance:ALL:1.5``, ``monoarticular-gas``,
 ``posture:depth=0.9``, ``one-leg``), the heel contact off or on, six switch times in a
