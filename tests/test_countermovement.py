@@ -346,9 +346,10 @@ def test_optimiser_improves_on_its_initial_countermovement(cmj_model):
     initial = problem.objective(
         CompiledEvaluator(cmj_model)(problem.control(v.initial), problem.initial_state)
     )
-    settings = OptimizerSettings(seed=3, max_evaluations=16, cmaes=CmaesSettings(popsize=8))
+    # the start, then two generations of 8
+    settings = OptimizerSettings(seed=3, max_evaluations=17, cmaes=CmaesSettings(popsize=8))
     result = optimize(problem, settings)
-    assert result.evaluations == 16
+    assert result.evaluations == 17
     assert result.apex_height_m > initial
     x = result.decision_vector_s
     assert np.all(x >= v.lower) and np.all(x <= v.upper)

@@ -170,7 +170,8 @@ def test_result_does_not_depend_on_the_reference_time(model, small_run):
 def test_cmaes_improves_and_is_reproducible(problem, small_run):
     start = PopulationEvaluator(problem.spec())(problem.variables.initial)[0]
     assert small_run.apex_height_m > start.apex_height_m
-    assert small_run.evaluations == 40 and small_run.generations == 5
+    # the start, then generations of 8 while they fit in the budget of 40
+    assert small_run.evaluations == 1 + 4 * 8 and small_run.generations == 4
     assert small_run.status == "budget"
     bests = [h["best_apex_m"] for h in small_run.history]
     assert bests == sorted(bests)
@@ -327,7 +328,8 @@ def test_checkpoint_after_every_generation(problem, small_run, tmp_path):
         seen.append((entry["generation"], state.generations, state.evaluations))
 
     r = optimize(problem, SMALL, checkpoint=path, callback=check)
-    assert seen == [(g, g, 8 * g) for g in range(1, 6)]
+    # the start, then a checkpoint after each generation of 8 that fits in the budget
+    assert seen == [(g, g, 1 + 8 * g) for g in range(1, 5)]
     assert read_checkpoint(path).state.phase == "done"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.ckpt"]  # no temporary left
     same_run(small_run, r)
@@ -346,7 +348,7 @@ def test_interrupt_then_resume_gives_the_uninterrupted_result(problem, small_run
 
     r = optimize(problem, SMALL, checkpoint=path, callback=interrupt)
     assert r.status == "interrupted"
-    assert r.evaluations == 24 and math.isfinite(r.apex_height_m)
+    assert r.evaluations == 1 + 3 * 8 and math.isfinite(r.apex_height_m)  # start, 3 generations
     assert read_checkpoint(path).state.generations == 3
     same_run(small_run, optimize(problem, SMALL, checkpoint=path, resume=True))
 
@@ -417,7 +419,7 @@ def test_cli_ctrl_c_writes_the_best_result(tmp_path, capsys, monkeypatch):
     assert status == 130
     record = json.loads(out.read_text())
     assert record["optimization"]["status"] == "interrupted"
-    assert record["evaluations"] == 16
+    assert record["evaluations"] == 1 + 2 * 8  # the start and the two generations run
     assert "resume" in capsys.readouterr().err
     assert read_checkpoint(ckpt).state.generations == 1
 
@@ -480,7 +482,7 @@ def test_cli_json_to_stdout(capsys):
     )
     assert status == 0
     record = json.loads(capsys.readouterr().out)
-    assert record["evaluations"] == 16
+    assert record["evaluations"] == 1 + 8  # the start, then the one generation that fits
     assert set(record["switch_times_s"]) == set(MUSCLE_NAMES)
     assert record["wall_time_s"] > 0
 

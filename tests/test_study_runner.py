@@ -232,7 +232,8 @@ def test_cli_study_json(capsys, tmp_path):
     assert list(data) == ["reference", "stronger"]
     for entry in data.values():
         assert SUMMARY_KEYS <= set(entry) and "switch_times_s" in entry
-    assert data["reference"]["evaluations"] == 16  # the study's fast settings
+    # the study's fast settings (16 jumps, popsize 8): the start, then one generation
+    assert data["reference"]["evaluations"] == 1 + 8
     assert data["stronger"]["switch_times_s"] == data["reference"]["switch_times_s"]
     assert (out / "study.json").is_file()
 
@@ -353,7 +354,7 @@ def test_a_study_of_two_families_in_fast_mode(tiny_run):
     assert c["cmj"].control.drop_rate == c["cmj"].control.rise_rate == 5.0
     assert c["copy"].control == c["cmj"].control and c["copy"].optimization is None
     for name in ("cmj", "sj"):
-        assert c[name].optimization["evaluations"] == 16
+        assert c[name].optimization["evaluations"] == 1 + 8  # start, one generation of 8
         assert c[name].model.parameters.heel_contact.enabled  # the study's heel contact
         # the Diagram re-run of the optimum scores what the optimiser's compiled engine
         # found (the objective: the apex less the depth limit's penalties)

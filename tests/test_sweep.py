@@ -167,7 +167,7 @@ def test_points_keys_and_store(tiny):
         r = by[p.id]
         assert r["key"] == keys[p.id]
         assert json.loads(r["provenance"])["manipulations"] == list(p.manipulations)
-        assert r["evaluations"] == 16
+        assert r["evaluations"] == 1 + 8  # the start, then one generation of 8 (budget 16)
         assert r["apex_m"] > 1.0 and 0.5 < r["efficacy"] < 1.0
     # the stronger VAS jumps higher re-optimised than with the reference's control
     vas = by["tornado/VAS fmax/1.1"]

@@ -22,10 +22,10 @@ cache clear`` removes it (:func:`describe`, :func:`clear`).
 
 from __future__ import annotations
 
-import ast
 import functools
 import hashlib
 import os
+import re
 import shutil
 import sys
 from dataclasses import dataclass
@@ -103,12 +103,22 @@ def _package_of(path: Path) -> list[str] | None:
     return parts
 
 
+_IMPORT = re.compile(
+    r"^[ \t]*(?:from[ \t]+(?P<module>\.*[\w.]*)[ \t]+import[ \t]+(?P<names>\([^)]*\)|[^\n#;]*)"
+    r"|import[ \t]+(?P<plain>[^\n#;]+))",
+    re.MULTILINE,
+)
+"""An import statement at the start of a line, anywhere in a file (at the top or inside a
+function; ``from X import (a, b)`` over several lines). Read as text, not parsed (a
+tenth of the time): a line of a docstring that reads like an import only adds a file
+to a key."""
+
+
 @functools.cache
 def _imports(path: Path, stamp: tuple[int, int]) -> tuple[Path, ...]:
     """Source files of the package modules that the file ``path`` imports anywhere in it
-    (at the top or inside a function; absolute or relative), in the order they appear.
-    ``stamp`` (modification time and size) only keys the memo."""
-    tree = ast.parse(path.read_bytes(), filename=str(path))
+    (absolute or relative), in the order they appear. ``stamp`` (modification time and
+    size) only keys the memo."""
     package = _package_of(path)
     found: list[Path] = []
 
@@ -117,28 +127,35 @@ def _imports(path: Path, stamp: tuple[int, int]) -> tuple[Path, ...]:
         if file is not None and file not in found:
             found.append(file)
 
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
-            for alias in node.names:
-                add(alias.name)
-        elif isinstance(node, ast.ImportFrom):
-            if node.level:
-                if package is None or node.level > len(package):
-                    continue
-                base = package[: len(package) - node.level + 1]
-                module = ".".join(base + ([node.module] if node.module else []))
-            else:
-                module = node.module or ""
-            add(module)
-            for alias in node.names:  # ``from pkg import module``
-                add(f"{module}.{alias.name}")
+    for match in _IMPORT.finditer(path.read_text(encoding="utf-8", errors="replace")):
+        if match["plain"] is not None:
+            for alias in match["plain"].split(","):
+                words = alias.split()
+                if words:
+                    add(words[0])
+            continue
+        module = match["module"]
+        level = len(module) - len(module.lstrip("."))
+        if level:
+            if package is None or level > len(package):
+                continue
+            base = package[: len(package) - level + 1]
+            rest = module[level:]
+            module = ".".join(base + ([rest] if rest else []))
+        add(module)
+        for alias in match["names"].strip("()").split(","):  # ``from pkg import module``
+            words = alias.split()
+            if words:
+                add(f"{module}.{words[0]}")
     return tuple(found)
 
 
+@functools.cache
 def source_closure(path: str | os.PathLike) -> tuple[Path, ...]:
     """The file ``path`` and the source files of every package module it imports,
     directly or through others: everything a compiled function of that file can
-    call or read. Sorted, so that the order of imports does not matter."""
+    call or read. Sorted, so that the order of imports does not matter. Read once per
+    process (a process compiles each function once)."""
     start = Path(path).resolve()
     seen = {start}
     stack = [start]
@@ -146,7 +163,6 @@ def source_closure(path: str | os.PathLike) -> tuple[Path, ...]:
         file = stack.pop()
         st = file.stat()
         for imported in _imports(file, (st.st_mtime_ns, st.st_size)):
-            imported = imported.resolve()
             if imported not in seen:
                 seen.add(imported)
                 stack.append(imported)
@@ -174,9 +190,11 @@ def source_label(path: Path) -> str:
         return str(path)
 
 
+@functools.cache
 def content_key(*sources: str | os.PathLike, extra: str = "") -> str:
     """A hash of the bytes of each of ``sources`` (with its :func:`source_closure`),
-    the :func:`versions` and ``extra``: the key of an artefact made from them."""
+    the :func:`versions` and ``extra``: the key of an artefact made from them (computed
+    once per process)."""
     files: set[Path] = set()
     for source in sources:
         files.update(source_closure(source))
