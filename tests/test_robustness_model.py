@@ -333,10 +333,19 @@ def test_boolean_manipulation_from_the_cli(capsys):
     ("manipulation", "message"),
     [
         # k_SE = F_max / (strain l_SE,slack)^2 would divide by zero or overflow
-        ("set:muscles.VAS.tendon_strain_at_max_force=1e-300", "muscles.VAS: the SE stiffness"),
-        ("set:muscles.VAS.tendon_slack_length=1e300", "muscles.VAS: the SE stiffness"),
+        (
+            "set:muscles.VAS.tendon_strain_at_max_force=1e-300",
+            "muscles.VAS.tendon_strain_at_max_force: 1e-300 lies outside the physical range",
+        ),
+        (
+            "set:muscles.VAS.tendon_slack_length=1e300",
+            "muscles.VAS.tendon_slack_length: 1e+300 m lies outside the physical range",
+        ),
         # k_PE = F_max / 2 / ((1 + width - r_PE) l_CE,opt)^2
-        ("set:muscles.VAS.optimal_ce_length=1e-300", "muscles.VAS: the PE stiffness"),
+        (
+            "set:muscles.VAS.optimal_ce_length=1e-300",
+            "muscles.VAS.optimal_ce_length: 1e-300 m lies outside the physical range",
+        ),
         ("set:muscles.GAS.force_length_width=0.5", "muscles.GAS: the PE stiffness"),
         ("set:contractile.pe_rest_length_rel=1.56", "muscles.SOL: the PE stiffness"),
     ],
@@ -492,13 +501,12 @@ def test_overflowing_mtc_length_is_one_line(capfd):
     assert "no static equilibrium" in err
 
 
-def test_segment_override_that_drake_refuses(capsys):
-    """A mass Drake finds not physically valid is named with the overrides that made it."""
+def test_segment_override_outside_its_range(capsys):
+    """A mass Drake would find not physically valid is refused by its range first."""
     assert main(["simulate", "--manipulation", "set:segments.hat.mass=1e308"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1
-    assert "jumper_revised.sdf with the set's segments overrides: Drake cannot parse it" in err
-    assert "IsPhysicallyValid" in err
+    assert "segments.hat.mass: 1e+308 kg lies outside the physical range 0.01-500 kg" in err
 
 
 @pytest.mark.parametrize(

@@ -87,6 +87,221 @@ def _in_range(value: Any, where: str, low: float, high: float) -> float:
     return value
 
 
+@dataclass(frozen=True)
+class ParameterRange:
+    """The physical range of one parameter: a value outside [low, high] is refused at
+    load (and by every manipulation, which builds its set anew)."""
+
+    key: str
+    """The key in the YAML schema; ``muscles.*`` stands for each of the six MTCs."""
+    low: float
+    high: float
+    unit: str
+    reason: str
+    """Where the range comes from (the value of the shipped sets is well inside it)."""
+
+
+PARAMETER_RANGES: tuple[ParameterRange, ...] = (
+    # excitation dynamics (Hatze 1977; docs/model.md 2.4)
+    ParameterRange(
+        "activation.rate_constant",
+        0.5,
+        1000.0,
+        "1/s",
+        "Hatze's m: calcium time constant 1/m from 1 ms to 2 s, around the model's "
+        "11.25 s^-1 (89 ms); faster makes the ODE stiff beyond any jump's step budget",
+    ),
+    ParameterRange(
+        "activation.max_calcium",
+        1e-7,
+        1e-2,
+        "mol/l",
+        "c: free Ca2+ at full stimulation, 1.373e-4 mol/l in the model; 0.1 umol/l to "
+        "10 mmol/l spans every physiological concentration",
+    ),
+    ParameterRange(
+        "activation.calcium_sensitivity",
+        100.0,
+        1e7,
+        "l/mol",
+        "eta: 52700 (original) and 66200 (revised); 2.5 decades either way",
+    ),
+    ParameterRange(
+        "activation.hill_exponent",
+        0.5,
+        10.0,
+        "1",
+        "nu: 3 (original) and 2 (revised); Hill coefficients of Ca2+ binding lie in 1-5",
+    ),
+    ParameterRange(
+        "activation.length_sensitivity_k",
+        1.01,
+        10.0,
+        "1",
+        "k: 2.9 in the model; rho has a pole at l_rel = k, which must lie beyond the CE's "
+        "lengths (l_rel < 1 + width)",
+    ),
+    ParameterRange(
+        "activation.min_active_state",
+        1e-6,
+        0.5,
+        "1",
+        "q0: 0.005 in the model; the active state of a resting muscle, far below half",
+    ),
+    # contractile element (van Soest & Bobbert 1993; docs/model.md 2.3)
+    ParameterRange(
+        "contractile.hill_a_rel",
+        0.05,
+        2.0,
+        "1",
+        "a_rel: 0.41 in the model; measured a/F0 lie in 0.1-0.6 (Hill 1938; Winters 1990)",
+    ),
+    ParameterRange(
+        "contractile.hill_b_rel",
+        0.5,
+        50.0,
+        "1/s",
+        "b_rel: 5.2 s^-1 in the model, i.e. v_max = b/a = 12.7 l_opt/s; v_max of human "
+        "muscle lies in 2-25 l_opt/s",
+    ),
+    ParameterRange(
+        "contractile.eccentric_slope_factor",
+        0.1,
+        100.0,
+        "1",
+        "slopfac: 2 in the model (van Soest & Bobbert 1993)",
+    ),
+    ParameterRange(
+        "contractile.eccentric_force_asymptote",
+        1.0,
+        3.0,
+        "1",
+        "fasympt: 1.5 in the model; eccentric force rises to 1.5-1.8 F_isom (Katz 1939), "
+        "and must exceed F_isom",
+    ),
+    ParameterRange(
+        "contractile.eccentric_linear_slope",
+        1.0,
+        1e5,
+        "1",
+        "sloplin: 200 in the model (van Soest & Bobbert 1993)",
+    ),
+    ParameterRange(
+        "contractile.min_isometric_force",
+        1e-12,
+        0.1,
+        "1",
+        "the floor of F_isom, 1e-5 in the model: a numerical guard, far below F_max",
+    ),
+    ParameterRange(
+        "contractile.full_speed_active_state",
+        1e-3,
+        1.0,
+        "1",
+        "0.3 in the model: an active state, at most 1",
+    ),
+    ParameterRange(
+        "contractile.pe_rest_length_rel",
+        1.0,
+        3.0,
+        "1",
+        "r_PE: 1.4 (original) and 1.5 (revised); the PE starts beyond the optimum length",
+    ),
+    # muscle-tendon complexes (docs/model.md 2, both legs lumped)
+    ParameterRange(
+        "muscles.*.max_isometric_force",
+        1.0,
+        1e5,
+        "N",
+        "F_max of both legs: 3000-9000 N in the model; 100 kN is ten times the strongest "
+        "human muscle group",
+    ),
+    ParameterRange(
+        "muscles.*.optimal_ce_length",
+        0.005,
+        0.5,
+        "m",
+        "l_CE,opt: 0.055-0.2 m in the model; human fibre lengths lie in 1-50 cm (Ward et al. 2009)",
+    ),
+    ParameterRange(
+        "muscles.*.tendon_slack_length",
+        0.001,
+        1.5,
+        "m",
+        "l_SE,slack: 0.15-0.38 m in the model; no tendon is longer than the leg",
+    ),
+    ParameterRange(
+        "muscles.*.force_length_width",
+        0.05,
+        2.0,
+        "1",
+        "width: 0.56 in the model (van Soest & Bobbert 1993)",
+    ),
+    ParameterRange(
+        "muscles.*.tendon_strain_at_max_force",
+        0.001,
+        0.5,
+        "1",
+        "SE strain at F_max: 0.04 in the model; tendons strain 2-10 % at F_max and rupture "
+        "near 10-15 %",
+    ),
+    # optional segment overrides of the SDF (both legs lumped, docs/model.md 1)
+    ParameterRange(
+        "segments.*.mass",
+        0.01,
+        500.0,
+        "kg",
+        "2.5-56 kg in the model; no human segment weighs 500 kg",
+    ),
+    ParameterRange(
+        "segments.*.inertia",
+        1e-6,
+        100.0,
+        "kg m^2",
+        "0.02-3.9 kg m^2 in the model; a 500 kg, 2 m rod has 167 kg m^2 about its CM",
+    ),
+    # optional heel contact (our choices, see HeelContactParameters)
+    ParameterRange(
+        "heel_contact.toe_to_heel_distance",
+        0.01,
+        0.5,
+        "m",
+        "0.20 m: the heel of a human foot lies 5-30 cm behind the metatarsal heads",
+    ),
+    ParameterRange(
+        "heel_contact.stiffness",
+        1e3,
+        1e9,
+        "N/m",
+        "1e6 N/m: 1e9 N/m is steel on steel; stiffer is beyond any jump's step budget",
+    ),
+    ParameterRange(
+        "heel_contact.dissipation",
+        0.0,
+        1e3,
+        "s/m",
+        "20 s/m; Hunt-Crossley dissipation of human tissue is of order 1-100 s/m",
+    ),
+)
+"""The physical range of every numeric parameter checked at load (the postures and the
+l_OI coefficients are checked by the equilibrium, the SDF by its own rules)."""
+
+_RANGES: dict[str, ParameterRange] = {r.key: r for r in PARAMETER_RANGES}
+
+
+def _check_range(value: float, key: str, where: str | None = None) -> float:
+    """ParameterError naming ``where`` (default ``key``) unless ``value`` lies in the
+    range of :data:`PARAMETER_RANGES` for ``key``."""
+    limits = _RANGES[key]
+    if not limits.low <= value <= limits.high:
+        unit = "" if limits.unit == "1" else f" {limits.unit}"
+        raise ParameterError(
+            f"{where or key}: {value:g}{unit} lies outside the physical range "
+            f"{limits.low:g}-{limits.high:g}{unit} ({limits.reason})"
+        )
+    return value
+
+
 def pe_stiffness(fmax: float, lce_opt: float, width: float, r_pe: float) -> float:
     """k_PE, N/m^2: the PE carries F_max/2 at l_rel = 1 + width (docs/model.md 2.2)."""
     return 0.5 * fmax / (((1.0 + width) - r_pe) * lce_opt) ** 2
@@ -136,6 +351,9 @@ class MuscleParameters:
         _positive(self.tendon_slack_length, f"{where}.tendon_slack_length")
         _positive(self.force_length_width, f"{where}.force_length_width")
         _in_range(self.tendon_strain_at_max_force, f"{where}.tendon_strain_at_max_force", 0, 1)
+        for f in dataclasses.fields(self):
+            if f"muscles.*.{f.name}" in _RANGES:
+                _check_range(getattr(self, f.name), f"muscles.*.{f.name}", f"{where}.{f.name}")
         if set(self.mtc_length) != set(JOINT_NAMES):
             raise ParameterError(f"{where}.mtc_length: needs exactly the joints {JOINT_NAMES}")
         _finite_positive_result(
@@ -180,6 +398,8 @@ class ContractileParameters:
             raise ParameterError("contractile.eccentric_force_asymptote: must be > 1")
         if self.full_speed_active_state > 1.0:
             raise ParameterError("contractile.full_speed_active_state: must be <= 1")
+        for f in dataclasses.fields(self):
+            _check_range(getattr(self, f.name), f"contractile.{f.name}")
 
 
 @dataclass(frozen=True)
@@ -205,6 +425,8 @@ class ActivationParameters:
         if self.length_sensitivity_k <= 1.0:
             raise ParameterError("activation.length_sensitivity_k: must be > 1")
         _in_range(self.min_active_state, "activation.min_active_state", 0, 1)
+        for f in dataclasses.fields(self):
+            _check_range(getattr(self, f.name), f"activation.{f.name}")
 
 
 @dataclass(frozen=True)
@@ -271,6 +493,8 @@ class HeelContactParameters:
             raise ParameterError(
                 f"heel_contact.dissipation: must be >= 0, got {self.dissipation!r}"
             )
+        for key in ("toe_to_heel_distance", "stiffness", "dissipation"):
+            _check_range(getattr(self, key), f"heel_contact.{key}")
 
     @property
     def heel_in_foot(self) -> tuple[float, float]:
@@ -316,6 +540,11 @@ class ModelParameters:
         for seg in self.segments:
             if seg not in SEGMENT_NAMES:
                 raise ParameterError(f"segments: unknown segment {seg!r}, expected {SEGMENT_NAMES}")
+            for key in ("mass", "inertia"):
+                value = getattr(self.segments[seg], key)
+                if value is not None:
+                    where = f"segments.{seg}.{key}"
+                    _check_range(_positive(value, where), f"segments.*.{key}", where)
         r_pe = self.contractile.pe_rest_length_rel
         for m in self.muscles:
             _finite_positive_result(

@@ -24,6 +24,7 @@ from importlib import resources
 from pathlib import Path
 from xml.etree import ElementTree
 
+import numpy as np
 from pydrake.multibody.parsing import Parser
 
 from drake_jump.util.errors import ParameterError
@@ -157,6 +158,9 @@ def _sdf_problem(
             if _positive_number(text) is None:
                 got = "none" if text is None else repr(text.strip())
                 return f"link {name!r}: {what} must be a finite number > 0, got {got}"
+        problem = _inertia_problem(link.find("inertial/inertia"))
+        if problem:
+            return f"link {name!r}: {problem}"
     found = {j.get("name"): j for j in model.findall("joint")}
     for name, parent, child in joints:
         joint = found.get(name)
@@ -176,6 +180,40 @@ def _sdf_problem(
     for name in found:
         if name not in {j[0] for j in joints}:
             return f"its model has a joint {name!r} besides {', '.join(j[0] for j in joints)}"
+    return ""
+
+
+INERTIA_DEFAULTS = {"ixx": 1.0, "iyy": 1.0, "izz": 1.0, "ixy": 0.0, "ixz": 0.0, "iyz": 0.0}
+"""SDF's default of each inertia element (sdformat.org, ``<inertia>``)."""
+
+
+def _inertia_problem(element: ElementTree.Element | None) -> str:
+    """What makes a link's ``<inertia>`` physically impossible (empty if nothing): each
+    principal moment of a rigid body must be > 0 and at most the sum of the other two
+    (the triangle inequality; Drake only warns about it, in nine lines, and simulates)."""
+    values = {}
+    for key, default in INERTIA_DEFAULTS.items():
+        text = None if element is None else element.findtext(key)
+        try:
+            values[key] = default if text is None else float(text.strip())
+        except ValueError:
+            return f"the inertia {key} must be a number (kg m^2), got {text.strip()!r}"
+        if not math.isfinite(values[key]):
+            return f"the inertia {key} must be a finite number (kg m^2), got {text.strip()!r}"
+    xx, yy, zz = values["ixx"], values["iyy"], values["izz"]
+    xy, xz, yz = values["ixy"], values["ixz"], values["iyz"]
+    # the principal moments: the eigenvalues of the symmetric 3x3 matrix
+    moments = [float(m) for m in np.linalg.eigvalsh([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])]
+    shown = f"(ixx {xx:g}, iyy {yy:g}, izz {zz:g}, ixy {xy:g}, ixz {xz:g}, iyz {yz:g})"
+    scale = max(abs(v) for v in values.values())
+    tolerance = 1e-9 * scale
+    if min(moments) <= tolerance:
+        return f"the inertia {shown} has a principal moment <= 0; every one must be > 0"
+    if 2 * max(moments) > sum(moments) + tolerance:
+        return (
+            f"the inertia {shown} breaks the triangle inequality: no principal moment of a "
+            "rigid body exceeds the sum of the other two"
+        )
     return ""
 
 
