@@ -12,7 +12,6 @@ import math
 from dataclasses import dataclass
 
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import EventStatus
 
 from drake_jump.control.base import Control, StimulationKernel
 from drake_jump.model.equilibrium import InitialState
@@ -70,25 +69,24 @@ class DiagramEvaluator:
             if self.track_lowest_cm:
                 plant, muscles = jumper.plant, jumper.muscles
 
-                def monitor(root_context):
+                def monitor(root_context) -> None:
                     pc = plant.GetMyContextFromRoot(root_context)
                     z = float(plant.CalcCenterOfMassPositionInWorld(pc)[2])
                     self._lowest = min(self._lowest, z)
                     mc = muscles.GetMyContextFromRoot(root_context)
                     pe = muscles.largest_pe_force(mc)
                     self._peak_pe = max(self._peak_pe, pe)
-                    return EventStatus.DidNothing()
-
-                simulator.set_monitor(monitor)
-            self._built[kernel] = (jumper, context, simulator)
+            else:
+                monitor = None
+            self._built[kernel] = (jumper, context, simulator, monitor)
         return self._built[kernel]
 
     def __call__(self, control: Control, initial_state: InitialState) -> JumpOutcome:
-        jumper, context, simulator = self._for(control.kernel)
+        jumper, context, simulator, on_step = self._for(control.kernel)
         max_time = control.max_time_s if self.max_time is None else self.max_time
         self._lowest, self._peak_pe = math.inf, 0.0
         took_off, self.derivative_evaluations = advance(
-            jumper, context, simulator, initial_state, control, max_time
+            jumper, context, simulator, initial_state, control, max_time, on_step
         )
         plant = jumper.plant
         pc = plant.GetMyContextFromRoot(context)

@@ -15,11 +15,12 @@ segment there, so no step straddles a jump or kink of STIM.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
 from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import EventStatus
 
 from drake_jump.control.base import Control
 from drake_jump.control.switch_time import SwitchTimeControl
@@ -30,11 +31,16 @@ from drake_jump.sim.diagram import JumperDiagram
 from drake_jump.sim.model import DEFAULT_ACCURACY, Model, configure_simulator
 from drake_jump.sim.result import SimulationResult
 from drake_jump.sim.summary import summarize
-from drake_jump.util.errors import InputError, NoTakeoffError
+from drake_jump.util.errors import InputError, NoTakeoffError, WorkLimitError
 
 N = physics.N_MUSCLES
 DEFAULT_MAX_TIME = SwitchTimeControl.max_time_s
 """s: a squat push-off that has not left the ground by then raises NoTakeoffError."""
+MAX_DERIVATIVE_EVALUATIONS = 50_000
+"""The most right-hand-side evaluations one jump may take on the Diagram, over all its
+segments (about 15 s here): the reference squat jump takes 1287, one with 2000 1/s
+activation 1965; more means a model too stiff for the explicit integrator (1e9 1/s
+activation would take ~1e9 evaluations, days), answered with WorkLimitError instead."""
 
 
 def as_control(control: Any, ramp_rate: float = math.inf) -> Control:
@@ -144,6 +150,7 @@ def advance(
     init: InitialState,
     control: Control,
     max_time: float,
+    on_step: Callable[[Any], None] | None = None,
 ) -> Advanced:
     """Reset ``context`` to the start and simulate; whether the witness found take-off,
     and the derivative evaluations it took.
@@ -152,7 +159,9 @@ def advance(
     controller's segment there, so no integration step straddles a jump or kink of STIM.
     The Simulator is initialised again there (which records the new level in the
     loggers); that keeps the integrator's step size but resets its statistics, so the
-    evaluations are summed over the segments.
+    evaluations are summed over the segments. A monitor, called after every step (and
+    calling ``on_step(root_context)`` when given), stops the run with WorkLimitError
+    once it has taken :data:`MAX_DERIVATIVE_EVALUATIONS`.
     """
     set_initial_context(jumper, context, init, control)
     # a fresh integrator: a run must not depend on the previous run's step size
@@ -161,15 +170,36 @@ def advance(
     controller = jumper.controller
     controller_context = controller.GetMyMutableContextFromRoot(context)
     integrator = simulator.get_integrator()
+    done = [0]  # evaluations of the finished segments
+    limit = MAX_DERIVATIVE_EVALUATIONS
+
+    def monitor(root_context):
+        if on_step is not None:
+            on_step(root_context)
+        if done[0] + integrator.get_num_derivative_evaluations() > limit:
+            return EventStatus.Failed(jumper.diagram, "work limit")
+        return EventStatus.DidNothing()
+
+    simulator.set_monitor(monitor)
     simulator.Initialize()
     breaks = [float(t) for t in control.breakpoints(init.stim0) if 0.0 < t < max_time]
     evaluations = 0
     for t_break in [*breaks, max_time]:
-        status = simulator.AdvanceTo(t_break)
+        try:
+            status = simulator.AdvanceTo(t_break)
+        except RuntimeError:
+            if done[0] + integrator.get_num_derivative_evaluations() <= limit:
+                raise
+            raise WorkLimitError(
+                f"the simulation took more than {limit} right-hand-side evaluations by "
+                f"t = {context.get_time():.4g} s of the jump (the reference takes about "
+                "1300): the model is too stiff for the integrator; check its parameters"
+            ) from None
         if status.reason() == status.ReturnReason.kReachedTerminationCondition:
             return Advanced(True, evaluations + integrator.get_num_derivative_evaluations())
         if t_break < max_time:
             evaluations += integrator.get_num_derivative_evaluations()
+            done[0] = evaluations
             controller.start_segment(controller_context, t_break)
             simulator.Initialize()
     return Advanced(False, evaluations + integrator.get_num_derivative_evaluations())

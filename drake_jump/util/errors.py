@@ -31,3 +31,8 @@ class NoTakeoffError(DrakeJumpError):
 class OutputError(DrakeJumpError):
     """An output could not be written at the end of a run (the message says where the
     result was put instead)."""
+
+
+class WorkLimitError(DrakeJumpError):
+    """A simulation needed more integrator work than one jump may take (the model is
+    too stiff for its integrator, e.g. with a parameter far outside its physical range)."""
