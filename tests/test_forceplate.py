@@ -316,8 +316,15 @@ def test_bad_trials_are_one_line_errors(case, tmp_path, capsys):
 @pytest.mark.parametrize(
     ("extra", "subject"),
     [
-        (["--body-mass", "0"], "--body-mass: must be > 0 kg, got 0.0"),
-        (["--body-mass", "-70"], "--body-mass: must be > 0 kg, got -70.0"),
+        (
+            ["--body-mass", "0"],
+            "--body-mass: must lie in 12-300 kg (a child of 1.0 m to the heaviest athletes), got 0",
+        ),
+        (
+            ["--body-mass", "-70"],
+            "--body-mass: must lie in 12-300 kg (a child of 1.0 m to the heaviest athletes), "
+            "got -70",
+        ),
         (["--quiet-phase", "1"], "--quiet-phase: expected LO:HI in s, got '1'"),
         (["--threshold", "0"], "flight threshold: must be > 0 N, got 0.0"),
     ],

@@ -28,6 +28,7 @@ from __future__ import annotations
 import html
 import io
 import logging
+import math
 import zlib
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
@@ -72,6 +73,9 @@ GRAVITY_COLOR = "tab:green"
 
 STICK_INTERVAL = 0.05
 """s between the stick figures of :func:`stick_figure`."""
+MIN_STICK_INTERVAL = 0.001
+"""s, the shortest interval between stick figures: 1 ms is the integrator's step and
+draws about 400 sticks of a push-off (a nanosecond would draw hundreds of millions)."""
 ARROW_LENGTH_PER_BODY_WEIGHT = 0.25
 """m of arrow per body weight (M g) in the stick figures and the animation."""
 
@@ -364,8 +368,10 @@ def stick_figure(
     m per body weight.
     """
     runs = conditions(results)
-    if not interval > 0:
-        raise InputError(f"interval: must be > 0 s, got {interval!r}")
+    if not (isinstance(interval, (int, float)) and MIN_STICK_INTERVAL <= interval < math.inf):
+        raise InputError(
+            f"interval: must be a number of seconds >= {MIN_STICK_INTERVAL:g}, got {interval!r}"
+        )
     colors = condition_colors(list(runs))
     panels = []
     for name, r in runs.items():

@@ -61,6 +61,7 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
+from drake_jump.model.scaling import BODY_MASS_RANGE_KG
 from drake_jump.model.skeleton import GRAVITY
 from drake_jump.sim.result import SimulationResult
 from drake_jump.util.errors import InputError
@@ -69,6 +70,19 @@ from drake_jump.util.tables import csv_table, fmt, markdown_table
 
 MAX_TRIAL_BYTES = 64 << 20
 """Largest trial file read, bytes."""
+MIN_SAMPLE_RATE_HZ = 200.0
+"""Lowest sampling rate analysed, Hz. The take-off is fitted to the last samples of the
+final unloading, which lasts some 50 ms: on run A's trial the impulse height is 2.1 mm
+(0.6 %) low at 200 Hz, 5.6 mm at 100 Hz, 21 mm at 50 Hz and 219 mm (two thirds) at
+10 Hz, against 0.3 mm at 1000 Hz (the rate of Owen et al. 2014 and most plates)."""
+MAX_SAMPLE_RATE_HZ = 100_000.0
+"""Highest sampling rate of a simulated trial, Hz (force plates sample at 0.5-10 kHz)."""
+MAX_TRIAL_SAMPLES = 10_000_000
+"""Most samples of a simulated trial (80 MB a column; 1000 Hz for 2.8 hours)."""
+MAX_FORCE_N = 1e5
+"""Largest vertical force accepted in a trial, N: a jump stays below 10 kN, and plates
+are rated to 10-40 kN; a sample beyond is a unit or export error (and 1e300 N would
+overflow the metrics)."""
 
 QUIET_PHASE_S = 0.5
 """Default quiet-standing phase: the first 0.5 s of the trial."""
@@ -133,6 +147,15 @@ def trial_from_arrays(
         raise InputError(f"{source}: a trial needs at least 10 samples, got {t.size}")
     if not (np.all(np.isfinite(t)) and np.all(np.isfinite(f))):
         raise InputError(f"{source}: time and force must be finite numbers")
+    large = np.flatnonzero(np.abs(f) > MAX_FORCE_N)
+    if legs is not None and not large.size:
+        large = np.flatnonzero(np.any(np.abs(np.asarray(legs, float)) > MAX_FORCE_N, axis=-1))
+    if large.size:
+        k = int(large[0])
+        raise InputError(
+            f"{source}: the force at sample {k + 1} ({t[k]:g} s) exceeds {MAX_FORCE_N:g} N "
+            "in magnitude (not newtons? a plate is rated to 10-40 kN)"
+        )
     steps = np.diff(t)
     if np.any(steps <= 0):
         k = int(np.flatnonzero(steps <= 0)[0])
@@ -419,18 +442,32 @@ def simulated_trial(
     ``after_s`` into the flight. ``both_legs``: two plates, each half the force (the
     model lumps the legs). ``noise_n``: Gaussian noise of that standard deviation on
     every sample (per plate), seeded."""
-    for value, what in ((rate_hz, "sampling rate"), (landing_duration_s, "landing duration")):
-        if not (math.isfinite(value) and value > 0):
-            raise InputError(f"{what}: must be > 0, got {value!r}")
+    if not MIN_SAMPLE_RATE_HZ <= rate_hz <= MAX_SAMPLE_RATE_HZ:
+        raise InputError(
+            f"sampling rate: must lie in {MIN_SAMPLE_RATE_HZ:g}-{MAX_SAMPLE_RATE_HZ:g} Hz, "
+            f"got {rate_hz!r}"
+        )
+    if not (math.isfinite(landing_duration_s) and landing_duration_s > 0):
+        raise InputError(f"landing duration: must be > 0, got {landing_duration_s!r}")
     for value, what in ((quiet_s, "quiet standing"), (after_s, "time after"), (noise_n, "noise")):
         if not (math.isfinite(value) and value >= 0):
             raise InputError(f"{what}: must be >= 0, got {value!r}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise InputError(f"seed: must be an integer >= 0, got {seed!r}")
+    if noise_n > MAX_FORCE_N:
+        raise InputError(f"noise: must be at most {MAX_FORCE_N:g} N, got {noise_n!r}")
     mass = float(result.total_mass)
     weight = mass * GRAVITY
     t_to = float(result.time[-1])
     v_to = max(float(result.cm_velocity[-1, 1]), 0.0)
     flight = 2.0 * v_to / GRAVITY
     end = t_to + flight + (landing_duration_s + after_s if landing else after_s)
+    samples = (quiet_s + end) * rate_hz
+    if samples > MAX_TRIAL_SAMPLES:
+        raise InputError(
+            f"the trial would have {samples:.3g} samples ({quiet_s:g} s of quiet standing and "
+            f"{end:.3g} s of jump at {rate_hz:g} Hz), more than {MAX_TRIAL_SAMPLES:g}"
+        )
     dt = 1.0 / rate_hz
     first = -round(quiet_s * rate_hz)
     last = math.ceil(end * rate_hz)
@@ -529,6 +566,13 @@ def analyse_trial(
     InputError for a trial that has no quiet phase, no movement, or never leaves the
     plate."""
     t, f, where = trial.time, trial.force, trial.source or "trial"
+    rate = trial.sample_rate
+    if not rate >= MIN_SAMPLE_RATE_HZ:
+        raise InputError(
+            f"{where}: sampled at {rate:.4g} Hz, below the {MIN_SAMPLE_RATE_HZ:g} Hz this "
+            "analysis needs (the take-off falls between samples; at 100 Hz the jump height "
+            "is some 2 % low, at 10 Hz a third of it)"
+        )
     if flight_threshold is not None and not (
         math.isfinite(flight_threshold) and flight_threshold > 0
     ):
@@ -547,6 +591,12 @@ def analyse_trial(
         mass = weight / GRAVITY
     elif math.isfinite(body_mass) and body_mass > 0:
         mass = float(body_mass)
+        low, high = BODY_MASS_RANGE_KG
+        if not low <= mass <= high:
+            raise InputError(
+                f"body mass: must lie in {low:g}-{high:g} kg (a child of 1.0 m to the "
+                f"heaviest athletes), got {mass:g}"
+            )
     else:
         raise InputError(f"body mass: must be > 0 kg, got {body_mass!r}")
     last_quiet = int(np.flatnonzero(quiet)[-1])

@@ -28,6 +28,7 @@ import json
 import math
 import multiprocessing
 import re
+import stat
 import sys
 import threading
 from collections.abc import Callable, Mapping, Sequence
@@ -87,6 +88,9 @@ REQUIRED_KEYS: tuple[str, ...] = ("model", "parameters", "initial_state", "prove
 (besides its control: ``control``, or :data:`SWITCH_TIME_KEYS` in older files)."""
 
 
+MAX_RESULT_BYTES = 256 << 20
+"""Largest result file read, bytes: a result with its time series is a few MB; a device
+such as /dev/zero, or a file beyond this, is refused before it fills the memory."""
 TIME_SERIES_KEY = "time_series"
 
 TIME_SERIES_FIELDS: tuple[str, ...] = tuple(
@@ -271,12 +275,25 @@ def load_result(path: str | Path) -> LoadedResult:
     """Read a result file (see the module docstring); one-line InputError if it is
     missing, unreadable, not valid JSON (e.g. truncated) or not a compatible result."""
     path = Path(path)
-    if not path.exists():
-        raise InputError(f"{path}: result file does not exist")
-    if path.is_dir():
-        raise InputError(f"{path}: is a folder, expected a result file (JSON)")
     try:
-        text = path.read_text(encoding="utf-8")
+        exists = path.exists()
+        mode = path.stat().st_mode if exists else 0
+    except OSError as err:
+        raise InputError(
+            f"{path}: cannot look up the result file ({err.strerror or err})"
+        ) from None
+    if not exists:
+        raise InputError(f"{path}: result file does not exist")
+    if stat.S_ISDIR(mode):
+        raise InputError(f"{path}: is a folder, expected a result file (JSON)")
+    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):  # /dev/zero would never end
+        raise InputError(f"{path}: is a device, expected a result file (JSON)")
+    try:
+        with path.open("rb") as stream:  # a pipe is fine, to the limit
+            data = stream.read(MAX_RESULT_BYTES + 1)
+        if len(data) > MAX_RESULT_BYTES:
+            raise InputError(f"{path}: larger than {MAX_RESULT_BYTES >> 20} MB, not a result file")
+        text = data.decode("utf-8")
     except (OSError, UnicodeDecodeError) as err:
         raise InputError(f"{path}: cannot read result file: {err}") from None
     try:

@@ -91,14 +91,23 @@ def parse_rate(text: str) -> float:
     return value
 
 
+MAX_TIME_LIMIT_S = 7 * 24 * 3600.0
+"""Longest time limit of an option (s), a week: the clocks that wait for it overflow near
+1e10 s (Python's threading.TIMEOUT_MAX; time_t of a deadline)."""
+
+
 def parse_seconds(text: str) -> float:
-    """A time limit (s): a finite number > 0."""
+    """A time limit (s): a finite number > 0, at most :data:`MAX_TIME_LIMIT_S`."""
     try:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
     if not (0 < value < math.inf):
         raise argparse.ArgumentTypeError(f"must be a finite number of seconds > 0, got {text!r}")
+    if value > MAX_TIME_LIMIT_S:
+        raise argparse.ArgumentTypeError(
+            f"must be at most {MAX_TIME_LIMIT_S:g} s (a week), got {text!r}"
+        )
     return value
 
 

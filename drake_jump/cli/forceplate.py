@@ -8,7 +8,9 @@ from pathlib import Path
 
 from drake_jump.analysis.forceplate import (
     FLIGHT_THRESHOLD_N,
+    MAX_SAMPLE_RATE_HZ,
     METRIC_COLUMNS,
+    MIN_SAMPLE_RATE_HZ,
     analyse_trial,
     read_trial,
     simulated_trial,
@@ -16,9 +18,13 @@ from drake_jump.analysis.forceplate import (
 )
 from drake_jump.analysis.report import load_result
 from drake_jump.cli.common import add_json_argument, check_json_destination, parse_interval
+from drake_jump.model.scaling import BODY_MASS_RANGE_KG
 from drake_jump.util.errors import InputError
 from drake_jump.util.files import check_output_file, emit_json
 from drake_jump.util.records import provenance
+
+MAX_QUIET_S = 60.0
+"""Longest quiet standing before a simulated trial, s (the analysis uses at most 1 s)."""
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -78,8 +84,13 @@ def run(args: argparse.Namespace) -> int:
             quiet = parse_interval(args.quiet_phase)
         except argparse.ArgumentTypeError as err:
             raise InputError(f"--quiet-phase: {err}") from None
-    if args.body_mass is not None and not (math.isfinite(args.body_mass) and args.body_mass > 0):
-        raise InputError(f"--body-mass: must be > 0 kg, got {args.body_mass}")
+    if args.body_mass is not None:
+        low, high = BODY_MASS_RANGE_KG
+        if not low <= args.body_mass <= high:
+            raise InputError(
+                f"--body-mass: must lie in {low:g}-{high:g} kg (a child of 1.0 m to the "
+                f"heaviest athletes), got {args.body_mass:g}"
+            )
     analysis = analyse_trial(read_trial(args.file), args.body_mass, quiet, args.threshold)
     m = analysis.metrics.to_dict()
     if args.json is not None:
@@ -106,9 +117,19 @@ def run(args: argparse.Namespace) -> int:
 def export(args: argparse.Namespace) -> int:
     out = Path(args.export)
     check_output_file(out, "--export", stdout=False)
-    for value, what in ((args.rate, "--rate"),):
-        if not (math.isfinite(value) and value > 0):
-            raise InputError(f"{what}: must be > 0, got {value}")
+    if not MIN_SAMPLE_RATE_HZ <= args.rate <= MAX_SAMPLE_RATE_HZ:
+        raise InputError(
+            f"--rate: must lie in {MIN_SAMPLE_RATE_HZ:g}-{MAX_SAMPLE_RATE_HZ:g} Hz (the "
+            f"analysis needs {MIN_SAMPLE_RATE_HZ:g} Hz; plates sample at 0.5-10 kHz), "
+            f"got {args.rate:g}"
+        )
+    for value, what in ((args.quiet, "--quiet"), (args.noise, "--noise")):
+        if not (math.isfinite(value) and value >= 0):
+            raise InputError(f"{what}: must be a finite number >= 0, got {value:g}")
+    if args.quiet > MAX_QUIET_S:
+        raise InputError(f"--quiet: must be at most {MAX_QUIET_S:g} s, got {args.quiet:g}")
+    if args.seed < 0:
+        raise InputError(f"--seed: must be an integer >= 0, got {args.seed}")
     loaded = load_result(args.file)
     simulated = simulated_trial(
         loaded.result,

@@ -74,13 +74,29 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser(None if named is None else [named])
     args = parser.parse_args(argv)
     try:
-        return int(args.handler(args) or 0)
+        status = int(args.handler(args) or 0)
+        sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit
+        return status
+    except BrokenPipeError:
+        return _reader_gone()
     except DrakeJumpError as err:
         print(f"drake-jump {args.command}: error: {err}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
         print(f"drake-jump {args.command}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+
+
+def _reader_gone() -> int:
+    """Standard output's reader has gone (``drake-jump ... | head -1``): stop without a
+    word, as Unix tools do, with the status of a process ended by SIGPIPE (141)."""
+    import os
+
+    try:  # what is still buffered for the closed pipe goes nowhere
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
+    return 128 + 13
 
 
 if __name__ == "__main__":

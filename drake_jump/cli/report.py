@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
+from drake_jump.analysis.figures import MIN_STICK_INTERVAL
 from drake_jump.analysis.forceplate import (
     JointAngleTrial,
     analyse_trial,
@@ -85,8 +87,11 @@ def condition_names(items: list[str]) -> list[tuple[str, str]]:
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.interval is not None and not args.interval > 0:
-        raise InputError(f"--interval: must be > 0 s, got {args.interval}")
+    if args.interval is not None and not MIN_STICK_INTERVAL <= args.interval < math.inf:
+        raise InputError(
+            f"--interval: must be at least {MIN_STICK_INTERVAL:g} s (one stick figure per "
+            f"integrator step) and finite, got {args.interval:g}"
+        )
     formats = [f.strip() for f in args.formats.split(",") if f.strip()]
     figures = FIGURES if args.figures is None else [f.strip() for f in args.figures.split(",")]
     out = Path(args.out).resolve()  # "." has no name for a recovered copy

@@ -109,6 +109,11 @@ def parse_moments(text: str | None) -> dict[str, float]:
             raise InputError(
                 f"--isometric-moments: unknown joint {joint!r} (use {', '.join(JOINT_NAMES)})"
             )
+        if joint in out:
+            raise InputError(
+                f"--isometric-moments: {joint} given twice ({out[joint]:g} and {value}); "
+                "give each joint once"
+            )
         try:
             out[joint] = float(value)
         except ValueError:

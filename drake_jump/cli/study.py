@@ -12,7 +12,7 @@ import argparse
 from drake_jump.cli.common import add_json_argument
 from drake_jump.studies.format import BUILTIN_STUDIES
 from drake_jump.studies.runner import study_command
-from drake_jump.studies.sweep import BUILTIN_SWEEPS, is_sweep, sweep_command
+from drake_jump.studies.sweep import BUILTIN_SWEEPS, DEFAULT_MAX_POINTS, is_sweep, sweep_command
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -77,6 +77,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--no-animation", action="store_true", help="skip the GIF animation")
     p.add_argument("--no-replay", action="store_true", help="skip the Meshcat 3-D replay")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--max-points",
+        type=int,
+        default=DEFAULT_MAX_POINTS,
+        metavar="N",
+        help=f"run a sweep of at most N points (default {DEFAULT_MAX_POINTS}; the count is "
+        "printed before the first one)",
+    )
     add_json_argument(p)
     p.set_defaults(handler=run)
 
@@ -92,7 +100,7 @@ def run(args: argparse.Namespace) -> int:
         "json": args.json,
     }
     if is_sweep(args.study):
-        sweep_command(args.study, args.out, **shared)
+        sweep_command(args.study, args.out, max_points=args.max_points, **shared)
         return 0
     study_command(
         args.study,

@@ -79,7 +79,32 @@ HAT_LENGTH_PER_HEIGHT = 0.470
 """Hip (greater trochanter) to vertex over body height (Winter 2009: trochanter at 0.530 H)."""
 
 HEIGHT_RANGE_M = (1.0, 2.5)
-"""Accepted body heights, m."""
+"""Accepted body heights, m: a child of four years (WHO growth standards: 1.0 m) to
+beyond the tallest people living (2.5 m; the tallest recorded, R. Wadlow, 2.72 m)."""
+
+BODY_MASS_RANGE_KG = (12.0, 300.0)
+"""Accepted body masses, kg: a child of 1.0 m (WHO growth standards, 3rd percentile at
+four years: 12-13 kg) to beyond the heaviest athletes (sumo wrestlers, up to 290 kg)."""
+
+BMI_RANGE = (10.0, 80.0)
+"""Accepted body mass / height^2, kg/m^2: below 12 adults do not survive (WHO: severe
+thinness below 16), and 80 is beyond class III obesity (from 40)."""
+
+SEGMENT_LENGTH_PER_HEIGHT: dict[str, float] = {
+    "foot": 0.092,
+    "shank": 0.246,
+    "thigh": 0.245,
+    "hat": HAT_LENGTH_PER_HEIGHT,
+}
+"""Each segment's length over body height (Winter 2009, table 4.1: shank 0.246 H,
+thigh 0.245 H, greater trochanter to vertex 0.470 H; foot toe (metatarsal heads) to
+ankle, the model's 0.165 m at 1.80 m)."""
+
+SEGMENT_LENGTH_RANGE = (0.6, 1.5)
+"""A measured segment length may lie within these factors of its proportion of the
+height (:data:`SEGMENT_LENGTH_PER_HEIGHT`): segment proportions vary by some 5-10 %
+(one SD) between adults (Winter 2009; Drillis & Contini 1966), so this is many SD and
+catches a length in the wrong unit or of another segment."""
 
 MUSCLE_SEGMENT: dict[str, str] = {
     "SOL": "shank",
@@ -130,9 +155,22 @@ class Subject:
         mass, height = self.body_mass, self.height
         if not (isinstance(mass, (int, float)) and math.isfinite(mass) and mass > 0):
             raise InputError(f"body mass: must be a finite number > 0 kg, got {mass!r}")
+        low, high = BODY_MASS_RANGE_KG
+        if not low <= mass <= high:
+            raise InputError(
+                f"body mass: must lie in {low:g}-{high:g} kg (a child of 1.0 m to the "
+                f"heaviest athletes), got {mass:g}"
+            )
         low, high = HEIGHT_RANGE_M
         if not (isinstance(height, (int, float)) and low <= height <= high):
             raise InputError(f"height: must lie in {low}-{high} m, got {height!r}")
+        bmi = mass / height**2
+        low, high = BMI_RANGE
+        if not low <= bmi <= high:
+            raise InputError(
+                f"body mass {mass:g} kg and height {height:g} m: the body mass index "
+                f"{bmi:.1f} kg/m^2 lies outside the human range {low:g}-{high:g}"
+            )
         if self.segment_lengths is not None:
             lengths = tuple(self.segment_lengths)
             if len(lengths) != 4:
@@ -142,6 +180,15 @@ class Subject:
             for name, value in zip(SEGMENT_NAMES, lengths, strict=True):
                 if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                     raise InputError(f"segment length of the {name}: must be > 0 m, got {value!r}")
+                typical = SEGMENT_LENGTH_PER_HEIGHT[name] * height
+                low, high = (f * typical for f in SEGMENT_LENGTH_RANGE)
+                if not low <= value <= high:
+                    raise InputError(
+                        f"segment length of the {name}: {value:g} m lies outside "
+                        f"{low:.3f}-{high:.3f} m, {SEGMENT_LENGTH_RANGE[0]:g}-"
+                        f"{SEGMENT_LENGTH_RANGE[1]:g} times the "
+                        f"{SEGMENT_LENGTH_PER_HEIGHT[name]:g} H of a {height:g} m subject"
+                    )
         for joint, value in self.isometric_moments.items():
             if joint not in JOINT_NAMES:
                 raise InputError(

@@ -517,11 +517,11 @@ def optimizer_settings(values: Mapping[str, Any]) -> OptimizerSettings:
     values = _keys(values, "optimizer", _OPTIMIZER_KEYS, ())
     kwargs = {k: values[k] for k in ("method", "seed", "max_evaluations") if k in values}
     cmaes = {k: values[k] for k in _CMAES_KEYS if k in values}
-    if cmaes:
-        kwargs["cmaes"] = CmaesSettings(**cmaes)
     try:
+        if cmaes:
+            kwargs["cmaes"] = CmaesSettings(**cmaes)
         return OptimizerSettings(**kwargs)
-    except InputError as err:
+    except (InputError, TypeError, ValueError) as err:
         raise InputError(f"optimizer: {err}") from None
 
 
@@ -619,6 +619,18 @@ def _flag(value: Any, where: str) -> bool:
     return value
 
 
+def _settings_mapping(value: Any, key: str) -> dict[str, Any]:
+    """The ``optimizer`` or ``fast`` entry as a mapping (empty when absent)."""
+    if value is None:
+        return {}
+    if not isinstance(value, Mapping):
+        raise InputError(
+            f"{key}: expected a mapping of optimiser settings (e.g. max_evaluations: 400), "
+            f"got {type(value).__name__} {value!r}"
+        )
+    return dict(value)
+
+
 def study_header(
     data: Mapping[str, Any], base_dir: Path | None, default_name: str
 ) -> tuple[str, str, str, ModelParameters, list[str], dict[str, Any], dict[str, Any]]:
@@ -638,9 +650,9 @@ def study_header(
         common = [m.text for m in check_manipulations(parameters, common)]
     except InputError as err:
         raise InputError(f"manipulations: {err}") from None
-    optimizer = dict(data.get("optimizer") or {})
+    optimizer = _settings_mapping(data.get("optimizer"), "optimizer")
     optimizer_settings(optimizer)
-    fast = dict(data.get("fast") or {})
+    fast = _settings_mapping(data.get("fast"), "fast")
     try:
         optimizer_settings(fast)
     except InputError as err:

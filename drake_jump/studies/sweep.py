@@ -109,7 +109,7 @@ from drake_jump.studies.runner import (
     fast_mode,
     optimise_task,
 )
-from drake_jump.util.errors import DrakeJumpError, InputError
+from drake_jump.util.errors import DrakeJumpError, InputError, OutputError
 from drake_jump.util.files import (
     atomic_write_text,
     check_output_file,
@@ -250,6 +250,12 @@ class Sweep:
         """The settings of every optimisation (``fast``: the file's ``fast`` settings)."""
         return optimizer_settings((self.fast or FAST_OPTIMIZER) if fast else self.optimizer)
 
+    @property
+    def point_count(self) -> int:
+        """How many :meth:`points` there are (counted without making them)."""
+        tornado = sum(len(axis.factors) for axis in self.tornado)
+        return 1 + tornado + sum(math.prod(len(a.factors) for a in g.axes) for g in self.grids)
+
     def points(self) -> tuple[Point, ...]:
         """The reference, every tornado point, every grid point, in that order."""
         out = [Point(REFERENCE, REFERENCE, ())]
@@ -280,6 +286,13 @@ class Sweep:
         return tuple(out)
 
 
+DEFAULT_MAX_POINTS = 10_000
+"""Most points a sweep may have unless ``--max-points`` allows more: each is an
+optimisation of some minutes (the sensitivity sweep has 17), so 10,000 are days of a
+cluster; a grid of 1000 x 1000 x 1000 would only fill the memory while its points are
+made."""
+
+
 def _number_text(value: float) -> str:
     text = repr(float(value))
     return text[:-2] if text.endswith(".0") else text
@@ -305,23 +318,31 @@ def is_sweep(name_or_path: str | Path) -> bool:
     return isinstance(data, Mapping) and "sweep" in data
 
 
-def load_sweep(name_or_path: str | Path) -> Sweep:
-    """A built-in sweep by name or a sweep file; InputError (one line) on any problem."""
+def load_sweep(name_or_path: str | Path, max_points: int = DEFAULT_MAX_POINTS) -> Sweep:
+    """A built-in sweep by name or a sweep file; InputError (one line) on any problem,
+    and for a sweep of more than ``max_points`` points (counted before any is made)."""
     text = str(name_or_path)
     path = builtin_sweep_path(text) if text in BUILTIN_SWEEPS else Path(text)
     try:
         data = read_yaml(path, "study file")
     except DrakeJumpError as err:
         raise InputError(str(err)) from None
-    return sweep_from_dict(data, source=str(path), base_dir=path.parent, default_name=path.stem)
+    return sweep_from_dict(
+        data, source=str(path), base_dir=path.parent, default_name=path.stem, max_points=max_points
+    )
 
 
 def sweep_from_dict(
-    data: Any, source: str = "<dict>", base_dir: Path | None = None, default_name: str = "sweep"
+    data: Any,
+    source: str = "<dict>",
+    base_dir: Path | None = None,
+    default_name: str = "sweep",
+    max_points: int = DEFAULT_MAX_POINTS,
 ) -> Sweep:
-    """Validate a sweep mapping; InputError whose one-line message starts with ``source``."""
+    """Validate a sweep mapping; InputError whose one-line message starts with ``source``
+    (also for more than ``max_points`` points)."""
     try:
-        return replace(_sweep(data, base_dir, default_name), source=source)
+        return replace(_sweep(data, base_dir, default_name, max_points), source=source)
     except DrakeJumpError as err:
         message = " ".join(str(err).split("\n"))
         if not message.startswith(source):
@@ -338,7 +359,9 @@ def _keys(mapping: Any, where: str, allowed: Sequence[str]) -> Mapping[str, Any]
     return mapping
 
 
-def _sweep(data: Any, base_dir: Path | None, default_name: str) -> Sweep:
+def _sweep(
+    data: Any, base_dir: Path | None, default_name: str, max_points: int = DEFAULT_MAX_POINTS
+) -> Sweep:
     data = _keys(data, "top level", _KEYS)
     if "sweep" not in data:
         raise InputError("top level: missing key 'sweep'")
@@ -385,6 +408,16 @@ def _sweep(data: Any, base_dir: Path | None, default_name: str) -> Sweep:
         fast=fast,
         definition=json.loads(json.dumps(dict(section), default=str)),
     )
+    count = sweep.point_count
+    if count > max_points:
+        sizes = "; ".join(
+            f"grid {g.name!r} " + " x ".join(str(len(a.factors)) for a in g.axes) for g in grids
+        )
+        raise InputError(
+            f"sweep {name!r}: {count} points ({sizes or 'tornado'}), more than the "
+            f"{max_points} allowed (each is an optimisation); give --max-points {count} to "
+            "run them all"
+        )
     for point in sweep.points():  # every manipulation string is known and well-formed
         try:
             check_manipulations(parameters, [*common, *point.manipulations])
@@ -742,14 +775,24 @@ class Store:
         """Insert the rows of one result (every point of one key) in one transaction;
         a row already there is an error, never replaced."""
         marks = ", ".join("?" for _ in COLUMNS)
-        with self.transaction():
-            self.db.executemany(
-                f"INSERT INTO points ({', '.join(COLUMNS)}) VALUES ({marks})",
-                [tuple(r.get(c) for c in COLUMNS) for r in rows],
-            )
-            self.db.execute(
-                "UPDATE runs SET computed = computed + ? WHERE run = ?", (len(rows), run)
-            )
+        try:
+            with self.transaction():
+                self.db.executemany(
+                    f"INSERT INTO points ({', '.join(COLUMNS)}) VALUES ({marks})",
+                    [tuple(r.get(c) for c in COLUMNS) for r in rows],
+                )
+                self.db.execute(
+                    "UPDATE runs SET computed = computed + ? WHERE run = ?", (len(rows), run)
+                )
+        except sqlite3.OperationalError as err:  # e.g. the disk is full
+            try:
+                kept = f"the {len(self.done())} points stored before are kept"
+            except sqlite3.Error:
+                kept = "the points stored before are kept"
+            raise OutputError(
+                f"{self.path}: cannot store the result of {rows[0].get('id') if rows else '?'} "
+                f"({err}); {kept}, and a rerun computes the rest"
+            ) from None
 
     def close(self) -> None:
         self.db.close()
@@ -763,7 +806,10 @@ class _Transaction:
         self.db.execute("BEGIN IMMEDIATE")
 
     def __exit__(self, exc_type, exc, tb) -> None:
-        self.db.execute("COMMIT" if exc_type is None else "ROLLBACK")
+        if exc_type is None:
+            self.db.execute("COMMIT")
+        elif self.db.in_transaction:  # SQLite rolls back itself, e.g. on a full disk
+            self.db.execute("ROLLBACK")
 
 
 def read_store(path: str | Path) -> list[dict[str, Any]]:
@@ -1402,13 +1448,30 @@ def sweep_command(
     json: str | Path | None = None,
     command: str | None = None,
     stream: TextIO | None = None,
+    max_points: int = DEFAULT_MAX_POINTS,
 ) -> SweepOutcome:
     """``drake-jump study SWEEP``: compute the missing points of a sweep into
     ``OUT/sweep.sqlite`` (default ``results/NAME``), write its tables and figures, print
-    the tornado's top rows and where the folder is. Options as for a study."""
+    the tornado's top rows and where the folder is. Options as for a study; a sweep of
+    more than ``max_points`` points is refused, and the count is announced on stderr."""
     if workers is not None and scheduler is not None:
         raise InputError("give either --workers or --scheduler, not both")
-    sweep = name_or_path if isinstance(name_or_path, Sweep) else load_sweep(name_or_path)
+    if isinstance(max_points, bool) or not isinstance(max_points, int) or max_points < 1:
+        raise InputError(f"--max-points: must be a whole number >= 1, got {max_points!r}")
+    sweep = (
+        name_or_path
+        if isinstance(name_or_path, Sweep)
+        else load_sweep(name_or_path, max_points=max_points)
+    )
+    if sweep.point_count > max_points:  # a Sweep given as such
+        raise InputError(
+            f"sweep {sweep.name!r}: {sweep.point_count} points, more than the {max_points} "
+            f"allowed; give --max-points {sweep.point_count} to run them all"
+        )
+    print(
+        f"sweep {sweep.name}: {sweep.point_count} points (limit {max_points}, --max-points)",
+        file=sys.stderr,
+    )
     fast = fast_mode() if fast is None else bool(fast)
     options = StudyOptions(
         workers=workers if workers is not None else _default_workers(),
