@@ -210,7 +210,8 @@ the study run above) at a third of its cost."""
 def test_cli_study_json(capsys, tmp_path):
     path = tmp_path / "small.yaml"
     path.write_text(yaml.safe_dump(SMALL_STUDY))
-    out = tmp_path / "results" / "s"  # the parent folder is made as needed
+    out = tmp_path / "results" / "s"
+    out.parent.mkdir()  # a missing parent folder is refused, never made
     assert (
         main(
             [
@@ -425,7 +426,8 @@ def test_the_comparison_of_two_families(tiny_run, capsys):
 
 @pytest.mark.heavy
 def test_study_command_prints_the_summary_and_writes_json(tmp_path, capsys):
-    out = tmp_path / "results" / "given"  # the parent folder is made as needed
+    out = tmp_path / "results" / "given"
+    out.parent.mkdir()  # a missing parent folder is refused, never made
     study = study_from_dict({"name": "given", "conditions": [TINY["conditions"][-1]]})
     outcome = study_command(
         study, out, workers=1, fast=True, progress=False, json=tmp_path / "s.json"

@@ -15,10 +15,18 @@ from typing import Any, NoReturn
 from drake_jump.control.base import Control
 from drake_jump.model.equilibrium import InitialState
 from drake_jump.model.manipulations import apply_manipulations, normalise_manipulations
-from drake_jump.model.params import MUSCLE_NAMES, load_parameters, read_yaml
+from drake_jump.model.params import (
+    BUILTIN_SETS,
+    MUSCLE_NAMES,
+    ModelParameters,
+    load_parameters,
+    read_yaml,
+    skeleton_file,
+)
+from drake_jump.model.resources import model_directory
 from drake_jump.sim.model import Model, manipulated_model
 from drake_jump.util.errors import DrakeJumpError, InputError
-from drake_jump.util.files import check_output_file
+from drake_jump.util.files import Named, check_output_file
 
 EXIT_USAGE = 2
 """Exit status of every user error (one line on stderr)."""
@@ -205,6 +213,26 @@ def check_json_destination(destination: str | None) -> None:
     """That --json can be written (before a long computation)."""
     if destination is not None:
         check_output_file(destination, "--json")
+
+
+def model_input(name_or_path: str | None, option: str = "--model") -> Named:
+    """The parameter file that --model names (a built-in set's own file), as an input of
+    :func:`~drake_jump.util.files.check_distinct`."""
+    if name_or_path is None:
+        return option, None
+    if str(name_or_path) in BUILTIN_SETS:
+        return option, model_directory() / f"{name_or_path}.yaml"
+    return option, name_or_path
+
+
+def parameter_inputs(parameters: ModelParameters, option: str = "--model") -> list[Named]:
+    """The files a loaded parameter set was read from (its YAML and skeleton SDF)."""
+    out: list[Named] = [(option, parameters.source or None)]
+    try:
+        out.append((f"{option}'s skeleton", skeleton_file(parameters.skeleton, parameters.source)))
+    except DrakeJumpError:
+        pass
+    return out
 
 
 # ----------------------------------------------------------------------------- the model

@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import argparse
 import math
-from pathlib import Path
 
 from drake_jump.demo.jump import sweep
 from drake_jump.demo.output import MARKER, markdown_table, write_demo
 from drake_jump.util.errors import InputError
-from drake_jump.util.files import check_folder_destination, write_folder_or_recover
+from drake_jump.util.files import check_folder_destination, resolved, write_folder_or_recover
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -63,7 +62,7 @@ def parse_lengths(text: str | None) -> list[float] | None:
 
 def run(args: argparse.Namespace) -> int:
     lengths = parse_lengths(args.wire_lengths)
-    out = Path(args.out).resolve()  # "." has no name for a recovered copy
+    out = resolved(args.out)  # "." has no name for a recovered copy
     check_folder_destination(out, MARKER, "demonstration folder")
     result = sweep(lengths)
     write_folder_or_recover(out, lambda where: write_demo(result, where), "demonstration folder")

@@ -7,13 +7,13 @@ from pathlib import Path
 
 from drake_jump.analysis.bookkeeping import model_for
 from drake_jump.analysis.report import load_result
-from drake_jump.cli.common import parse_posture
+from drake_jump.cli.common import model_input, parameter_inputs, parse_posture
 from drake_jump.export.opensim import jump_file_names, to_opensim, write_opensim_jump
 from drake_jump.model.manipulations import apply_manipulations
 from drake_jump.model.params import load_parameters
 from drake_jump.sim.model import Model, manipulated_model
 from drake_jump.util.errors import InputError
-from drake_jump.util.files import check_output_file
+from drake_jump.util.files import check_distinct, check_output_file
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -70,9 +70,13 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     check_output_file(out, "the OpenSim model", stdout=False)
     stem = out.with_suffix("")
+    outputs = [("--out", out)]
     if args.jump is not None:
-        for where in jump_file_names(stem).values():
+        for kind, where in jump_file_names(stem).items():
             check_output_file(where, "the OpenSim jump", stdout=False)
+            outputs.append((f"--out's {kind} file", where))
+    check_distinct(outputs, [("--jump", args.jump), model_input(args.model)])
+    if args.jump is not None:
         if args.model is not None or args.manipulation:
             raise InputError("--jump brings its own model: drop --model and --manipulation")
         loaded = load_result(args.jump)
@@ -85,6 +89,7 @@ def run(args: argparse.Namespace) -> int:
             model = manipulated_model(apply_manipulations(parameters, args.manipulation))
         else:
             model = Model(parameters)
+        check_distinct(outputs, parameter_inputs(parameters))
         posture = parse_posture(args.posture)
         result = None
     written = [to_opensim(model, out, posture)]

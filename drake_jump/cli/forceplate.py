@@ -20,7 +20,7 @@ from drake_jump.analysis.report import load_result
 from drake_jump.cli.common import add_json_argument, check_json_destination, parse_interval
 from drake_jump.model.scaling import BODY_MASS_RANGE_KG
 from drake_jump.util.errors import InputError
-from drake_jump.util.files import check_output_file, emit_json
+from drake_jump.util.files import check_distinct, check_output_file, emit_json
 from drake_jump.util.records import provenance
 
 MAX_QUIET_S = 60.0
@@ -78,6 +78,7 @@ def run(args: argparse.Namespace) -> int:
     if args.export is not None:
         return export(args)
     check_json_destination(args.json)
+    check_distinct([("--json", args.json)], [("FILE", args.file)])
     quiet = None
     if args.quiet_phase is not None:
         try:
@@ -117,6 +118,7 @@ def run(args: argparse.Namespace) -> int:
 def export(args: argparse.Namespace) -> int:
     out = Path(args.export)
     check_output_file(out, "--export", stdout=False)
+    check_distinct([("--export", out)], [("FILE", args.file)])
     if not MIN_SAMPLE_RATE_HZ <= args.rate <= MAX_SAMPLE_RATE_HZ:
         raise InputError(
             f"--rate: must lie in {MIN_SAMPLE_RATE_HZ:g}-{MAX_SAMPLE_RATE_HZ:g} Hz (the "

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from collections.abc import Iterable
 from pathlib import Path
@@ -16,6 +15,7 @@ from drake_jump.cli.common import (
     format_summary,
     jump_model,
     load_initial_state,
+    model_input,
     parse_bounds,
     parse_depth,
     parse_seconds,
@@ -43,7 +43,7 @@ from drake_jump.ocp.parallel import DEFAULT_CONNECT_TIMEOUT_S
 from drake_jump.ocp.problem import DEFAULT, OptimalControlProblem
 from drake_jump.ocp.records import result_record
 from drake_jump.util.errors import InputError
-from drake_jump.util.files import check_output_file, emit_json
+from drake_jump.util.files import check_distinct, check_output_file, emit_json
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -196,12 +196,14 @@ def run(args: argparse.Namespace) -> int:
     check_json_destination(args.json)
     if args.checkpoint is not None:
         check_output_file(args.checkpoint, "--checkpoint", stdout=False)
-    if (
-        args.checkpoint is not None
-        and args.json not in (None, "-")
-        and os.path.realpath(args.checkpoint) == os.path.realpath(args.json)
-    ):
-        raise InputError(f"--checkpoint and --json name the same file ({args.json})")
+    check_distinct(
+        [("--checkpoint", args.checkpoint), ("--json", args.json)],
+        [
+            model_input(args.model),
+            ("--initial-state", args.initial_state),
+            ("--warm-start", getattr(args, "warm_start", None)),
+        ],
+    )
     settings = OptimizerSettings(
         method=args.optimizer,
         seed=args.seed,

@@ -17,7 +17,12 @@ from drake_jump.analysis.forceplate import (
 )
 from drake_jump.analysis.report import FIGURES, MANIFEST, load_result, write_report
 from drake_jump.util.errors import InputError
-from drake_jump.util.files import check_folder_destination, write_folder_or_recover
+from drake_jump.util.files import (
+    check_distinct,
+    check_folder_destination,
+    resolved,
+    write_folder_or_recover,
+)
 
 TRIAL_SUFFIXES = (".csv", ".txt", ".tsv")
 """File endings of force-plate trials among the report's arguments."""
@@ -94,9 +99,11 @@ def run(args: argparse.Namespace) -> int:
         )
     formats = [f.strip() for f in args.formats.split(",") if f.strip()]
     figures = FIGURES if args.figures is None else [f.strip() for f in args.figures.split(",")]
-    out = Path(args.out).resolve()  # "." has no name for a recovered copy
+    out = resolved(args.out)  # "." has no name for a recovered copy
     check_folder_destination(out, MANIFEST, "drake_jump report")
     names = condition_names(args.results)
+    inputs = [(item, path) for item, (_, path) in zip(args.results, names, strict=True)]
+    check_distinct([("--out", out)], inputs)
     measured = {}
     for name, path in names:
         if Path(path).suffix.lower() in TRIAL_SUFFIXES:

@@ -5,10 +5,9 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import shutil
-import tempfile
 from pathlib import Path
 
+from drake_jump.cli.common import model_input, parameter_inputs
 from drake_jump.model.params import JOINT_NAMES, MUSCLE_NAMES, SEGMENT_NAMES, load_parameters
 from drake_jump.model.scaling import (
     HEIGHT_RANGE_M,
@@ -20,7 +19,7 @@ from drake_jump.model.scaling import (
 )
 from drake_jump.sim.model import Model
 from drake_jump.util.errors import InputError
-from drake_jump.util.files import check_output_file
+from drake_jump.util.files import check_distinct, check_output_file, temporary_folder_beside
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -136,20 +135,22 @@ def run(args: argparse.Namespace) -> int:
     if out.suffix not in (".yaml", ".yml"):
         raise InputError(f"--out {out}: the parameter file's name must end in .yaml or .yml")
     check_output_file(out, "--out", stdout=False)
-    check_output_file(out.with_suffix(".sdf"), "--out's SDF", stdout=False)
+    sdf = out.with_suffix(".sdf")
+    check_output_file(sdf, "--out's SDF", stdout=False)
+    outputs = [("--out", out), ("--out's SDF", sdf)]
+    check_distinct(outputs, [model_input(args.model)])
     reference = load_parameters(args.model)
+    check_distinct(outputs, parameter_inputs(reference))
     scaled = scale_parameters(reference, subject, args.reference_height, name=args.name)
     # written and checked (loads, has its static start) in a temporary folder beside
     # the destination, then moved into place: a set without equilibrium is not left
-    folder = Path(tempfile.mkdtemp(dir=out.absolute().parent, prefix=f".{out.name}.tmp-"))
-    try:
+    # (named for ``out``, so that one a killed run left is removed by the next run)
+    with temporary_folder_beside(out) as folder:
         parameters = write_scaled(scaled, folder / out.name)
         model = Model(parameters)
         state = model.equilibrium()
-        os.replace(folder / out.with_suffix(".sdf").name, out.with_suffix(".sdf"))
+        os.replace(folder / sdf.name, sdf)
         os.replace(folder / out.name, out)
-    finally:
-        shutil.rmtree(folder, ignore_errors=True)
     moments = agonist_moments(parameters)
     print(f"{out} (skeleton {out.with_suffix('.sdf')}): {parameters.description}")
     print(

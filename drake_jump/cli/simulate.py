@@ -12,6 +12,7 @@ from drake_jump.cli.common import (
     format_summary,
     jump_model,
     load_initial_state,
+    model_input,
 )
 from drake_jump.cli.families import (
     SIMULATE,
@@ -23,7 +24,7 @@ from drake_jump.cli.families import (
 from drake_jump.control.base import Control
 from drake_jump.control.registry import FAMILIES
 from drake_jump.sim.simulation import simulate
-from drake_jump.util.files import emit_json
+from drake_jump.util.files import check_distinct, emit_json
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -57,6 +58,10 @@ def add_arguments(parser: argparse.ArgumentParser, families: Iterable[type[Contr
 def run(args: argparse.Namespace) -> int:
     line = command_line(args.control)
     check_json_destination(args.json)
+    check_distinct(
+        [("--json", args.json)],
+        [model_input(args.model), ("--initial-state", args.initial_state)],
+    )
     initial_state = load_initial_state(args.initial_state)
     model, posture, ramp_rate = jump_model(args, line.family)
     control = line.control(args, ramp_rate)

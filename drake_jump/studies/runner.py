@@ -38,6 +38,7 @@ suite, executed notebooks and quick looks.
 
 from __future__ import annotations
 
+import json
 import math
 import multiprocessing
 import os
@@ -83,10 +84,12 @@ from drake_jump.util.errors import DrakeJumpError, EquilibriumError, InputError
 from drake_jump.util.files import (
     atomic_write_text,
     build_folder,
+    check_distinct,
     check_folder_destination,
     check_output_file,
     emit_json,
     json_text,
+    resolved,
     write_folder_or_recover,
 )
 from drake_jump.util.pages import markdown_page
@@ -572,9 +575,9 @@ def run_study(
     compute only). See the module docstring for the folder's contents."""
     options = options if options is not None else StudyOptions()
     start = time.perf_counter()
-    out = Path(out_dir).resolve() if out_dir is not None else None
+    out = resolved(out_dir) if out_dir is not None else None
     if out is not None:
-        check_folder_destination(out, STUDY_MARKER, "study folder")
+        check_study_folder(out, study)
     run = _Run(study, options)
     try:
         run.build_models()
@@ -960,9 +963,35 @@ def write_comparisons(
     return files
 
 
+def check_study_folder(out: Path, study: Study, make_parent: bool = False) -> None:
+    """That ``out`` can become the folder of ``study``: absent, empty, or the folder of
+    the same study (its ``study.json`` names it), never another study's; InputError."""
+    check_folder_destination(out, STUDY_MARKER, "study folder", make_parent=make_parent)
+    marker = out / STUDY_MARKER
+    if not marker.is_file():
+        return
+    try:
+        name = json.loads(marker.read_text(encoding="utf-8")).get("study")
+    except (OSError, UnicodeDecodeError, ValueError, AttributeError):
+        name = None
+    if not isinstance(name, str):
+        raise InputError(f"{out}: its {STUDY_MARKER} names no study; choose another folder")
+    if name != study.name:
+        raise InputError(
+            f"{out}: folder of the study {name!r}, not {study.name!r}; choose another "
+            "folder or remove it"
+        )
+
+
+def _study_inputs(study: Study) -> list[tuple[str, str | Path | None]]:
+    """The files a study was read from (its file, its parameter file), to be kept."""
+    files = [("the study file", study.source), ("the study's model", study.parameters.source)]
+    return [(what, path) for what, path in files if path and os.path.isfile(path)]
+
+
 def write_study_folder(outcome: StudyOutcome, out: Path, options: StudyOptions) -> None:
     """Write the study folder atomically (built beside ``out``, then swapped in)."""
-    check_folder_destination(out, STUDY_MARKER, "study folder")
+    check_study_folder(out, outcome.study)
     command = options.command if options.command is not None else " ".join(sys.argv)
     with build_folder(out) as tmp:
         (tmp / "conditions").mkdir()
@@ -1149,12 +1178,16 @@ def study_command(
     folder = Path(out) if out is not None else Path("results") / study.name
     if json is not None:
         check_output_file(json, "--json")
-    outcome = run_study(study, folder, options)
+    check_distinct([("--out", folder), ("--json", json)], _study_inputs(study))
+    # resolved now: ``--out .`` in the folder itself leaves the current folder a removed one
+    where = resolved(folder)
+    check_study_folder(where, study, make_parent=out is None)  # the default results/ is made
+    outcome = run_study(study, where, options)
     if json is not None:
-        emit_json(outcome.summaries(), json, recover_in=folder)
+        emit_json(outcome.summaries(), json, recover_in=where)
     if str(json) != "-":
         stream = stream if stream is not None else sys.stdout
-        stream.write((folder / "summary.md").read_text() + "\n")
+        stream.write((where / "summary.md").read_text() + "\n")
         for line in findings(outcome):
             stream.write("- " + line.replace("**", "") + "\n")
         stream.write(f"\nstudy folder: {folder}  (open {folder / 'index.html'})\n")

@@ -74,6 +74,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, TextIO
+from urllib.parse import quote
 
 import numpy as np
 from tqdm import tqdm
@@ -112,10 +113,13 @@ from drake_jump.studies.runner import (
 from drake_jump.util.errors import DrakeJumpError, InputError, OutputError
 from drake_jump.util.files import (
     atomic_write_text,
+    check_distinct,
     check_output_file,
+    check_path_length,
     emit_json,
     json_text,
     remove_stale_temporaries,
+    resolved,
 )
 from drake_jump.util.pages import markdown_page
 from drake_jump.util.records import provenance
@@ -682,6 +686,25 @@ COLUMNS: tuple[str, ...] = tuple(c for c, _ in _COLUMNS)
 """The columns of the ``points`` table, one row per point."""
 
 
+def _definition_hash(path: Path) -> tuple[Any, ...] | None:
+    """The ``definition_hash`` row of the store ``path`` (None: none), read without
+    making anything beside it: as an immutable file when it has no ``-wal`` (then all of
+    it is in the main file), else read-only (its ``-wal`` is there already; a ``-shm``
+    that reading made is removed again). InputError if it is no SQLite store of ours."""
+    wal, shm = Path(f"{path}-wal"), Path(f"{path}-shm")
+    had_shm = shm.exists()
+    how = "mode=ro" if wal.exists() else "immutable=1"
+    check = sqlite3.connect(f"file:{quote(str(path))}?{how}", uri=True)
+    try:
+        return check.execute("SELECT value FROM meta WHERE name='definition_hash'").fetchone()
+    except sqlite3.DatabaseError as err:
+        raise InputError(f"{path}: not a sweep store ({err})") from None
+    finally:
+        check.close()
+        if not had_shm and how == "mode=ro":
+            shm.unlink(missing_ok=True)
+
+
 class Store:
     """The sweep's SQLite file: ``meta`` (definition), ``runs``, ``points`` (one row each)."""
 
@@ -697,15 +720,7 @@ class Store:
         definition (the file is then left as it was)."""
         existed = path.exists()
         if existed:
-            check = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
-            try:
-                row = check.execute(
-                    "SELECT value FROM meta WHERE name='definition_hash'"
-                ).fetchone()
-            except sqlite3.DatabaseError as err:
-                raise InputError(f"{path}: not a sweep store ({err})") from None
-            finally:
-                check.close()
+            row = _definition_hash(path)
             if row is None or row[0] != plan.definition_hash:
                 raise InputError(
                     f"{path}: written by a different sweep definition (other points, model, "
@@ -896,7 +911,7 @@ def run_sweep(
     as it finishes), then write the tables and figures of ``OUT`` from the store."""
     options = options if options is not None else StudyOptions()
     start = time.perf_counter()
-    out = Path(out_dir).resolve()
+    out = resolved(out_dir)
     settings = options.settings_for(sweep)
     the_plan = plan(sweep, settings)
     command = options.command if options.command is not None else " ".join(sys.argv)
@@ -911,7 +926,7 @@ def run_sweep(
     }
     if store_path.exists():
         Store.open(store_path, the_plan, sweep_json).close()  # a foreign store: nothing made
-    out.mkdir(parents=True, exist_ok=True)
+    out.mkdir(exist_ok=True)
     with _lock(out):
         store = Store.open(store_path, the_plan, sweep_json)
         try:
@@ -945,17 +960,25 @@ def _lock(out: Path) -> Iterator[None]:
             fcntl.flock(handle, fcntl.LOCK_UN)
 
 
-def _check_folder(out: Path) -> None:
-    if out.exists() and not out.is_dir():
+def _check_folder(out: Path, make_parent: bool = False) -> None:
+    """That ``out`` can be the sweep's folder (``make_parent``: its parent, the default
+    ``results/``, is made if missing; a missing parent is otherwise an InputError)."""
+    check_path_length(out, "the sweep folder")
+    if os.path.lexists(out) and not out.is_dir():  # a file, a dangling link, a loop
         raise InputError(f"{out}: exists and is not a folder")
     ours = (LOCK_NAME, f"{STORE_NAME}-wal", f"{STORE_NAME}-shm")
     others = [p for p in out.iterdir() if p.name not in ours] if out.is_dir() else []
     if others and not (out / STORE_NAME).is_file():
         raise InputError(f"{out}: folder exists and is not a sweep folder; choose another")
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise InputError(f"{out.parent}: cannot create folder: {err}") from None
+    if not out.parent.is_dir():
+        if out.parent.exists():
+            raise InputError(f"{out.parent}: is not a folder (for the sweep folder)")
+        if not make_parent:
+            raise InputError(f"{out.parent}: folder does not exist (for the sweep folder)")
+        try:
+            out.parent.mkdir()
+        except OSError as err:
+            raise InputError(f"{out.parent}: cannot create folder ({err.strerror})") from None
     if not os.access(out if out.is_dir() else out.parent, os.W_OK):
         raise InputError(f"{out}: not writable (for the sweep folder)")
 
@@ -1488,6 +1511,12 @@ def sweep_command(
     folder = Path(out) if out is not None else Path("results") / sweep.name
     if json is not None:
         check_output_file(json, "--json")
+    inputs = [("the sweep file", sweep.source), ("the sweep's model", sweep.parameters.source)]
+    check_distinct(
+        [("--out", folder), ("--json", json)],
+        [(what, path) for what, path in inputs if path and os.path.isfile(path)],
+    )
+    _check_folder(resolved(folder), make_parent=out is None)  # the default results/ is made
     outcome = run_sweep(sweep, folder, options)
     if json is not None:
         emit_json(

@@ -15,11 +15,18 @@ puts the result elsewhere and says where (:func:`emit_json`, :func:`write_folder
 Temporaries carry the writer's pid: ``.NAME.PID.RANDOM.tmp`` (a file), ``.NAME.tmp-PID-RANDOM``
 and ``.NAME.old-PID-RANDOM`` (a folder being built, an old one being swapped out). Those
 a killed run left are removed by the next write of the same output
-(:func:`remove_stale_temporaries`).
+(:func:`remove_stale_temporaries`). A NAME too long for a temporary's name to fit in
+:data:`NAME_MAX` bytes is shortened there (a prefix and a hash of the whole name).
+
+No output may be an input, another output or a folder holding one of them
+(:func:`check_distinct`: resolved paths and inodes, so symlinks and hard links count),
+and a missing parent folder of an output is an error, never made silently.
 """
 
 from __future__ import annotations
 
+import errno
+import hashlib
 import json
 import math
 import os
@@ -29,7 +36,7 @@ import stat
 import sys
 import tempfile
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, NoReturn
@@ -41,6 +48,13 @@ from drake_jump.util.errors import InputError, OutputError
 STALE_AGE_S = 600.0
 """A temporary of ours older than this is stale even if its writer's pid is alive when
 it is a file's (those live for milliseconds) or carries no pid (older versions)."""
+
+NAME_MAX = 255
+"""Longest name of one file or folder, bytes (Linux, macOS and the usual file systems)."""
+PATH_MAX = 4096
+"""Longest path the kernel takes, bytes, with its terminating NUL (Linux)."""
+_TEMPORARY_ROOM = 32
+"""Bytes a temporary's name adds to the output's name (dot, pid, random part, suffix)."""
 
 
 def to_jsonable(value: Any) -> Any:
@@ -76,12 +90,64 @@ def _reason(err: OSError) -> str:
     return err.strerror or str(err)
 
 
+def _shown(path: str | Path) -> str:
+    """``path`` for a message: a very long one by its start and end."""
+    text = str(path)
+    return text if len(text) <= 160 else f"{text[:60]}...{text[-60:]} ({len(text)} characters)"
+
+
+def check_path_length(path: str | Path, what: str = "output") -> None:
+    """InputError (one line) if ``path`` is longer than the kernel takes
+    (:data:`PATH_MAX`) or one of its names is longer than :data:`NAME_MAX` bytes."""
+    raw = os.fsencode(path)
+    if len(raw) >= PATH_MAX:
+        raise InputError(
+            f"{_shown(path)}: path too long ({len(raw)} bytes, at most {PATH_MAX - 1}) (for {what})"
+        )
+    for part in raw.split(b"/"):
+        if len(part) > NAME_MAX:
+            raise InputError(
+                f"{_shown(path)}: name too long ({len(part)} bytes, at most {NAME_MAX}) "
+                f"(for {what})"
+            )
+
+
+def resolved(path: str | Path) -> Path:
+    """``path`` absolute, its symlinks resolved as far as they go (a symlink loop is left
+    as it is, for :func:`check_output_file` and :func:`check_folder_destination` to
+    refuse; ``Path.resolve`` would raise RuntimeError)."""
+    return Path(os.path.realpath(path))
+
+
+def _stem(name: str) -> str:
+    """``name`` as the middle of its temporaries' names: itself, or if a temporary's name
+    would pass :data:`NAME_MAX` bytes, a prefix of it and a hash of the whole name."""
+    raw = os.fsencode(name)
+    if len(raw) + _TEMPORARY_ROOM <= NAME_MAX:
+        return name
+    digest = hashlib.sha256(raw).hexdigest()[:16]
+    keep = NAME_MAX - _TEMPORARY_ROOM - len(digest) - 1
+    prefix = raw[:keep].decode("utf-8", errors="ignore") if _utf8(raw) else ""
+    return f"{prefix or 'out'}~{digest}"
+
+
+def _utf8(raw: bytes) -> bool:
+    try:
+        raw.decode("utf-8")
+    except UnicodeDecodeError:
+        return False
+    return True
+
+
 def _kind(path: Path) -> str | None:
     """What ``path`` is (following symlinks): file, folder, fifo, null (``/dev/null``),
-    device, socket; None if it does not exist (or cannot be looked at)."""
+    device, socket, loop (a symlink that names itself in the end); None if it does not
+    exist (or cannot be looked at)."""
     try:
         mode = os.stat(path).st_mode
-    except (OSError, ValueError):
+    except OSError as err:
+        return "loop" if err.errno == errno.ELOOP and os.path.islink(path) else None
+    except ValueError:
         return None
     if stat.S_ISREG(mode):
         return "file"
@@ -102,6 +168,8 @@ def _refuse_special(path: Path, kind: str | None, what: str) -> None:
         raise InputError(f"{path}: is a device file, expected a file path{for_what}")
     if kind == "socket":
         raise InputError(f"{path}: is a socket, expected a file path{for_what}")
+    if kind == "loop":
+        raise InputError(f"{path}: is a symlink loop, expected a file path{for_what}")
 
 
 def _target(path: Path) -> Path:
@@ -110,7 +178,26 @@ def _target(path: Path) -> Path:
 
 
 def _temporary_file(folder: Path, name: str) -> tuple[int, str]:
-    return tempfile.mkstemp(dir=folder, prefix=f".{name}.{os.getpid()}.", suffix=".tmp")
+    return tempfile.mkstemp(dir=folder, prefix=f".{_stem(name)}.{os.getpid()}.", suffix=".tmp")
+
+
+def _temporary_folder(out: Path, kind: str = "tmp") -> Path:
+    """A new folder ``.NAME.KIND-PID-RANDOM`` beside ``out`` (``kind``: tmp or old)."""
+    prefix = f".{_stem(out.name)}.{kind}-{os.getpid()}-"
+    return Path(tempfile.mkdtemp(dir=out.parent, prefix=prefix))
+
+
+@contextmanager
+def temporary_folder_beside(out: str | Path) -> Iterator[Path]:
+    """A scratch folder beside ``out`` (named as :func:`build_folder`'s, so that one a
+    killed run left is removed by the next write of ``out``), removed at the end."""
+    out = Path(out).absolute()
+    remove_stale_temporaries(out)
+    folder = _temporary_folder(out)
+    try:
+        yield folder
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 def check_output_file(path: str | Path, what: str = "output", stdout: bool = True) -> None:
@@ -120,21 +207,106 @@ def check_output_file(path: str | Path, what: str = "output", stdout: bool = Tru
     temporaries of ours there are removed. InputError (one line, naming ``what``)."""
     if stdout and str(path) == "-":
         return
+    check_path_length(path, what)
     path = Path(path)
     kind = _kind(path)
     _refuse_special(path, kind, what)
     if kind in ("fifo", "null"):
         return
     target = _target(path)
+    check_path_length(target, what)
     folder = target.parent
-    if not folder.exists():
+    if not os.path.exists(folder):
         raise InputError(f"{folder}: folder does not exist (for {what})")
-    if not folder.is_dir():
+    if not os.path.isdir(folder):
         raise InputError(f"{folder}: is not a folder (for {what})")
     if kind == "file" and not os.access(target, os.W_OK):
         raise InputError(f"{target}: file is not writable (for {what})")
     remove_stale_temporaries(target)
     _probe(folder, target.name, what)
+
+
+Named = tuple[str, str | Path | None]
+"""An option's name (``--json``, ``FILE``) and its path (None or ``-``: none)."""
+
+
+def _identity(path: str | Path) -> tuple[str, tuple[int, int] | None]:
+    """The resolved path of ``path`` and its (device, inode), None if it does not exist."""
+    try:
+        real = os.path.realpath(path)
+    except (OSError, ValueError):
+        real = os.path.abspath(path)
+    try:
+        st = os.stat(path)
+    except (OSError, ValueError):
+        return real, None
+    return real, (st.st_dev, st.st_ino)
+
+
+def _inside(inner: str, outer: tuple[str, tuple[int, int] | None]) -> bool:
+    """Whether the resolved path ``inner`` lies in the folder ``outer`` (by path, or by
+    inode for a folder seen through a bind mount)."""
+    real, ident = outer
+    if os.path.commonpath([inner, real]) == real:
+        return True
+    if ident is None:
+        return False
+    parent = os.path.dirname(inner)
+    while True:
+        try:
+            st = os.stat(parent)
+        except OSError:
+            return False
+        if (st.st_dev, st.st_ino) == ident:
+            return True
+        up = os.path.dirname(parent)
+        if up == parent:
+            return False
+        parent = up
+
+
+def _named(items: Iterable[Named]) -> list[tuple[str, str, tuple[str, tuple[int, int] | None]]]:
+    out = []
+    for label, path in items:
+        if path is None or str(path) == "-":
+            continue
+        out.append((label, str(path), _identity(path)))
+    return out
+
+
+def check_distinct(outputs: Iterable[Named], inputs: Iterable[Named] = ()) -> None:
+    """That no output names an input, another output, or a folder holding one of them
+    (``outputs``, ``inputs``: (option, path) pairs; None or ``-`` is skipped, as is an
+    output that is a FIFO or ``/dev/null``). Paths are compared resolved and by inode, so
+    a symlink or a hard link to an input counts as the input. InputError (one line)
+    before the work starts, so that nothing an input is ever overwritten."""
+    outs = [o for o in _named(outputs) if _kind(Path(o[1])) not in ("fifo", "null")]
+    ins = _named(inputs)
+    for k, (label, path, ident) in enumerate(outs):
+        for in_label, in_path, in_ident in ins:
+            same = ident[0] == in_ident[0] or (ident[1] is not None and ident[1] == in_ident[1])
+            shown = "" if os.path.abspath(path) == os.path.abspath(in_path) else f" ({in_path})"
+            if same:
+                raise InputError(
+                    f"{path}: {label} is the input {in_label}{shown}, which it would "
+                    f"overwrite; choose another path"
+                )
+            if _inside(in_ident[0], ident):
+                raise InputError(
+                    f"{path}: {label} would replace the folder holding the input {in_label} "
+                    f"({in_path}); choose another path"
+                )
+        for other_label, other_path, other_ident in outs[k + 1 :]:
+            same = ident[0] == other_ident[0] or (
+                ident[1] is not None and ident[1] == other_ident[1]
+            )
+            if same:
+                raise InputError(f"{other_path}: {label} and {other_label} name the same file")
+            if _inside(other_ident[0], ident) or _inside(ident[0], other_ident):
+                raise InputError(
+                    f"{other_path}: {label} ({path}) and {other_label} lie one inside the "
+                    "other; choose separate places"
+                )
 
 
 def _probe(folder: Path, name: str, what: str) -> None:
@@ -175,7 +347,7 @@ def remove_stale_temporaries(path: str | Path) -> None:
     or (files, and names without a pid) older than :data:`STALE_AGE_S`. A folder's
     old copy moved aside by a swap that was killed is put back if ``path`` is missing."""
     path = Path(path)
-    name = re.escape(path.name)
+    name = re.escape(_stem(path.name))
     file_name = re.compile(rf"\.{name}\.(?:(\d+)\.)?[a-z0-9_]+\.tmp", re.IGNORECASE)
     folder_name = re.compile(rf"\.{name}\.(tmp|old)-(?:(\d+)-)?[a-z0-9_]+", re.IGNORECASE)
     try:
@@ -320,15 +492,37 @@ def write_folder_or_recover(out: Path, write: Callable[[Path], Any], what: str) 
     raise OutputError(f"{message}, nor a copy in the current or the temporary folder")
 
 
-def check_folder_destination(out: Path, marker: str, what: str) -> None:
+def check_folder_destination(out: Path, marker: str, what: str, make_parent: bool = False) -> None:
     """That ``out`` can become a folder of ours: absent, empty, or one we wrote (it holds
-    ``marker``); its parent is made if missing. InputError otherwise."""
-    if out.exists() and not out.is_dir():
+    ``marker``), in a folder that exists (``make_parent``: that is made if missing, for a
+    default destination such as ``results/NAME``, and removed again if ``out`` is then
+    refused). InputError otherwise."""
+    check_path_length(out, f"the {what}")
+    kind = _kind(out)
+    if kind == "loop":
+        raise InputError(f"{out}: is a symlink loop, expected a folder")
+    if os.path.lexists(out) and kind != "folder":
         raise InputError(f"{out}: exists and is not a folder")
+    made = None
+    if not os.path.lexists(out.parent) and make_parent:
+        try:
+            out.parent.mkdir()
+        except OSError as err:
+            raise InputError(f"{out.parent}: cannot create folder ({_reason(err)})") from None
+        made = out.parent
     try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise InputError(f"{out.parent}: cannot create folder: {err}") from None
+        _check_folder_destination(out, marker, what)
+    except BaseException:
+        if made is not None:
+            shutil.rmtree(made, ignore_errors=True)
+        raise
+
+
+def _check_folder_destination(out: Path, marker: str, what: str) -> None:
+    if not os.path.lexists(out.parent):
+        raise InputError(f"{out.parent}: folder does not exist (for the {what})")
+    if not os.path.isdir(out.parent):
+        raise InputError(f"{out.parent}: is not a folder (for the {what})")
     remove_stale_temporaries(out)
     if out.is_dir() and any(out.iterdir()) and not (out / marker).is_file():
         raise InputError(f"{out}: folder exists and is not a {what}; choose another")
@@ -348,14 +542,13 @@ def build_folder(out: str | Path) -> Iterator[Path]:
     rename fails the old folder is put back); on any error ``tmp`` is removed and
     ``out`` is left as it was."""
     out = Path(out)
-    pid = os.getpid()
     remove_stale_temporaries(out)
-    tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.tmp-{pid}-"))
+    tmp = _temporary_folder(out)
     try:
         os.chmod(tmp, 0o777 & ~_umask())
         yield tmp
         if out.exists():
-            old = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.old-{pid}-"))
+            old = _temporary_folder(out, "old")
             os.rmdir(old)
             os.replace(out, old)
             try:
