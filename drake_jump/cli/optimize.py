@@ -30,6 +30,7 @@ from drake_jump.cli.families import (
 from drake_jump.control.base import Control
 from drake_jump.control.registry import FAMILIES
 from drake_jump.model.params import MUSCLE_NAMES
+from drake_jump.ocp.checkpoint import check_file_kind
 from drake_jump.ocp.engines import DEFAULT_ENGINE, ENGINES
 from drake_jump.ocp.optimizer import (
     DEFAULT_MAX_EVALUATIONS,
@@ -195,6 +196,7 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--resume needs --checkpoint FILE")
     check_json_destination(args.json)
     if args.checkpoint is not None:
+        check_file_kind(args.checkpoint)  # a FIFO or /dev/null cannot hold a checkpoint
         check_output_file(args.checkpoint, "--checkpoint", stdout=False)
     check_distinct(
         [("--checkpoint", args.checkpoint), ("--json", args.json)],
