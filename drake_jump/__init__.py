@@ -8,21 +8,52 @@
 >>> drake_jump.simulate(model.with_heel_contact(), cmj).summary["apex_height_m"]
 """
 
-from drake_jump.control.base import Control
-from drake_jump.control.countermovement import CountermovementControl
-from drake_jump.control.switch_time import SwitchTimeControl
-from drake_jump.model.equilibrium import InitialState
-from drake_jump.model.params import MUSCLE_NAMES, ModelParameters, load_parameters
-from drake_jump.sim.model import Model, load_countermovement_model, load_model
-from drake_jump.sim.simulation import SimulationResult, simulate, simulate_standing
-from drake_jump.util.errors import (
-    DrakeJumpError,
-    EquilibriumError,
-    InputError,
-    NoTakeoffError,
-    ParameterError,
-)
-from drake_jump.util.version import __version__
+import importlib
+
+_EXPORTS = {
+    "Control": "drake_jump.control.base",
+    "CountermovementControl": "drake_jump.control.countermovement",
+    "SwitchTimeControl": "drake_jump.control.switch_time",
+    "InitialState": "drake_jump.model.equilibrium",
+    "MUSCLE_NAMES": "drake_jump.model.params",
+    "ModelParameters": "drake_jump.model.params",
+    "load_parameters": "drake_jump.model.params",
+    "Model": "drake_jump.sim.model",
+    "load_countermovement_model": "drake_jump.sim.model",
+    "load_model": "drake_jump.sim.model",
+    "SimulationResult": "drake_jump.sim.simulation",
+    "simulate": "drake_jump.sim.simulation",
+    "simulate_standing": "drake_jump.sim.simulation",
+    "DrakeJumpError": "drake_jump.util.errors",
+    "EquilibriumError": "drake_jump.util.errors",
+    "InputError": "drake_jump.util.errors",
+    "NoTakeoffError": "drake_jump.util.errors",
+    "ParameterError": "drake_jump.util.errors",
+    "__version__": "drake_jump.util.version",
+}
+"""Each name of the package and the module it comes from, imported on first use: the
+command line imports this package before it can handle Ctrl-C, and pydrake, numba and
+the model take seconds to import (``import drake_jump`` alone imports nothing of them)."""
+
+_SUBPACKAGES = (
+    "analysis", "cli", "control", "demo", "export", "fast", "model", "ocp", "sim", "studies",
+    "util",
+)  # fmt: skip
+
+
+def __getattr__(name: str) -> object:
+    if name in _EXPORTS:
+        value = getattr(importlib.import_module(_EXPORTS[name]), name)
+        globals()[name] = value
+        return value
+    if name in _SUBPACKAGES:  # ``import drake_jump; drake_jump.sim.model``, as before
+        return importlib.import_module(f"drake_jump.{name}")
+    raise AttributeError(f"module 'drake_jump' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_EXPORTS})
+
 
 __all__ = [
     "MUSCLE_NAMES",

@@ -10,19 +10,26 @@ pip's command table does), so ``drake-jump optimize`` does not load matplotlib a
 figure code of ``study`` and ``report``; anything else (``--help``, ``--version``, an
 unknown or missing command) builds the whole parser, so its help and its error list
 every command.
+
+Ctrl-C and SIGTERM are handled from the very start of :func:`main`, before the heavy
+imports (:mod:`drake_jump.util.interrupts`; this module and the package's ``__init__``
+import nothing heavy): at any moment they end the command with one line, ``drake-jump
+COMMAND: interrupted``, and exit status 130 (SIGINT) or 143 (SIGTERM); a command that
+has a best result so far writes it first, and further signals wait until it is written.
 """
 
 from __future__ import annotations
 
-import argparse
 import importlib
 import sys
-from collections.abc import Sequence
-from types import ModuleType
 
-from drake_jump.cli.common import EXIT_INTERRUPTED, EXIT_USAGE, OneLineParser
-from drake_jump.util.errors import DrakeJumpError
-from drake_jump.util.version import __version__
+from drake_jump.util import interrupts
+
+TYPE_CHECKING = False  # argparse and typing wait until Ctrl-C is handled
+if TYPE_CHECKING:
+    import argparse
+    from collections.abc import Sequence
+    from types import ModuleType
 
 COMMANDS: dict[str, str] = {
     "simulate": "drake_jump.cli.simulate",
@@ -56,6 +63,9 @@ def _named_command(argv: Sequence[str]) -> str | None:
 
 def build_parser(commands: Sequence[str] | None = None) -> argparse.ArgumentParser:
     """The parser with the sub-commands ``commands`` (default: all)."""
+    from drake_jump.cli.common import OneLineParser
+    from drake_jump.util.version import __version__
+
     parser = OneLineParser(
         prog="drake-jump",
         description="Simulate, optimise and analyse squat and countermovement jumps of a "
@@ -69,8 +79,45 @@ def build_parser(commands: Sequence[str] | None = None) -> argparse.ArgumentPars
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
-    named = _named_command(argv)
+    """Run the command line ``argv`` (default ``sys.argv[1:]``); its exit status.
+
+    Called with no ``argv`` (the ``drake-jump`` script, ``python -m drake_jump.cli``) it
+    leaves its signal handlers in place when it returns, so that a late Ctrl-C is no
+    traceback while the interpreter exits; otherwise it puts the previous ones back."""
+    restore = interrupts.install()  # first: Ctrl-C during the imports is one line too
+    entry = argv is None
+    try:
+        argv = list(sys.argv[1:] if argv is None else argv)
+        named = _named_command(argv)
+        try:
+            status = _run(argv, named)
+        except KeyboardInterrupt:
+            status = _interrupted(named)
+        except Exception:
+            if interrupts.received() is None:
+                raise
+            # a library that turned the KeyboardInterrupt of its import into another
+            # error (an ImportError of a half-imported module)
+            status = _interrupted(named)
+        if status == interrupts.EXIT_INTERRUPTED:
+            status = interrupts.exit_status()  # 143 after SIGTERM
+        return status
+    finally:
+        if entry:
+            interrupts.finish()
+        else:
+            restore()
+
+
+def _interrupted(command: str | None) -> int:
+    print(f"drake-jump{' ' + command if command else ''}: interrupted", file=sys.stderr)
+    return interrupts.EXIT_INTERRUPTED
+
+
+def _run(argv: list[str], named: str | None) -> int:
+    from drake_jump.cli.common import EXIT_USAGE
+    from drake_jump.util.errors import DrakeJumpError
+
     parser = build_parser(None if named is None else [named])
     args = parser.parse_args(argv)
     try:
@@ -83,8 +130,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"drake-jump {args.command}: error: {err}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
-        print(f"drake-jump {args.command}: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return _interrupted(args.command)
 
 
 def _reader_gone() -> int:
