@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 import pytest
+import yaml
 
 from drake_jump.ocp.checkpoint import read_checkpoint
 
@@ -156,3 +157,97 @@ def test_ctrl_c_twice_still_writes_the_best_result(gap_s, tmp_path):
     assert "Traceback" not in err
     assert "best result so far written" in err
     assert json.loads(out.read_text())["optimization"]["status"] == "interrupted"
+
+
+# ----------------------------------------------------------------------------- study
+
+GIVEN = [0.111, 0.109, 0.098, 0.101, 0.096, 0.088]
+STUDY = {
+    "name": "small",
+    "fast": {"max_evaluations": 16, "popsize": 8},
+    "conditions": [
+        {"name": "reference", "control": "optimise"},
+        {
+            "name": "stronger",
+            "manipulations": ["strengthen:VAS,RF:1.2"],
+            "control": {"reuse": "reference"},
+        },
+        {"name": "given", "control": {"switch_times": GIVEN}},
+    ],
+}
+"""An optimised condition, one that reuses its control and one given: seconds in fast mode."""
+
+
+def _building(parent: Path, out: Path) -> bool:
+    """Whether the study folder is being written (its temporary beside ``out``)."""
+    return any(p != out and (p / "conditions").is_dir() for p in parent.iterdir())
+
+
+def test_ctrl_c_while_a_study_is_written_keeps_its_conditions(tmp_path):
+    """SIGINT after the optimisations, while the folder is written: the finished
+    conditions are written, the index says the study was interrupted, exit 130."""
+    path, out = tmp_path / "small.yaml", tmp_path / "results" / "small"
+    path.write_text(yaml.safe_dump(STUDY))
+    out.parent.mkdir()
+    proc = start([SCRIPT, "study", str(path), "--out", str(out), "--fast", "--no-progress"])
+    try:
+        deadline = time.monotonic() + 180
+        while not _building(out.parent, out):
+            assert proc.poll() is None, proc.communicate(timeout=10)[1]
+            assert time.monotonic() < deadline, "the study folder not begun within 180 s"
+            time.sleep(0.005)
+        proc.send_signal(signal.SIGINT)
+        _, err = finish(proc)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and err.count("\n") == 1, err
+    assert err == f"drake-jump study: interrupted; the finished conditions written to {out}\n"
+    names = sorted(p.stem for p in (out / "conditions").glob("*.json"))
+    assert names == ["given", "reference", "stronger"]
+    assert "The study was interrupted" in (out / "index.md").read_text()
+    assert json.loads((out / "study.json").read_text())["interrupted"] is True
+    assert [p for p in out.parent.iterdir() if p != out] == []  # no temporary left
+
+
+def test_a_study_interrupted_between_conditions_writes_those_finished(tmp_path, monkeypatch):
+    """Ctrl-C while the second of three conditions is simulated: the first is written,
+    the two others are marked interrupted (in-process: the KeyboardInterrupt itself)."""
+    from drake_jump.studies import runner
+    from drake_jump.studies.format import study_from_dict
+
+    study = study_from_dict(
+        {
+            "name": "given",
+            "conditions": [
+                {"name": n, "control": {"switch_times": GIVEN}} for n in ("a", "b", "c")
+            ],
+        }
+    )
+    calls = []
+    real = runner.simulate
+
+    def simulate(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(runner, "simulate", simulate)
+    out = tmp_path / "given"
+    options = runner.StudyOptions.fast(workers=1, progress=False, command="test")
+    try:
+        outcome = runner.run_study(study, out, options)
+    except KeyboardInterrupt:  # not pytest's own Ctrl-C: it would end the session
+        pytest.fail("the interrupted study raised KeyboardInterrupt and wrote nothing")
+    assert outcome.interrupted
+    assert {n: c.status for n, c in outcome.conditions.items()} == {
+        "a": "ok",
+        "b": "interrupted",
+        "c": "interrupted",
+    }
+    assert sorted(p.name for p in (out / "conditions").iterdir()) == ["a.json"]
+    assert "1 of 3 conditions finished" in (out / "index.md").read_text()
+    summary = (out / "summary.md").read_text()
+    assert "interrupted" in summary

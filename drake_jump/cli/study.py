@@ -8,8 +8,9 @@ countermovement jumps) is one such file, also run by ``drake-jump countermovemen
 from __future__ import annotations
 
 import argparse
+import sys
 
-from drake_jump.cli.common import add_json_argument
+from drake_jump.cli.common import EXIT_INTERRUPTED, add_json_argument
 from drake_jump.studies.format import BUILTIN_STUDIES
 from drake_jump.studies.runner import study_command
 from drake_jump.studies.sweep import BUILTIN_SWEEPS, DEFAULT_MAX_POINTS, is_sweep, sweep_command
@@ -102,11 +103,17 @@ def run(args: argparse.Namespace) -> int:
     if is_sweep(args.study):
         sweep_command(args.study, args.out, max_points=args.max_points, **shared)
         return 0
-    study_command(
+    outcome = study_command(
         args.study,
         args.out,
         animation=not args.no_animation,
         replay=not args.no_replay,
         **shared,
     )
+    if outcome.interrupted:  # Ctrl-C or SIGTERM: the finished conditions are written
+        print(
+            f"drake-jump study: interrupted; the finished conditions written to {outcome.out_dir}",
+            file=sys.stderr,
+        )
+        return EXIT_INTERRUPTED
     return 0

@@ -103,6 +103,12 @@ FAST_ENV = "DRAKE_JUMP_FAST"
 _ON, _OFF = ("1", "true", "yes"), ("", "0", "false", "no")
 SENSITIVITY_SHIFT_S = 0.005
 """s: the shift of one time whose loss of height the sensitivity table reports."""
+INTERRUPTED_NOTE = (
+    "**The study was interrupted** (Ctrl-C or SIGTERM): {done} of {total} conditions "
+    "finished and are written here; the others are marked `interrupted`. Run the study "
+    "again for all of them.\n\n"
+)
+"""The index's line of an interrupted study."""
 STUDY_MARKER = "study.json"
 """File that marks a folder as a study folder (so it may be replaced by a new run)."""
 
@@ -266,6 +272,8 @@ class StudyOutcome:
     wall_time_s: float
     optimizer: OptimizerSettings | None = None
     """The settings of every optimisation."""
+    interrupted: bool = False
+    """Ctrl-C or SIGTERM stopped the run: only the conditions with a result finished."""
 
     def summaries(self) -> dict[str, dict[str, Any]]:
         return {name: c.summary() for name, c in self.conditions.items()}
@@ -535,9 +543,20 @@ class _Run:
                 self.found[name] = found
                 self.outcomes[name].optimization = found
                 self.note(f"{name}: optimised, apex {found['apex_height_m']:.4f} m")
+        except BaseException:
+            if isinstance(owner, ProcessPoolExecutor):
+                _stop_pool(owner)  # SIGTERM reaches this process only: its workers go on
+            raise
         finally:
             if isinstance(owner, ProcessPoolExecutor):
                 owner.shutdown(cancel_futures=True)
+
+    def interrupt(self) -> None:
+        """Ctrl-C or SIGTERM: every condition not simulated yet is ``interrupted``."""
+        for outcome in self.outcomes.values():
+            if outcome.status == "ok" and outcome.result is None:
+                outcome.status = "interrupted"
+                outcome.error = "not finished: the study was interrupted"
 
     def control_of(self, condition: Condition) -> Control:
         control = condition.control
@@ -554,10 +573,10 @@ class _Run:
         model = self.models[condition.name]
         try:
             outcome.control = self.control_of(condition)
-            outcome.result = simulate(model, outcome.control, posture=outcome.posture)
-            outcome.model = model
-            if condition.control.kind == OPTIMISE:
-                outcome.sensitivity = sensitivity(model, outcome.result)
+            result = simulate(model, outcome.control, posture=outcome.posture)
+            found = sensitivity(model, result) if condition.control.kind == OPTIMISE else None
+            # together: a condition interrupted half-way has no result (it is not finished)
+            outcome.result, outcome.model, outcome.sensitivity = result, model, found
         except DrakeJumpError as err:
             self.fail(condition.name, "invalid", str(err))
         if self.bar is not None:
@@ -568,29 +587,63 @@ class _Run:
                 self.note(f"{outcome.name}: {outcome.status}")
 
 
+def _stop_pool(pool: ProcessPoolExecutor) -> None:
+    """End the processes of ``pool`` now (its shutdown would wait for their running
+    optimisations, and so would the interpreter's exit)."""
+    for process in list((getattr(pool, "_processes", None) or {}).values()):
+        try:
+            process.terminate()
+        except (OSError, ValueError, AttributeError):
+            pass
+    pool.shutdown(wait=False, cancel_futures=True)
+
+
 def run_study(
     study: Study, out_dir: str | Path | None, options: StudyOptions | None = None
 ) -> StudyOutcome:
     """Run every condition of ``study`` and write the study folder ``out_dir`` (None:
-    compute only). See the module docstring for the folder's contents."""
+    compute only). See the module docstring for the folder's contents.
+
+    Ctrl-C (or SIGTERM, :mod:`drake_jump.util.interrupts`) keeps what finished, as a
+    sweep does: the conditions simulated so far are written (the others marked
+    ``interrupted``, the index saying that the study was interrupted; no animation or
+    replay), and the outcome has ``interrupted`` set. Ctrl-C while the folder is
+    written writes it again that way."""
     options = options if options is not None else StudyOptions()
     start = time.perf_counter()
     out = resolved(out_dir) if out_dir is not None else None
     if out is not None:
         check_study_folder(out, study)
     run = _Run(study, options)
+    interrupted = False
     try:
         run.build_models()
         run.run()
+    except KeyboardInterrupt:
+        interrupted = True  # keep what finished
+        run.interrupt()
     finally:
         if isinstance(options.scheduler, str):  # the client is ours
             run.client.close()
     wall = time.perf_counter() - start
-    result = StudyOutcome(study, run.outcomes, out, wall, run.settings)
+    result = StudyOutcome(study, run.outcomes, out, wall, run.settings, interrupted)
     if out is not None:
-        write_folder_or_recover(
-            out, lambda where: write_study_folder(result, where, options), "study folder"
-        )
+        if interrupted:
+            options = replace(options, animation=False, replay=False)
+        try:
+            write_folder_or_recover(
+                out, lambda where: write_study_folder(result, where, options), "study folder"
+            )
+        except KeyboardInterrupt:
+            if interrupted:
+                raise
+            # Ctrl-C while writing: again, without what is slow, the index saying so
+            # (further signals wait: drake_jump.util.interrupts)
+            result.interrupted = True
+            quick = replace(options, animation=False, replay=False)
+            write_folder_or_recover(
+                out, lambda where: write_study_folder(result, where, quick), "study folder"
+            )
     return result
 
 
@@ -1050,6 +1103,8 @@ def write_study_folder(outcome: StudyOutcome, out: Path, options: StudyOptions) 
                 outcome.study.base_model, outcome.study.manipulations, command
             ),
         }
+        if outcome.interrupted:
+            study_json["interrupted"] = True
         atomic_write_text(tmp / STUDY_MARKER, json_text(study_json))
         _write_index(outcome, tmp, published is not None, bool(valid), compared, free)
 
@@ -1068,6 +1123,12 @@ def _write_index(
         study.description + "\n\n" if study.description else "",
         f"drake_jump {__version__}; {len(outcome.conditions)} conditions in "
         f"{outcome.wall_time_s:.1f} s.\n\n",
+        INTERRUPTED_NOTE.format(
+            done=sum(c.result is not None for c in outcome.conditions.values()),
+            total=len(outcome.conditions),
+        )
+        if outcome.interrupted
+        else "",
         "## Summary\n",
         (folder / "summary.md").read_text(),
         "## Findings\n",
