@@ -9,6 +9,7 @@ from pathlib import Path
 
 from drake_jump.cli.common import (
     EXIT_INTERRUPTED,
+    EXIT_USAGE,
     add_json_argument,
     add_model_arguments,
     check_json_destination,
@@ -253,6 +254,14 @@ def run(args: argparse.Namespace) -> int:
         for text in describe_control(record["control"]):
             print(text)
         print(format_optimization(record))
+    if "cluster_lost" in result.stop_reason:  # one line, as every other cluster error
+        print(
+            f"{args.prog}: error: {result.stop_reason['cluster_lost']}; best result so far "
+            "written"
+            + (f", resume with --resume --checkpoint {args.checkpoint}" if args.checkpoint else ""),
+            file=sys.stderr,
+        )
+        return EXIT_USAGE
     if result.status == "interrupted":
         print(
             f"{args.prog}: interrupted; best result so far written"

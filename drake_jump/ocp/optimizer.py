@@ -65,7 +65,7 @@ from drake_jump.ocp.checkpoint import (
     stored_initial_state,
     write_checkpoint,
 )
-from drake_jump.ocp.parallel import DEFAULT_CONNECT_TIMEOUT_S, PopulationEvaluator
+from drake_jump.ocp.parallel import DEFAULT_CONNECT_TIMEOUT_S, ClusterLost, PopulationEvaluator
 from drake_jump.ocp.problem import OptimalControlProblem
 from drake_jump.sim.evaluator import JumpOutcome
 from drake_jump.util.checks import MUSCLES, number
@@ -832,8 +832,12 @@ def optimize(
     bar on stderr; ``callback`` gets each history entry once it is checkpointed. A
     scheduler that does not answer within ``connect_timeout_s`` is an error before any
     work. Ctrl-C (KeyboardInterrupt) ends the run with status ``interrupted`` and the
-    best result so far; the checkpoint keeps the last finished generation. A checkpoint
-    is locked for the run's life: a second run on it is a CheckpointError at once.
+    best result so far; the checkpoint keeps the last finished generation. So does a
+    Dask cluster lost mid-run (its scheduler gone, or no worker left for
+    ``connect_timeout_s``: :class:`~drake_jump.ocp.parallel.ClusterLost`), with
+    ``stop_reason["cluster_lost"]`` saying what happened (the ClusterLost itself when
+    nothing was evaluated). A checkpoint is locked for the run's life: a second run on
+    it is a CheckpointError at once.
     """
     if checkpoint is None:
         return _optimize(
@@ -894,6 +898,7 @@ def _optimize(
         run.population_evaluator = factory()  # an unreachable scheduler fails before any work
 
     interrupted = False
+    lost: ClusterLost | None = None
     try:
         if progress:
             run.bar = tqdm(
@@ -911,13 +916,17 @@ def _optimize(
             run.run_nlopt()
         if s.phase == "ipopt":
             run.run_ipopt()
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, ClusterLost) as err:
+        # a lost Dask cluster ends the run as Ctrl-C does: the best so far, resumable
         interrupted = True
+        lost = err if isinstance(err, ClusterLost) else None
         if s.phase in ("nlopt", "ipopt") and s.nlopt is not None:
             run.save()  # the NLopt record holds only finished evaluations: keep them all
     finally:
         run.close(cancel=interrupted)
     if s.best_x is None:
+        if lost is not None:
+            raise lost
         if interrupted:
             raise KeyboardInterrupt
         raise InputError("no candidate was evaluated before the run stopped")
@@ -932,7 +941,9 @@ def _optimize(
         generations=int(s.generations),
         wall_time_s=run.wall_time(),
         status=run.status(interrupted),
-        stop_reason=to_jsonable(s.stop_reason),
+        stop_reason=to_jsonable(
+            s.stop_reason if lost is None else {**s.stop_reason, "cluster_lost": str(lost)}
+        ),
         history=to_jsonable(s.history),
         fingerprint=key,
         backend=backend[0],

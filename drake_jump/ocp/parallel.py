@@ -37,6 +37,7 @@ import asyncio
 import ctypes
 import hashlib
 import json
+import logging
 import math
 import multiprocessing
 import os
@@ -44,7 +45,8 @@ import signal
 import threading
 import time
 from collections.abc import Sequence
-from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor
+from concurrent.futures import CancelledError, Executor, ProcessPoolExecutor, ThreadPoolExecutor
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from queue import Empty, SimpleQueue
 from typing import Any
@@ -60,7 +62,11 @@ from drake_jump.sim.model import Model
 from drake_jump.util.errors import DrakeJumpError, InputError
 
 DEFAULT_CONNECT_TIMEOUT_S = 5.0
-"""s: how long to wait for a Dask scheduler (and for its first worker) before giving up."""
+"""s: how long to wait for a Dask scheduler (and for its first worker) before giving up;
+also how long a running evaluation waits for a cluster that has lost all its workers."""
+DASK_POLL_S = 0.5
+"""s: while a population runs on a Dask cluster, how often the scheduler is asked whether
+it still has workers (a task whose only worker died waits for another one for ever)."""
 
 STATE_KEYS = ("posture_phi", "stim0", "lce_rel0", "gamma0")
 """The fields of an :class:`InitialState` that define a start."""
@@ -89,6 +95,11 @@ def default_threads(engine: str) -> int:
 
 class SchedulerError(InputError):
     """A Dask scheduler cannot be reached, or has no workers."""
+
+
+class ClusterLost(SchedulerError):
+    """A Dask cluster stopped serving a running evaluation: the connection to its
+    scheduler was lost, or it had no workers for the connect timeout (one line)."""
 
 
 @dataclass(frozen=True)
@@ -282,10 +293,13 @@ def die_with_parent(parent_pid: int) -> None:
 
 
 def _init_worker(spec: EvaluationSpec, parent_pid: int) -> None:
-    """Process-pool initializer: die with the parent, leave Ctrl-C to it, build the
-    evaluator now."""
+    """Process-pool initializer: die with the parent, leave Ctrl-C and SIGTERM to it,
+    build the evaluator now."""
     die_with_parent(parent_pid)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(
+        signal.SIGTERM, signal.SIG_IGN
+    )  # a batch job's SIGTERM to all: the parent decides
     _evaluator_for(spec)
 
 
@@ -360,6 +374,13 @@ def connect_dask(address: str, timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S):
     return client
 
 
+def require_workers(client, timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S) -> int:
+    """Total worker threads of a Dask client, waiting up to ``timeout_s`` for a first
+    worker, else a one-line SchedulerError (a study or sweep on a scheduler without
+    workers would wait for one for ever)."""
+    return _dask_threads(client, timeout_s)
+
+
 def _dask_threads(client, timeout_s: float) -> int:
     """Total worker threads of a Dask client, waiting up to ``timeout_s`` for a first worker."""
     if not client.nthreads():
@@ -370,6 +391,67 @@ def _dask_threads(client, timeout_s: float) -> int:
                 f"the Dask scheduler {client.scheduler.address} has no workers ({err})"
             ) from None
     return max(1, sum(client.nthreads().values()))
+
+
+def dask_results(client, futures: Sequence[Any], timeout_s: float) -> list[Any]:
+    """The results of Dask ``futures``, in order, waiting as long as they run, but a
+    :class:`ClusterLost` once the connection to the scheduler is lost (a killed scheduler
+    cancels the futures), or once the scheduler has had no workers for ``timeout_s`` (a
+    task whose only worker was killed waits for another one for ever), or when its
+    workers kept dying while running a task. Every wait is bounded: the scheduler is
+    asked every :data:`DASK_POLL_S` seconds, each question at most ``timeout_s``."""
+    from distributed import KilledWorker
+
+    address = getattr(client.scheduler, "address", None) or "?"
+    where = f"the Dask scheduler {address}"
+    no_workers_since: float | None = None
+    results = []
+    try:
+        for future in futures:
+            while True:
+                try:
+                    results.append(future.result(timeout=DASK_POLL_S))
+                    break
+                except TimeoutError:
+                    if future.done():  # a task's own TimeoutError
+                        raise
+                if client.status not in ("running", "connecting"):
+                    raise ClusterLost(f"lost the connection to {where}")
+                try:
+                    threads = sum(client.nthreads(callback_timeout=timeout_s).values())
+                except (OSError, TimeoutError):
+                    raise ClusterLost(f"{where} does not answer within {timeout_s:g} s") from None
+                now = time.monotonic()
+                if threads:
+                    no_workers_since = None
+                elif no_workers_since is None:
+                    no_workers_since = now
+                elif now - no_workers_since >= timeout_s:
+                    raise ClusterLost(f"{where} has had no workers for {timeout_s:g} s")
+        return results
+    except CancelledError:  # distributed's FutureCancelledError: the scheduler is gone
+        raise ClusterLost(f"lost the connection to {where}") from None
+    except KilledWorker as err:
+        raise ClusterLost(f"workers of {where} died while running a task ({err})") from None
+    except (OSError, TimeoutError) as err:  # the comm closed under a result's transfer
+        raise ClusterLost(f"lost the connection to {where} ({type(err).__name__})") from None
+
+
+@contextmanager
+def _quiet_distributed():
+    """No log records of distributed's loggers inside (its client logs a traceback when
+    closing cancels its attempts to reconnect to a lost scheduler: the error has been
+    said in one line already)."""
+    names = [n for n in logging.root.manager.loggerDict if n.split(".")[0] == "distributed"]
+    loggers = [logging.getLogger(n) for n in ["distributed", *names]]
+    levels = [lg.level for lg in loggers]
+    for lg in loggers:
+        lg.setLevel(logging.CRITICAL + 1)
+    try:
+        yield
+    finally:
+        for lg, level in zip(loggers, levels, strict=True):
+            lg.setLevel(level)
 
 
 class PopulationEvaluator:
@@ -411,6 +493,8 @@ class PopulationEvaluator:
             threads = default_threads(spec.engine) if in_process else 1
         self.spec = spec
         self._own_client = None
+        self._client = None
+        self._timeout_s = connect_timeout_s
         self._own_executor: Executor | None = None
         self._threads = False
         self.backend = "in-process"
@@ -428,6 +512,7 @@ class PopulationEvaluator:
                 self.close()
                 raise
             self.executor = client.get_executor()
+            self._client = client
             self.backend = f"dask {client.scheduler.address}"
         elif workers > 1:
             self.executor = self._own_executor = ProcessPoolExecutor(
@@ -488,11 +573,15 @@ class PopulationEvaluator:
             n = min(self.n_chunks, len(rows))
             bounds = np.linspace(0, len(rows), n + 1).round().astype(int)
             chunks = [rows[a:b] for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
-            raw = [
-                o
-                for part in self.executor.map(evaluate_chunk, [self.spec] * n, chunks)
-                for o in part
-            ]
+            if self._client is not None:  # bounded waits on a cluster that may fail
+                futures = [
+                    self._client.submit(evaluate_chunk, self.spec, chunk, pure=False)
+                    for chunk in chunks
+                ]
+                parts = dask_results(self._client, futures, self._timeout_s)
+            else:
+                parts = self.executor.map(evaluate_chunk, [self.spec] * n, chunks)
+            raw = [o for part in parts for o in part]
         return [JumpOutcome(*o) for o in raw]
 
     def close(self, cancel: bool = False) -> None:
@@ -501,7 +590,8 @@ class PopulationEvaluator:
             self._own_executor.shutdown(wait=not cancel, cancel_futures=cancel)
             self._own_executor = None
         if self._own_client is not None:
-            self._own_client.close()
+            with _quiet_distributed():  # a lost scheduler's reconnection, logged as it is cancelled
+                self._own_client.close(timeout=self._timeout_s)  # bounded: it may be gone
             self._own_client = None
 
     def __enter__(self) -> PopulationEvaluator:

@@ -63,7 +63,7 @@ from drake_jump.model.manipulations import ConditionSettings
 from drake_jump.model.params import parameters_from_dict
 from drake_jump.ocp.engines import make_evaluator
 from drake_jump.ocp.optimizer import OptimizerSettings, optimize
-from drake_jump.ocp.parallel import connect_dask, die_with_parent
+from drake_jump.ocp.parallel import connect_dask, die_with_parent, require_workers
 from drake_jump.ocp.problem import OptimalControlProblem
 from drake_jump.sim.model import Model
 from drake_jump.sim.result import SimulationResult
@@ -384,6 +384,13 @@ class _Run:
         scheduler = options.scheduler
         # an unreachable scheduler fails here, before anything runs
         self.client = connect_dask(scheduler) if isinstance(scheduler, str) else scheduler
+        if self.client is not None:
+            try:
+                require_workers(self.client)  # bounded: no workers is one line, not a hang
+            except BaseException:
+                if isinstance(scheduler, str):
+                    self.client.close()
+                raise
 
     def fail(self, name: str, status: str, error: str) -> None:
         """Mark ``name`` failed and skip every condition that needs it."""

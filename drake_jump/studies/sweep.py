@@ -96,7 +96,7 @@ from drake_jump.model.params import (
 )
 from drake_jump.model.resources import model_directory
 from drake_jump.ocp.optimizer import OptimizerSettings
-from drake_jump.ocp.parallel import connect_dask
+from drake_jump.ocp.parallel import connect_dask, require_workers
 from drake_jump.ocp.problem import DEFAULT as DEFAULT_LIMIT
 from drake_jump.sim.model import Model
 from drake_jump.sim.simulation import simulate
@@ -994,6 +994,13 @@ def _compute(the_plan: Plan, store: Store, options: StudyOptions, command: str) 
     client = None
     if missing:
         client = connect_dask(scheduler) if isinstance(scheduler, str) else scheduler
+        try:
+            if client is not None:
+                require_workers(client)  # bounded: no workers is one line, not a hang
+        except BaseException:
+            if isinstance(scheduler, str):
+                client.close()
+            raise
     backend = (
         f"dask {client.scheduler.address}"
         if client is not None
