@@ -172,10 +172,10 @@ SWEEP = {
 }
 STUDY = {
     "name": "one",
-    "conditions": [
-        {"name": "given", "control": {"switch_times": [0.111, 0.109, 0.098, 0.101, 0.096, 0.088]}}
-    ],
+    "fast": SMALL,
+    "conditions": [{"name": "reference", "control": "optimise"}],
 }
+"""A study whose one condition is optimised (on the cluster)."""
 
 
 @pytest.mark.parametrize("kind", ["study", "sweep"])
