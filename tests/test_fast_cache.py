@@ -344,3 +344,18 @@ def test_a_source_closure_follows_imports_of_every_form(tmp_path):
     assert "drake_jump/control/base.py" in names and str(outside.resolve()) in names
     inside = {cache.source_label(p) for p in cache.source_closure(equilibrium.__file__)}
     assert "drake_jump/model/physics.py" in inside
+
+
+def test_a_compiled_jump_ends_on_its_bound_of_work(model, run_a_switch_times):
+    """A jump that needs more right-hand-side evaluations than the bound ends there, not
+    taken off, and says so (a model too stiff for the explicit integrator would otherwise
+    run for hours at the smallest step); the default bound leaves the reference alone."""
+    control = SwitchTimeControl.create(run_a_switch_times)
+    init = model.equilibrium()
+    full = CompiledEvaluator(model).takeoff(control, init)
+    assert full.took_off and not full.work_limit
+    assert full.evaluations < 100_000  # about 1300: the default bound is far above it
+    cut = CompiledEvaluator(model, max_evaluations=500).takeoff(control, init)
+    assert cut.work_limit and not cut.took_off
+    assert 500 < cut.evaluations <= 500 + 7  # stopped after the step that crossed it
+    assert not CompiledEvaluator(model, max_evaluations=500)(control, init).took_off

@@ -52,11 +52,16 @@ class CompiledTakeoff:
     """m, over the accepted steps."""
     peak_pe_force_N: float
     """N: the largest parallel elastic force over the accepted steps."""
+    work_limit: bool = False
+    """Whether the jump ended on the evaluator's bound of right-hand-side evaluations."""
 
 
 class CompiledEvaluator:
     """Apex heights of a Model's jumps on the compiled path (the same call as the
-    Diagram's evaluator). ``max_time`` (s) defaults to each control family's."""
+    Diagram's evaluator). ``max_time`` (s) defaults to each control family's; a jump
+    that needs more than ``max_evaluations`` right-hand-side evaluations (a model too
+    stiff for the explicit integrator) ends there, not taken off, with
+    :attr:`CompiledTakeoff.work_limit` set."""
 
     def __init__(
         self,
@@ -64,6 +69,7 @@ class CompiledEvaluator:
         rtol: float = DEFAULT_RTOL,
         atol: float = DEFAULT_ATOL,
         max_time: float | None = None,
+        max_evaluations: int = core.MAX_RHS_EVALUATIONS,
     ) -> None:
         self.model = model
         plant = model.plant
@@ -75,6 +81,7 @@ class CompiledEvaluator:
         self.heel_point = np.array(heel.heel_in_foot, dtype=float)
         self.heel = (float(heel.stiffness), float(heel.dissipation), bool(heel.enabled))
         self.rtol, self.atol = rtol, atol
+        self.max_evaluations = int(max_evaluations)
         self.max_time = None if max_time is None else check_max_time(max_time)
 
     @property
@@ -133,6 +140,7 @@ class CompiledEvaluator:
             self.rtol,
             self.atol,
             STATE_SCALE,
+            self.max_evaluations,
         )
         z, vz = self._cm_height_velocity(compiled.skeleton_terms, y)
         took_off = code == core.TOOK_OFF
@@ -149,6 +157,7 @@ class CompiledEvaluator:
             evaluations=int(evals),
             lowest_cm_height_m=float(args.lowest_cm[0]),
             peak_pe_force_N=float(args.peak_pe_force[0]),
+            work_limit=code == core.WORK_LIMIT,
         )
 
     def cm_height_velocity(self, y: np.ndarray) -> tuple[float, float]:

@@ -93,7 +93,13 @@ class RhsArgs(NamedTuple):
 
 
 # Integration outcome codes.
-TOOK_OFF, TIME_LIMIT, STEP_FAILURE = 0, 1, 2
+TOOK_OFF, TIME_LIMIT, STEP_FAILURE, WORK_LIMIT = 0, 1, 2, 3
+
+MAX_RHS_EVALUATIONS = 2_000_000
+"""The most right-hand-side evaluations one compiled jump may take (about 2.5 s here):
+a jump of the default squat optimisation takes about 1000, its stiffest candidates up
+to 75,000; more means a model too stiff for the explicit integrator, and the jump ends
+with WORK_LIMIT (not taken off) instead of running for hours at its smallest step."""
 
 # Dormand-Prince 5(4) tableau (Dormand & Prince 1980; Hairer, Norsett & Wanner, Table 5.2).
 _C = np.array([0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0, 1.0])

@@ -34,6 +34,7 @@ from drake_jump.fast.integrator import (
     TIME_LIMIT,
     TOOK_OFF,
     WHEEL,
+    WORK_LIMIT,
     Q,
     V,
     _muscles_and_dynamics,
@@ -133,15 +134,17 @@ def dopri_step(t, y, k1, h, args, y_new, err, k):
 
 
 @jit
-def integrate(y0, args, breakpoints, max_time, rtol, atol, scale):
+def integrate(y0, args, breakpoints, max_time, rtol, atol, scale, max_evaluations):
     """Dormand-Prince with error control from t = 0 until the vertical ground force
     returned by ``rhs(t, y, args, dydt)`` falls to zero (located within the step by the
     Illinois method), or until ``max_time``.
 
     ``breakpoints`` (sorted) are the times where STIM is not smooth: steps end exactly
     there, and ``segment(t, parameters, phase)`` updates the phase in ``args`` for the
-    smooth segment that starts at t. Returns (outcome code, t, y, vertical force, number
-    of RHS evaluations); ``args.lowest_cm`` and ``args.peak_pe_force`` hold the lowest CM
+    smooth segment that starts at t. Stops with WORK_LIMIT once more than
+    ``max_evaluations`` RHS evaluations were made (the evaluator's default:
+    ``MAX_RHS_EVALUATIONS``). Returns (outcome code, t, y, vertical force, number of RHS
+    evaluations); ``args.lowest_cm`` and ``args.peak_pe_force`` hold the lowest CM
     height and the largest PE force of the accepted steps.
     """
     n = y0.shape[0]
@@ -218,5 +221,7 @@ def integrate(y0, args, breakpoints, max_time, rtol, atol, scale):
             h = h * min(5.0, max(0.2, factor))
             if h < 1e-12:
                 return STEP_FAILURE, t, y, fz, evals
+            if evals > max_evaluations:
+                return WORK_LIMIT, t, y, fz, evals
         if t >= max_time:
             return TIME_LIMIT, t, y, fz, evals
