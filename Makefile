@@ -41,13 +41,15 @@ test: venv
 # solved and the code compiled under the variant.
 PORTABLE_TESTS ?= tests/test_redesign_baseline.py tests/test_regression.py \
 	tests/test_simulate_api.py tests/test_countermovement.py
+# the end-to-end fast study of test_countermovement (minutes, no recorded numbers) is left out
+PORTABLE_SELECT ?= not cli_in_fast_mode
 PORTABLE_VARIANTS ?= OPENBLAS_CORETYPE=Prescott OPENBLAS_CORETYPE=Haswell NUMBA_CPU_NAME=generic
 test-portable: venv
 	@for variant in $(PORTABLE_VARIANTS); do \
 	  cache=$$(mktemp -d) || exit 1; \
 	  echo "== $$variant, empty cache"; \
 	  env $$variant DRAKE_JUMP_CACHE=$$cache $(PY) -m pytest -n auto -q -p no:cacheprovider \
-	    $(PORTABLE_TESTS); rc=$$?; rm -rf $$cache; [ $$rc = 0 ] || exit $$rc; \
+	    -k "$(PORTABLE_SELECT)" $(PORTABLE_TESTS); rc=$$?; rm -rf $$cache; [ $$rc = 0 ] || exit $$rc; \
 	done
 
 bench: venv
