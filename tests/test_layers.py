@@ -96,11 +96,28 @@ def _local_package_imports(path: Path, root: Path = ROOT) -> list[str]:
     ]
 
 
+LOCAL_IMPORTS_ALLOWED = {
+    "drake_jump/cli/main.py": "the entry point installs its Ctrl-C and SIGTERM handlers "
+    "before it imports any of the package (cli.common brings in pydrake), so its own "
+    "imports of the package wait inside main()",
+}
+"""Files whose function-local imports of the package are deliberate, with why."""
+
+
 def test_no_function_local_imports_of_the_package():
     """Function-local imports are for optional dependencies, never for the package's
-    own modules (they would hide a cycle or an upward arrow from the contracts)."""
-    found = [hit for f in sorted(PACKAGE.rglob("*.py")) for hit in _local_package_imports(f)]
+    own modules (they would hide a cycle or an upward arrow from the contracts), except
+    in :data:`LOCAL_IMPORTS_ALLOWED` (import-linter reads those imports too)."""
+    found = [
+        hit
+        for f in sorted(PACKAGE.rglob("*.py"))
+        if str(f.relative_to(ROOT)) not in LOCAL_IMPORTS_ALLOWED
+        for hit in _local_package_imports(f)
+    ]
     assert found == []
+    # the exception is used: the entry point does import the package inside main()
+    main = PACKAGE / "cli" / "main.py"
+    assert _local_package_imports(main), "cli/main.py no longer needs its exception"
 
 
 def test_the_layer_test_can_fail(tmp_path):

@@ -252,7 +252,7 @@ def test_study_out_dot_inside_its_own_folder(tmp_path, monkeypatch, capsys):
         with build_folder(out) as tmp:
             (tmp / "study.json").write_text(json.dumps({"study": study.name}))
             (tmp / "summary.md").write_text("| the new summary |\n")
-        return SimpleNamespace(summaries=dict)
+        return SimpleNamespace(summaries=dict, interrupted=False)
 
     monkeypatch.setattr(runner, "run_study", run_study)
     monkeypatch.setattr(runner, "findings", lambda outcome: [])

@@ -930,6 +930,8 @@ def run_sweep(
     with _lock(out):
         store = Store.open(store_path, the_plan, sweep_json)
         try:
+            # announced once every check has passed (an error stays one line)
+            print(f"sweep {sweep.name}: {sweep.point_count} points", file=sys.stderr)
             computed = _compute(the_plan, store, options, command)
             rows = store.rows()
             runs = store.runs()
@@ -1498,10 +1500,6 @@ def sweep_command(
             f"sweep {sweep.name!r}: {sweep.point_count} points, more than the {max_points} "
             f"allowed; give --max-points {sweep.point_count} to run them all"
         )
-    print(
-        f"sweep {sweep.name}: {sweep.point_count} points (limit {max_points}, --max-points)",
-        file=sys.stderr,
-    )
     fast = fast_mode() if fast is None else bool(fast)
     options = StudyOptions(
         workers=workers if workers is not None else _default_workers(),
