@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import os
+import subprocess
+import time
 from pathlib import Path
 
 import pytest
@@ -100,3 +102,21 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     heavy = [u for u in units.values() if any(i.get_closest_marker("heavy") for i in u)]
     light = [u for u in units.values() if not any(i.get_closest_marker("heavy") for i in u)]
     items[:] = [item for unit in heavy + light for item in unit]
+
+
+def wait_for_generations(proc: subprocess.Popen, checkpoint: Path, generations: int) -> None:
+    """Until the run ``proc`` (still running) has a checkpoint holding ``generations``
+    finished generations; fails after 180 s or when the run ends first."""
+    from drake_jump.ocp.checkpoint import read_checkpoint
+
+    deadline = time.monotonic() + 180
+    while True:
+        assert proc.poll() is None, proc.stderr and proc.communicate(timeout=10)[1]
+        assert time.monotonic() < deadline, "no checkpoint within 180 s"
+        if checkpoint.exists():
+            try:
+                if read_checkpoint(checkpoint).state.generations >= generations:
+                    return
+            except Exception:  # replaced while being read: try again
+                pass
+        time.sleep(0.005)

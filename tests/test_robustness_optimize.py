@@ -20,9 +20,11 @@ from pathlib import Path
 import pytest
 
 from drake_jump.cli.main import main
-from drake_jump.ocp.checkpoint import CheckpointError, checkpoint_lock, read_checkpoint
+from drake_jump.ocp.checkpoint import CheckpointError, checkpoint_lock
 from drake_jump.ocp.optimizer import NloptSettings, OptimizerSettings
 from drake_jump.util.errors import InputError
+
+from .conftest import wait_for_generations
 
 CLI = [sys.executable, "-m", "drake_jump.cli"]
 ENDLESS = ["--tolfun", "0", "--max-evaluations", "1000000", "--no-progress"]
@@ -37,21 +39,6 @@ def _default_sigint() -> None:
 def start(args: list[str], **kwargs) -> subprocess.Popen:
     options = {"stdout": subprocess.PIPE, "stderr": subprocess.PIPE, **kwargs}
     return subprocess.Popen([*CLI, *args], text=True, preexec_fn=_default_sigint, **options)
-
-
-def wait_for_generations(proc: subprocess.Popen, checkpoint: Path, generations: int) -> None:
-    """Until the run's checkpoint holds ``generations`` finished generations."""
-    deadline = time.monotonic() + 180
-    while True:
-        assert proc.poll() is None, proc.stderr and proc.communicate()[1]
-        assert time.monotonic() < deadline, "no checkpoint within 180 s"
-        if checkpoint.exists():
-            try:
-                if read_checkpoint(checkpoint).state.generations >= generations:
-                    return
-            except Exception:  # replaced while being read: try again
-                pass
-        time.sleep(0.005)
 
 
 # ----------------------------------------------------------------------------- Ctrl-C

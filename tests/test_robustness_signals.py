@@ -20,6 +20,8 @@ import yaml
 
 from drake_jump.ocp.checkpoint import read_checkpoint
 
+from .conftest import wait_for_generations
+
 SCRIPT = str(Path(sys.executable).with_name("drake-jump"))
 """The console script (entry point ``drake_jump.cli:main``)."""
 MODULE = [sys.executable, "-m", "drake_jump.cli"]
@@ -58,21 +60,6 @@ def catches(pid: int, signum: int) -> bool:
         return False
     mask = next(line for line in status.splitlines() if line.startswith("SigCgt:"))
     return bool(int(mask.split()[1], 16) >> (signum - 1) & 1)
-
-
-def wait_for_generations(proc: subprocess.Popen, checkpoint: Path, generations: int) -> None:
-    """Until the run's checkpoint holds ``generations`` finished generations (180 s)."""
-    deadline = time.monotonic() + 180
-    while True:
-        assert proc.poll() is None, proc.communicate(timeout=10)[1]
-        assert time.monotonic() < deadline, "no checkpoint within 180 s"
-        if checkpoint.exists():
-            try:
-                if read_checkpoint(checkpoint).state.generations >= generations:
-                    return
-            except Exception:  # replaced while being read: try again
-                pass
-        time.sleep(0.01)
 
 
 # ----------------------------------------------------------------------------- the start
