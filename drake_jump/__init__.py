@@ -35,6 +35,24 @@ _EXPORTS = {
 command line imports this package before it can handle Ctrl-C, and pydrake, numba and
 the model take seconds to import (``import drake_jump`` alone imports nothing of them)."""
 
+TYPE_CHECKING = False
+if TYPE_CHECKING:  # the same names for type checkers and editors, which do not run this
+    from drake_jump.control.base import Control
+    from drake_jump.control.countermovement import CountermovementControl
+    from drake_jump.control.switch_time import SwitchTimeControl
+    from drake_jump.model.equilibrium import InitialState
+    from drake_jump.model.params import MUSCLE_NAMES, ModelParameters, load_parameters
+    from drake_jump.sim.model import Model, load_countermovement_model, load_model
+    from drake_jump.sim.simulation import SimulationResult, simulate, simulate_standing
+    from drake_jump.util.errors import (
+        DrakeJumpError,
+        EquilibriumError,
+        InputError,
+        NoTakeoffError,
+        ParameterError,
+    )
+    from drake_jump.util.version import __version__
+
 _SUBPACKAGES = (
     "analysis", "cli", "control", "demo", "export", "fast", "model", "ocp", "sim", "studies",
     "util",
