@@ -262,3 +262,18 @@ def test_a_bad_connect_timeout_is_one_line(value, capsys):
     assert exit_.value.code == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--connect-timeout" in err, err
+
+
+@pytest.mark.heavy
+def test_more_workers_than_candidates_start_and_record_one_process_per_candidate():
+    """``--workers 100000`` started as many processes as a population has candidates but
+    recorded 100000: the pool is no larger than the population, and says so."""
+    from drake_jump.ocp.optimizer import CmaesSettings, optimize
+    from drake_jump.ocp.problem import OptimalControlProblem
+    from drake_jump.sim.model import load_model
+
+    problem = OptimalControlProblem.create(load_model("revised"))
+    settings = OptimizerSettings(seed=0, max_evaluations=3, cmaes=CmaesSettings(popsize=2))
+    result = optimize(problem, settings, workers=100_000)
+    assert result.backend == "process pool (2 workers)"
+    assert result.evaluations == 3  # the start, then one generation of 2

@@ -824,7 +824,10 @@ def optimize(
     threads: None for one per core with the compiled engine, see
     :func:`~drake_jump.ocp.parallel.default_threads`), or ``scheduler``
     (a ``distributed.Client`` or a scheduler address such as ``tcp://host:8786``),
-    evaluate CMA-ES's populations in chunks; the result does not depend on which.
+    evaluate CMA-ES's populations in chunks; the result does not depend on which. No
+    more processes are started than the largest batch the back end evaluates at once
+    (CMA-ES's population, IPOPT's 2n + 1 gradient points, NLopt's one), and the result's
+    ``backend`` names how many were.
     ``checkpoint`` is written atomically after every generation; with ``resume`` the run
     continues from it (it must exist and belong to the same problem and settings; the
     budget may differ). Without ``resume`` an
@@ -875,6 +878,10 @@ def _optimize(
 
     spec = problem.spec()
     workers = 1 if workers is None else workers
+    if workers > 1:  # no more processes than the largest batch a back end evaluates at once
+        n = len(problem.variables.names)
+        batch = {"nlopt": 1, "ipopt": 2 * n + 1}.get(settings.method, settings.cmaes.popsize)
+        workers = max(1, min(workers, batch))
     backend = ["in-process"]
 
     def factory() -> PopulationEvaluator:
