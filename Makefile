@@ -23,7 +23,9 @@ $(VENV)/.installed: pyproject.toml
 
 venv: $(VENV)/.installed
 
+# the study refuses a missing parent folder (as every command does): make it here
 run: venv
+	mkdir -p $(dir $(OUT))
 	$(VENV)/bin/drake-jump study strengthening --out $(OUT)
 
 # The browser test (tests/test_pages.py) needs Chromium: installed here with apt-get when it
