@@ -177,6 +177,7 @@ class DecisionVariables(ABC):
     default_minimum_cm_height: ClassVar[str | None] = None
     """Default limit of how low the CM may go in an optimisation: a posture name (its CM
     height at rest) or None (no limit)."""
+
     @property
     @abstractmethod
     def variables(self) -> tuple[Variable, ...]:
