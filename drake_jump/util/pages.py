@@ -1,4 +1,9 @@
-"""HTML pages from Markdown: the one path by which the package writes every index page.
+"""Pages: the one builder of every index page (study, sweep, report folders), in
+Markdown and HTML.
+
+A :class:`Page` is built from what an outcome holds (headings, text, the
+:class:`~drake_jump.util.tables.Table` objects it made, figures, the files it wrote),
+never from what is found on disk, and is written as ``index.md`` and ``index.html``.
 
 :func:`markdown_page` renders CommonMark with tables (markdown-it-py) into a
 self-contained page with a small stylesheet: wide tables scroll inside their own box
@@ -10,8 +15,14 @@ condition names come from users' files).
 from __future__ import annotations
 
 import html
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
 
 from markdown_it import MarkdownIt
+
+from drake_jump.util.files import atomic_write_text
+from drake_jump.util.tables import Table
 
 STYLE = """
 body{font-family:sans-serif;line-height:1.4;max-width:1400px;margin:1em auto;padding:0 1em;
@@ -46,4 +57,60 @@ def markdown_page(title: str, markdown: str) -> str:
     )
 
 
-__all__ = ["STYLE", "markdown_html", "markdown_page"]
+@dataclass
+class Page:
+    """An index page under construction (module docstring): add parts in order, then
+    :meth:`write` it."""
+
+    title: str
+    parts: list[str] = field(default_factory=list)
+    tables: list[Table] = field(default_factory=list)
+    """The tables shown on the page, in order."""
+
+    def heading(self, text: str, level: int = 2) -> Page:
+        self.parts.append(("\n" if self.parts else "") + "#" * level + f" {text}\n\n")
+        return self
+
+    def text(self, markdown: str) -> Page:
+        """A paragraph (or any Markdown); nothing for an empty string."""
+        if markdown:
+            self.parts.append(markdown if markdown.endswith("\n") else markdown + "\n")
+        return self
+
+    def paragraph(self, markdown: str) -> Page:
+        """``markdown`` followed by a blank line (nothing for an empty string)."""
+        if markdown:
+            self.parts.append(markdown.rstrip("\n") + "\n\n")
+        return self
+
+    def table(self, table: Table, title: bool = True) -> Page:
+        """``table`` (with its title above it)."""
+        self.tables.append(table)
+        self.parts.append(table.markdown(title=title))
+        return self
+
+    def bullets(self, lines: Iterable[str], empty: str | None = None) -> Page:
+        """A list of ``lines`` (``empty``, when given, stands for no lines)."""
+        lines = list(lines)
+        if lines:
+            self.parts.append("".join(f"- {line}\n" for line in lines))
+        elif empty is not None:
+            self.parts.append(empty + "\n")
+        return self
+
+    def image(self, alt: str, path: str) -> Page:
+        self.parts.append(f"\n![{alt}]({path})\n")
+        return self
+
+    def markdown(self) -> str:
+        return f"# {self.title}\n\n" + "".join(self.parts).lstrip("\n")
+
+    def write(self, folder: Path, stem: str = "index") -> list[str]:
+        """Write ``STEM.md`` and ``STEM.html`` into ``folder``; their names."""
+        text = self.markdown()
+        atomic_write_text(Path(folder) / f"{stem}.md", text)
+        atomic_write_text(Path(folder) / f"{stem}.html", markdown_page(self.title, text))
+        return [f"{stem}.md", f"{stem}.html"]
+
+
+__all__ = ["STYLE", "Page", "markdown_html", "markdown_page"]
