@@ -40,13 +40,11 @@ from __future__ import annotations
 
 import json
 import math
-import multiprocessing
 import os
 import re
 import sys
 import time
 from collections.abc import Mapping, Sequence
-from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, TextIO
@@ -60,11 +58,8 @@ from drake_jump.control.base import Control, DecisionVariables
 from drake_jump.control.registry import control_from_dict
 from drake_jump.control.switch_time import SwitchTimeControl
 from drake_jump.model.manipulations import ConditionSettings
-from drake_jump.model.params import parameters_from_dict
 from drake_jump.ocp.engines import make_evaluator
-from drake_jump.ocp.optimizer import OptimizerSettings, optimize
-from drake_jump.ocp.parallel import connect_dask, die_with_parent, require_workers
-from drake_jump.ocp.problem import OptimalControlProblem
+from drake_jump.ocp.optimizer import OptimizerSettings
 from drake_jump.sim.model import Model
 from drake_jump.sim.result import SimulationResult
 from drake_jump.sim.simulation import simulate
@@ -78,6 +73,15 @@ from drake_jump.studies.comparisons import (
 from drake_jump.studies.families import control_times, optimisation, with_times
 from drake_jump.studies.format import OPTIMISE, REUSE, Condition, Study, load_study
 from drake_jump.studies.free import write_free_stimulation
+from drake_jump.studies.jobs import (
+    OptimisationTask,
+    dask_client,
+    default_workers,
+    executor,
+    run_jobs,
+    safe_optimise,
+    warm_up,
+)
 from drake_jump.studies.numbers import COMPARABLE, propulsion_numbers
 from drake_jump.util.checks import MUSCLES
 from drake_jump.util.errors import DrakeJumpError, EquilibriumError, InputError
@@ -131,15 +135,11 @@ def fast_mode() -> bool:
     )
 
 
-def _default_workers() -> int:
-    return os.cpu_count() or 1
-
-
 @dataclass(frozen=True)
 class StudyOptions:
     """How to run a study (not what it is: that is the study file)."""
 
-    workers: int = field(default_factory=_default_workers)
+    workers: int = field(default_factory=default_workers)
     """Processes on this machine (default: all cores)."""
     scheduler: Any = None
     """A Dask ``distributed.Client`` or scheduler address instead of local processes."""
@@ -289,39 +289,7 @@ class StudyOutcome:
         ]
 
 
-# ----------------------------------------------------------------------------- tasks
-
-
-def optimise_task(task: Mapping[str, Any]) -> dict[str, Any]:
-    """Optimise one condition from plain data (runs in a worker process or in-process).
-
-    ``task``: ``parameters`` (the YAML-schema mapping) and ``parameter_source``,
-    ``manipulations``, ``variables`` (a DecisionVariables), ``posture`` (None, a name or
-    four angles), ``minimum_cm_height`` (of :meth:`OptimalControlProblem.create`),
-    ``settings`` (an OptimizerSettings), ``workers`` and ``threads`` (for the population,
-    see :func:`~drake_jump.ocp.optimizer.optimize`).
-    """
-    model = Model(
-        parameters_from_dict(task["parameters"], source=task["parameter_source"]),
-        manipulations=task["manipulations"],
-    )
-    problem = OptimalControlProblem.create(
-        model,
-        task["variables"],
-        posture=task["posture"],
-        minimum_cm_height=task["minimum_cm_height"],
-    )
-    result = optimize(
-        problem, task["settings"], workers=task["workers"], threads=task.get("threads")
-    )
-    return {
-        "control": result.control.to_dict(),
-        "apex_height_m": result.apex_height_m,
-        "evaluations": result.evaluations,
-        "wall_time_s": result.wall_time_s,
-        "status": result.status,
-        "describe": result.describe(),
-    }
+# ----------------------------------------------------------------------------- seeds
 
 
 def seed_runs(runs: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
@@ -343,36 +311,13 @@ def seed_runs(runs: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     }
 
 
-def _safe_optimise_task(task: Mapping[str, Any]) -> dict[str, Any]:
-    try:
-        return optimise_task(task)
-    except DrakeJumpError as err:
-        return {"error": str(err)}
-
-
-def _executor(options: StudyOptions, client: Any, n_tasks: int) -> tuple[Executor | None, Any]:
-    """Where a stage's optimisations run: on the Dask ``client``, on a process pool (several
-    optimisations and workers), or None: in this process."""
-    if client is not None:
-        return client.get_executor(), client
-    if options.workers > 1 and n_tasks > 1:
-        pool = ProcessPoolExecutor(
-            max_workers=min(options.workers, n_tasks),
-            mp_context=multiprocessing.get_context("spawn"),
-            initializer=die_with_parent,
-            initargs=(os.getpid(),),
-        )
-        return pool, pool
-    return None, None
-
-
 # ----------------------------------------------------------------------------- the run
 
 
 class _Run:
     """One run of a study: the outcomes so far and the steps of :func:`run_study`."""
 
-    def __init__(self, study: Study, options: StudyOptions) -> None:
+    def __init__(self, study: Study, options: StudyOptions, client: Any = None) -> None:
         self.study = study
         self.options = options
         self.settings = options.settings_for(study)
@@ -381,16 +326,8 @@ class _Run:
         self.condition_settings: dict[str, ConditionSettings] = {}
         self.found: dict[str, dict[str, Any]] = {}
         self.bar = None
-        scheduler = options.scheduler
-        # an unreachable scheduler fails here, before anything runs
-        self.client = connect_dask(scheduler) if isinstance(scheduler, str) else scheduler
-        if self.client is not None:
-            try:
-                require_workers(self.client)  # bounded: no workers is one line, not a hang
-            except BaseException:
-                if isinstance(scheduler, str):
-                    self.client.close()
-                raise
+        self.client = client
+        """The Dask client of the run's optimisations (None: this machine)."""
 
     def fail(self, name: str, status: str, error: str) -> None:
         """Mark ``name`` failed and skip every condition that needs it."""
@@ -492,71 +429,56 @@ class _Run:
     def optimise(self, conditions: Sequence[Condition]) -> None:
         if not conditions:
             return
-        names = [c.name for c in conditions]
-        executor, owner = _executor(self.options, self.client, len(names))
-        inner_workers = 1 if executor is not None else self.options.workers
-        tasks, todo = [], []
-        for condition in conditions:
-            outcome = self.outcomes[condition.name]
-            try:
-                variables = self.variables(condition)
-            except DrakeJumpError as err:
-                self.fail(condition.name, "invalid", str(err))
-                continue
-            model = self.models[condition.name]
-            for k in range(condition.control.seeds):
-                settings = self.settings
-                if k:
-                    settings = replace(settings, seed=settings.seed + k)
-                tasks.append(
-                    {
-                        "parameters": model.parameters.to_dict(),
-                        "parameter_source": model.parameters.source,
-                        "manipulations": list(model.manipulations),
-                        "variables": variables,
-                        "posture": outcome.posture,
-                        "minimum_cm_height": condition.control.minimum_cm_height,
-                        "settings": settings,
-                        "workers": inner_workers,
+        tasks: dict[tuple[str, int], OptimisationTask] = {}
+        n_tasks = sum(c.control.seeds for c in conditions)
+        with executor(self.options.workers, self.client, n_tasks) as where:
+            for condition in conditions:
+                try:
+                    variables = self.variables(condition)
+                except DrakeJumpError as err:
+                    self.fail(condition.name, "invalid", str(err))
+                    continue
+                model = self.models[condition.name]
+                for k in range(condition.control.seeds):
+                    settings = self.settings
+                    if k:
+                        settings = replace(settings, seed=settings.seed + k)
+                    tasks[condition.name, k] = OptimisationTask(
+                        parameters=model.parameters.to_dict(),
+                        parameter_source=model.parameters.source,
+                        manipulations=tuple(model.manipulations),
+                        variables=variables,
+                        settings=settings,
+                        posture=self.outcomes[condition.name].posture,
+                        minimum_cm_height=condition.control.minimum_cm_height,
+                        workers=1 if where is not None else self.options.workers,
                         # conditions on processes of their own: one thread each
-                        "threads": 1 if executor is not None else None,
-                    }
-                )
-                todo.append(condition.name)
-        if executor is not None and tasks:
-            # compile the fast path here first: numba's on-disk cache then serves the
-            # workers, instead of every worker compiling the same code at the same time
-            _warm_up(self.models[todo[0]], tasks[0])
-        try:
-            if executor is None:
-                results = map(_safe_optimise_task, tasks)
-            else:
-                results = executor.map(_safe_optimise_task, tasks)
+                        threads=1 if where is not None else None,
+                    )
+            if where is not None and tasks:
+                (name, _), first = next(iter(tasks.items()))
+                warm_up(first, self.models[name])
             runs: dict[str, list[dict[str, Any]]] = {}
-            for name, task, found in zip(todo, tasks, results, strict=True):
-                if "error" in found:
-                    self.fail(name, "invalid", found["error"])
+
+            def found(key: tuple[str, int], result: dict[str, Any]) -> None:
+                name = key[0]
+                if "error" in result:
+                    self.fail(name, "invalid", result["error"])
                     self.note(f"{name}: invalid")
-                    continue
-                if found["status"] == "interrupted":
-                    raise KeyboardInterrupt
-                runs.setdefault(name, []).append({**found, "seed": task["settings"].seed})
-            for name, found_runs in runs.items():
-                if self.outcomes[name].status != "ok":
-                    continue
-                found = max(found_runs, key=lambda f: f["apex_height_m"])
-                if len(found_runs) > 1:
-                    found = {**found, "seeds": seed_runs(found_runs)}
-                self.found[name] = found
-                self.outcomes[name].optimization = found
-                self.note(f"{name}: optimised, apex {found['apex_height_m']:.4f} m")
-        except BaseException:
-            if isinstance(owner, ProcessPoolExecutor):
-                _stop_pool(owner)  # SIGTERM reaches this process only: its workers go on
-            raise
-        finally:
-            if isinstance(owner, ProcessPoolExecutor):
-                owner.shutdown(cancel_futures=True)
+                    return
+                runs.setdefault(name, []).append({**result, "seed": tasks[key].settings.seed})
+
+            run_jobs(where, safe_optimise, tasks, found)
+        for name, found_runs in runs.items():
+            if self.outcomes[name].status != "ok":
+                continue
+            found_runs.sort(key=lambda f: f["seed"])
+            best = max(found_runs, key=lambda f: f["apex_height_m"])
+            if len(found_runs) > 1:
+                best = {**best, "seeds": seed_runs(found_runs)}
+            self.found[name] = best
+            self.outcomes[name].optimization = best
+            self.note(f"{name}: optimised, apex {best['apex_height_m']:.4f} m")
 
     def interrupt(self) -> None:
         """Ctrl-C or SIGTERM: every condition not simulated yet is ``interrupted``."""
@@ -594,17 +516,6 @@ class _Run:
                 self.note(f"{outcome.name}: {outcome.status}")
 
 
-def _stop_pool(pool: ProcessPoolExecutor) -> None:
-    """End the processes of ``pool`` now (its shutdown would wait for their running
-    optimisations, and so would the interpreter's exit)."""
-    for process in list((getattr(pool, "_processes", None) or {}).values()):
-        try:
-            process.terminate()
-        except (OSError, ValueError, AttributeError):
-            pass
-    pool.shutdown(wait=False, cancel_futures=True)
-
-
 def run_study(
     study: Study, out_dir: str | Path | None, options: StudyOptions | None = None
 ) -> StudyOutcome:
@@ -621,17 +532,16 @@ def run_study(
     out = resolved(out_dir) if out_dir is not None else None
     if out is not None:
         check_study_folder(out, study)
-    run = _Run(study, options)
     interrupted = False
-    try:
-        run.build_models()
-        run.run()
-    except KeyboardInterrupt:
-        interrupted = True  # keep what finished
-        run.interrupt()
-    finally:
-        if isinstance(options.scheduler, str):  # the client is ours
-            run.client.close()
+    # an unreachable scheduler fails here, before anything runs
+    with dask_client(options.scheduler) as client:
+        run = _Run(study, options, client)
+        try:
+            run.build_models()
+            run.run()
+        except KeyboardInterrupt:
+            interrupted = True  # keep what finished
+            run.interrupt()
     wall = time.perf_counter() - start
     result = StudyOutcome(study, run.outcomes, out, wall, run.settings, interrupted)
     if out is not None:
@@ -652,16 +562,6 @@ def run_study(
                 out, lambda where: write_study_folder(result, where, quick), "study folder"
             )
     return result
-
-
-def _warm_up(model: Model, task: Mapping[str, Any]) -> None:
-    variables = task["variables"]
-    try:
-        evaluator = make_evaluator(model, "compiled")
-        init = model.initial_state(posture=task["posture"], control=variables.family)
-        evaluator(variables.control(variables.initial), init)
-    except (DrakeJumpError, ImportError):
-        pass  # the optimisation itself will report what is wrong
 
 
 def sensitivity(
@@ -1231,7 +1131,7 @@ def study_command(
         study = load_study(study)
     fast = fast_mode() if fast is None else bool(fast)
     options = StudyOptions(
-        workers=workers if workers is not None else 1 if fast else _default_workers(),
+        workers=workers if workers is not None else 1 if fast else default_workers(),
         scheduler=scheduler,
         seed=seed,
         max_evaluations=max_evaluations,

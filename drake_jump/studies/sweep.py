@@ -69,7 +69,6 @@ import sqlite3
 import sys
 import time
 from collections.abc import Iterator, Mapping, Sequence
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -91,25 +90,23 @@ from drake_jump.model.params import (
     MUSCLE_NAMES,
     SEGMENT_NAMES,
     ModelParameters,
-    parameters_from_dict,
     read_yaml,
 )
 from drake_jump.model.resources import model_directory
 from drake_jump.ocp.optimizer import OptimizerSettings
-from drake_jump.ocp.parallel import connect_dask, require_workers
-from drake_jump.ocp.problem import DEFAULT as DEFAULT_LIMIT
-from drake_jump.sim.model import Model
 from drake_jump.sim.simulation import simulate
 from drake_jump.studies.families import optimisation
 from drake_jump.studies.format import FAST_OPTIMIZER, optimizer_settings, study_header
-from drake_jump.studies.runner import (
-    StudyOptions,
-    _default_workers,
-    _executor,
-    _warm_up,
-    fast_mode,
-    optimise_task,
+from drake_jump.studies.jobs import (
+    OptimisationTask,
+    dask_client,
+    default_workers,
+    executor,
+    optimise,
+    run_jobs,
+    warm_up,
 )
+from drake_jump.studies.runner import StudyOptions, fast_mode
 from drake_jump.util.errors import DrakeJumpError, InputError, OutputError
 from drake_jump.util.files import (
     atomic_write_text,
@@ -550,7 +547,7 @@ class Plan:
     points: tuple[Point, ...]
     keys: dict[str, str]
     """Point id -> key (points with equal keys share one optimisation)."""
-    tasks: dict[str, dict[str, Any]]
+    tasks: dict[str, PointTask]
     """Key -> the task of :func:`point_task` (without the reference's control)."""
     invalid: dict[str, str]
     """Key -> why the point's parameter set is invalid (no task)."""
@@ -597,46 +594,50 @@ def plan(sweep: Sweep, settings: OptimizerSettings) -> Plan:
         key = _digest({"parameters": data, "source": applied.parameters.source, **common})
         keys[point.id] = key
         if key not in tasks:
-            tasks[key] = {
-                "parameters": data,
-                "parameter_source": applied.parameters.source,
-                "manipulations": list(applied.manipulations),
-                "variables": variables,
-                "posture": None,
-                "minimum_cm_height": DEFAULT_LIMIT,
-                "settings": settings,
-                "workers": 1,
-                "reference_control": None,
-            }
+            tasks[key] = PointTask(
+                OptimisationTask(
+                    parameters=data,
+                    parameter_source=applied.parameters.source,
+                    manipulations=tuple(applied.manipulations),
+                    variables=variables,
+                    settings=settings,
+                )
+            )
     return Plan(sweep, settings, points, keys, tasks, invalid)
 
 
 # ============================================================================ the task
 
 
-def point_task(task: Mapping[str, Any]) -> dict[str, Any]:
+@dataclass(frozen=True)
+class PointTask:
+    """One point of a sweep: the optimisation of its parameter set, and the control of
+    the reference (a control mapping, or None) to simulate on the same model."""
+
+    optimisation: OptimisationTask
+    reference_control: dict[str, Any] | None = None
+
+
+def point_task(task: PointTask) -> dict[str, Any]:
     """One point, from plain data (in a worker process, on a Dask worker or in-process):
-    the condition's optimisation (:func:`~drake_jump.studies.runner.optimise_task`), its
-    optimum simulated on the Diagram, and the reference's control (``reference_control``,
-    a control mapping, or None) simulated on the point's model."""
+    the condition's optimisation (:func:`~drake_jump.studies.jobs.optimise`), its
+    optimum simulated on the Diagram, and the reference's control simulated on the
+    point's model."""
     where = f"{socket.gethostname()}:{os.getpid()}"
     try:
-        found = optimise_task(task)
+        model = task.optimisation.model()
+        found = optimise(task.optimisation, model)
     except DrakeJumpError as err:
         return {"error": str(err), "worker": where}
-    model = Model(
-        parameters_from_dict(task["parameters"], source=task["parameter_source"]),
-        manipulations=task["manipulations"],
-    )
     out: dict[str, Any] = {**found, "worker": where}
     try:
         jump = simulate(model, control_from_dict(found["control"], "optimum"))
         out["summary"] = _numbers(jump.summary)
     except DrakeJumpError as err:
         out["summary_error"] = str(err)
-    if task.get("reference_control") is not None:
+    if task.reference_control is not None:
         try:
-            fixed = simulate(model, control_from_dict(task["reference_control"], "reference"))
+            fixed = simulate(model, control_from_dict(task.reference_control, "reference"))
             out["fixed"] = _numbers(fixed.summary)
         except DrakeJumpError as err:
             out["fixed_error"] = str(err)
@@ -992,136 +993,82 @@ def _compute(the_plan: Plan, store: Store, options: StudyOptions, command: str) 
     missing = {k: pts for k, pts in missing.items() if pts}
     n_missing = sum(len(v) for v in missing.values())
     total = len(the_plan.points)
-    scheduler = options.scheduler
-    client = None
-    if missing:
-        client = connect_dask(scheduler) if isinstance(scheduler, str) else scheduler
-        try:
-            if client is not None:
-                require_workers(client)  # bounded: no workers is one line, not a hang
-        except BaseException:
-            if isinstance(scheduler, str):
-                client.close()
-            raise
-    backend = (
-        f"dask {client.scheduler.address}"
-        if client is not None
-        else f"{options.workers} processes"
-        if options.workers > 1
-        else "in-process"
-    )
-    run = store.start_run(backend, command, n_missing)
-    started = time.perf_counter()
-    bar = None
-    if options.progress:
-        bar = tqdm(
-            total=total,
-            initial=total - n_missing,
-            desc=f"sweep {the_plan.sweep.name}",
-            unit="point",
-            file=sys.stderr,
-            dynamic_ncols=True,
-            disable=None,
+    with dask_client(options.scheduler if missing else None) as client:
+        backend = (
+            f"dask {client.scheduler.address}"
+            if client is not None
+            else f"{options.workers} processes"
+            if options.workers > 1
+            else "in-process"
         )
-    computed = 0
-
-    def store_result(key: str, result: dict[str, Any]) -> None:
-        nonlocal computed
-        if key == the_plan.keys[REFERENCE] and "summary" in result:
-            result = {**result, "fixed": result["summary"]}  # its control is the reference's
-        rows = _rows(missing.pop(key), {**result, "key": key}, run, command, the_plan.sweep)
-        store.insert(rows, run)
-        computed += len(rows)
-        if bar is not None:
-            bar.update(len(rows))
-            apex = rows[0].get("apex_m")
-            bar.set_postfix_str(
-                f"{rows[0]['id']}: " + (f"{apex:.4f} m" if apex else rows[0]["status"])
+        run = store.start_run(backend, command, n_missing)
+        started = time.perf_counter()
+        bar = None
+        if options.progress:
+            bar = tqdm(
+                total=total,
+                initial=total - n_missing,
+                desc=f"sweep {the_plan.sweep.name}",
+                unit="point",
+                file=sys.stderr,
+                dynamic_ncols=True,
+                disable=None,
             )
+        computed = 0
 
-    try:
-        for key in [k for k in missing if k in the_plan.invalid]:
-            store_result(key, {"error": the_plan.invalid[key]})
-        if not missing:
-            return computed
-        reference_key = the_plan.keys[REFERENCE]
-        reference = _stored_control(store, REFERENCE)
-        first_reference = reference_key in missing
-        todo = [k for k in missing if k != reference_key]
-        executor, owner = _executor(options, client, len(missing))
-        # one thread per optimisation on workers (a process or a Dask worker thread
-        # each); in this process the optimiser's default (a thread per core): the same
-        # numbers either way
-        threads = 1 if executor is not None else None
+        def store_result(key: str, result: dict[str, Any]) -> None:
+            nonlocal computed
+            if key == the_plan.keys[REFERENCE] and "summary" in result:
+                result = {**result, "fixed": result["summary"]}  # its control is the reference's
+            rows = _rows(missing.pop(key), {**result, "key": key}, run, command, the_plan.sweep)
+            store.insert(rows, run)
+            computed += len(rows)
+            if bar is not None:
+                bar.update(len(rows))
+                apex = rows[0].get("apex_m")
+                bar.set_postfix_str(
+                    f"{rows[0]['id']}: " + (f"{apex:.4f} m" if apex else rows[0]["status"])
+                )
+
         try:
-            if executor is not None:
-                first = the_plan.tasks[reference_key if first_reference else todo[0]]
-                params = parameters_from_dict(first["parameters"], source=first["parameter_source"])
-                _warm_up(Model(params), first)
-            if first_reference:  # the reference first: every other point needs its control
-                task = {**the_plan.tasks[reference_key], "threads": threads}
-                result = _run_tasks(executor, {reference_key: task}, store_result)
-                reference = result[reference_key].get("control")
-            tasks = {
-                k: {**the_plan.tasks[k], "reference_control": reference, "threads": threads}
-                for k in todo
-            }
-            _run_tasks(executor, tasks, store_result)
+            for key in [k for k in missing if k in the_plan.invalid]:
+                store_result(key, {"error": the_plan.invalid[key]})
+            if not missing:
+                return computed
+            reference_key = the_plan.keys[REFERENCE]
+            reference = _stored_control(store, REFERENCE)
+            first_reference = reference_key in missing
+            todo = [k for k in missing if k != reference_key]
+            with executor(options.workers, client, len(missing)) as where:
+                # one thread per optimisation on workers (a process or a Dask worker thread
+                # each); in this process the optimiser's default (a thread per core): the
+                # same numbers either way
+                threads = 1 if where is not None else None
+
+                def task(key: str, reference: dict[str, Any] | None) -> PointTask:
+                    optimisation = replace(the_plan.tasks[key].optimisation, threads=threads)
+                    return PointTask(optimisation, reference)
+
+                if where is not None:
+                    warm_up(
+                        the_plan.tasks[reference_key if first_reference else todo[0]].optimisation
+                    )
+                if first_reference:  # the reference first: every other point needs its control
+                    found = run_jobs(
+                        where, point_task, {reference_key: task(reference_key, None)}, store_result
+                    )
+                    reference = found[reference_key].get("control")
+                run_jobs(where, point_task, {k: task(k, reference) for k in todo}, store_result)
         finally:
-            if isinstance(owner, ProcessPoolExecutor):
-                owner.shutdown(cancel_futures=True)
-    finally:
-        store.finish_run(run, time.perf_counter() - started)
-        if bar is not None:
-            bar.close()
-        if isinstance(scheduler, str) and client is not None:
-            client.close()
+            store.finish_run(run, time.perf_counter() - started)
+            if bar is not None:
+                bar.close()
     return computed
 
 
 def _stored_control(store: Store, point_id: str) -> dict[str, Any] | None:
     row = store.db.execute("SELECT control FROM points WHERE id = ?", (point_id,)).fetchone()
     return None if row is None or row[0] is None else json.loads(row[0])
-
-
-def _run_tasks(
-    executor, tasks: Mapping[str, dict[str, Any]], store_result
-) -> dict[str, dict[str, Any]]:
-    """Run ``tasks`` (key -> task) on ``executor`` (None: here), storing each result as
-    it arrives; the results by key."""
-    results: dict[str, dict[str, Any]] = {}
-    if executor is None:
-        for key, task in tasks.items():
-            results[key] = point_task(task)
-            if results[key].get("status") == "interrupted":  # Ctrl-C: not a finished point
-                raise KeyboardInterrupt
-            store_result(key, results[key])
-        return results
-    futures = {executor.submit(point_task, task): key for key, task in tasks.items()}
-    pending = set(futures)
-    try:
-        while pending:
-            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-            failure: BaseException | None = None
-            for future in finished:  # store every finished point before raising
-                key = futures[future]
-                try:
-                    result = future.result()
-                except BaseException as err:  # a lost cluster, a worker's crash
-                    failure = failure or err
-                    continue
-                if result.get("status") == "interrupted":  # Ctrl-C: not a finished point
-                    failure = failure or KeyboardInterrupt()
-                    continue
-                results[key] = result
-                store_result(key, result)
-            if failure is not None:
-                raise failure
-    except BaseException:
-        for future in pending:
-            future.cancel()
-        raise
-    return results
 
 
 # ============================================================================ tables
@@ -1502,7 +1449,7 @@ def sweep_command(
         )
     fast = fast_mode() if fast is None else bool(fast)
     options = StudyOptions(
-        workers=workers if workers is not None else _default_workers(),
+        workers=workers if workers is not None else default_workers(),
         scheduler=scheduler,
         seed=seed,
         max_evaluations=max_evaluations,
