@@ -16,8 +16,8 @@ from drake_jump.cli import main
 from drake_jump.model.params import MUSCLE_NAMES
 from drake_jump.ocp.problem import constrained_apex
 from drake_jump.studies.format import builtin_study, study_from_dict
+from drake_jump.studies.options import FAST_ENV
 from drake_jump.studies.runner import (
-    FAST_ENV,
     StudyOptions,
     fast_mode,
     findings,

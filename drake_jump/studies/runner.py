@@ -45,7 +45,7 @@ import re
 import sys
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -83,6 +83,7 @@ from drake_jump.studies.jobs import (
     warm_up,
 )
 from drake_jump.studies.numbers import COMPARABLE, propulsion_numbers
+from drake_jump.studies.options import FAST_FORMATS, StudyOptions, fast_mode
 from drake_jump.util.checks import MUSCLES
 from drake_jump.util.errors import DrakeJumpError, EquilibriumError, InputError
 from drake_jump.util.files import (
@@ -101,10 +102,6 @@ from drake_jump.util.records import provenance
 from drake_jump.util.tables import csv_table, markdown_table
 from drake_jump.util.version import __version__
 
-FAST_ENV = "DRAKE_JUMP_FAST"
-"""Environment variable of fast mode: ``1``, ``true`` or ``yes`` (any case) switch it on;
-``0``, ``false``, ``no`` or empty (or unset) leave it off; anything else is an error."""
-_ON, _OFF = ("1", "true", "yes"), ("", "0", "false", "no")
 SENSITIVITY_SHIFT_S = 0.005
 """s: the shift of one time whose loss of height the sensitivity table reports."""
 INTERRUPTED_NOTE = (
@@ -115,73 +112,6 @@ INTERRUPTED_NOTE = (
 """The index's line of an interrupted study."""
 STUDY_MARKER = "study.json"
 """File that marks a folder as a study folder (so it may be replaced by a new run)."""
-
-
-FAST_FORMATS: tuple[str, ...] = ("png",)
-"""Figure formats in fast mode: PNG only (each SVG copy costs about half a PNG's time)."""
-
-
-def fast_mode() -> bool:
-    """Whether :data:`FAST_ENV` switches fast mode on (see there); InputError for a value
-    that is neither on nor off."""
-    value = os.environ.get(FAST_ENV, "").strip().lower()
-    if value in _ON:
-        return True
-    if value in _OFF:
-        return False
-    raise InputError(
-        f"{FAST_ENV}={os.environ[FAST_ENV]!r}: use 1, true or yes (fast mode) or 0, false, "
-        "no or nothing (off)"
-    )
-
-
-@dataclass(frozen=True)
-class StudyOptions:
-    """How to run a study (not what it is: that is the study file)."""
-
-    workers: int = field(default_factory=default_workers)
-    """Processes on this machine (default: all cores)."""
-    scheduler: Any = None
-    """A Dask ``distributed.Client`` or scheduler address instead of local processes."""
-    optimizer: OptimizerSettings | None = None
-    """Settings of every optimisation; None: the study file's (``optimizer``, or ``fast``
-    with :attr:`fast_budget`), else the optimiser's defaults."""
-    seed: int | None = None
-    """Seed of every optimisation (None: the settings')."""
-    max_evaluations: int | None = None
-    """Budget of every optimisation, jumps (None: the settings')."""
-    fast_budget: bool = False
-    """Use the study's fast-mode optimiser settings (``fast``)."""
-    animation: bool = True
-    replay: bool = True
-    progress: bool = True
-    formats: tuple[str, ...] = FIGURE_FORMATS
-    """Formats of every figure of the study folder (its report's and comparisons')."""
-    command: str | None = None
-    """The command line that ran the study (provenance); default ``sys.argv``."""
-
-    @classmethod
-    def fast(cls, **changes: Any) -> StudyOptions:
-        """Small budgets (the study's ``fast`` settings), no animation or 3-D replay, PNG
-        figures only (no SVG copies): for tests and fast notebooks."""
-        fast = cls(fast_budget=True, animation=False, replay=False, formats=FAST_FORMATS)
-        return replace(fast, **changes)
-
-    def __post_init__(self) -> None:
-        if isinstance(self.workers, bool) or not isinstance(self.workers, int) or self.workers < 1:
-            raise InputError(f"workers: must be a whole number >= 1, got {self.workers!r}")
-
-    def settings_for(self, study: Study) -> OptimizerSettings:
-        """The optimiser settings of every optimisation of ``study``."""
-        settings = self.optimizer
-        if settings is None:
-            settings = study.optimizer_settings(fast=self.fast_budget)
-        changes: dict[str, Any] = {}
-        if self.seed is not None:
-            changes["seed"] = self.seed
-        if self.max_evaluations is not None:
-            changes["max_evaluations"] = self.max_evaluations
-        return replace(settings, **changes) if changes else settings
 
 
 @dataclass

@@ -106,7 +106,7 @@ from drake_jump.studies.jobs import (
     run_jobs,
     warm_up,
 )
-from drake_jump.studies.runner import StudyOptions, fast_mode
+from drake_jump.studies.options import StudyOptions, fast_mode
 from drake_jump.util.errors import DrakeJumpError, InputError, OutputError
 from drake_jump.util.files import (
     atomic_write_text,
