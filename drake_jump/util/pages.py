@@ -105,12 +105,25 @@ class Page:
     def markdown(self) -> str:
         return f"# {self.title}\n\n" + "".join(self.parts).lstrip("\n")
 
-    def write(self, folder: Path, stem: str = "index") -> list[str]:
-        """Write ``STEM.md`` and ``STEM.html`` into ``folder``; their names."""
+    def table_files(self, formats: Iterable[str] = ("md", "csv")) -> list[str]:
+        """The files :meth:`write` writes for the page's tables."""
+        formats = tuple(formats)
+        return [f"{t.name}.{kind}" for t in self.tables for kind in formats]
+
+    def write(
+        self, folder: Path, stem: str = "index", table_formats: Iterable[str] = ("md", "csv")
+    ) -> list[str]:
+        """Write ``STEM.md`` and ``STEM.html`` into ``folder``, and each table of the page
+        as ``NAME.md``, ``NAME.csv`` (``table_formats``; none: ``()``); the names written."""
+        folder = Path(folder)
+        written = []
+        formats = tuple(table_formats)
+        for table in self.tables:
+            written += table.write(folder, formats)
         text = self.markdown()
-        atomic_write_text(Path(folder) / f"{stem}.md", text)
-        atomic_write_text(Path(folder) / f"{stem}.html", markdown_page(self.title, text))
-        return [f"{stem}.md", f"{stem}.html"]
+        atomic_write_text(folder / f"{stem}.md", text)
+        atomic_write_text(folder / f"{stem}.html", markdown_page(self.title, text))
+        return [*written, f"{stem}.md", f"{stem}.html"]
 
 
 __all__ = ["STYLE", "Page", "markdown_html", "markdown_page"]
