@@ -13,15 +13,17 @@ from drake_jump.model.manipulations import (
     LEG_SEGMENTS,
     TRUNK_SEGMENT,
     apply_manipulations,
-    balance_on_toe,
     normalise_manipulations,
     parse_manipulation,
     posture_manipulation,
+)
+from drake_jump.model.params import JOINT_NAMES, MUSCLE_NAMES, SEGMENT_NAMES, load_parameters
+from drake_jump.model.posture import (
+    balance_on_toe,
     segment_mass_properties,
     squat_depth_posture,
     squat_depth_series,
 )
-from drake_jump.model.params import JOINT_NAMES, MUSCLE_NAMES, SEGMENT_NAMES, load_parameters
 from drake_jump.model.skeleton import (
     geometry_angles,
     posture_to_positions,

@@ -11,8 +11,8 @@ from pydrake.systems.framework import DiagramBuilder
 
 import drake_jump
 from drake_jump.cli.main import main
-from drake_jump.model.manipulations import cm_offset_from_toe, segment_mass_properties
 from drake_jump.model.params import MUSCLE_NAMES, SEGMENT_NAMES, load_parameters
+from drake_jump.model.posture import cm_offset_from_toe, segment_mass_properties
 from drake_jump.model.scaling import (
     AGONISTS,
     MUSCLE_SEGMENT,

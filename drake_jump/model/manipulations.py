@@ -22,7 +22,7 @@ and STIM ramp rate) and the normalised strings, which go into the Model's
 ``posture:P1,P2,P3,P4``                start from explicit absolute segment angles
                                        phi1..phi4 (rad, docs/model.md section 1).
 ``posture:depth=D``                    start from the squat-depth posture D (> 0) of
-                                       :func:`squat_depth_posture`: the default
+                                       :mod:`drake_jump.model.posture`: the default
                                        posture's joint flexion times D, balanced on
                                        the toe.
 ``ramp-rate:R``                        STIM rises at R (1/s, > 0, or ``inf``) after
@@ -77,23 +77,24 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
-import numpy as np
-
+from drake_jump.model.parameter_paths import (
+    editable_dict,
+    format_number,
+    is_number,
+    locate,
+    rebuild,
+    scaled,
+    typed_like,
+)
 from drake_jump.model.params import (
     JOINT_NAMES,
     MUSCLE_NAMES,
     SEGMENT_NAMES,
     ModelParameters,
     SegmentOverride,
-    parameters_from_dict,
 )
-from drake_jump.model.skeleton import (
-    JOINTS,
-    SEGMENTS,
-    add_skeleton,
-    geometry_angles,
-    posture_to_positions,
-)
+from drake_jump.model.posture import segment_mass_properties, squat_depth_posture
+from drake_jump.model.skeleton import geometry_angles, posture_to_positions
 from drake_jump.util import checks
 from drake_jump.util.errors import InputError, ParameterError
 
@@ -156,14 +157,6 @@ class AppliedManipulations(NamedTuple):
 
 
 # ============================================================================ parsing
-
-
-def _format_number(value: float) -> str:
-    """Shortest text that reads back as the same float ('1.2', '10000', 'inf')."""
-    if math.isinf(value):
-        return "inf" if value > 0 else "-inf"
-    text = repr(float(value))
-    return text[:-2] if text.endswith(".0") else text
 
 
 def _number(text: str, what: str, manipulation: str, *, positive: bool = True) -> float:
@@ -241,7 +234,7 @@ class _MuscleFactor(Manipulation):
     @property
     def text(self) -> str:
         names = ALL_MUSCLES if self.muscles is None else ",".join(self.muscles)
-        return f"{self.kind}:{names}:{_format_number(self.factor)}"
+        return f"{self.kind}:{names}:{format_number(self.factor)}"
 
 
 @dataclass(frozen=True)
@@ -300,8 +293,8 @@ class Posture(Manipulation):
         if self.name is not None:
             return f"posture:{self.name}"
         if self.angles is not None:
-            return "posture:" + ",".join(_format_number(a) for a in self.angles)
-        return f"posture:depth={_format_number(self.depth)}"
+            return "posture:" + ",".join(format_number(a) for a in self.angles)
+        return f"posture:depth={format_number(self.depth)}"
 
     @property
     def posture_key(self) -> str:
@@ -310,7 +303,7 @@ class Posture(Manipulation):
             return self.name
         if self.angles is not None:
             return EXPLICIT_POSTURE
-        return f"depth={_format_number(self.depth)}"
+        return f"depth={format_number(self.depth)}"
 
     def check(self, parameters: ModelParameters) -> None:
         if self.name is not None and self.name not in parameters.postures:
@@ -340,7 +333,7 @@ class RampRate(Manipulation):
 
     @property
     def text(self) -> str:
-        return f"ramp-rate:{_format_number(self.rate)}"
+        return f"ramp-rate:{format_number(self.rate)}"
 
 
 @dataclass(frozen=True)
@@ -374,13 +367,13 @@ class SetParameter(Manipulation):
         self._edit(parameters)
 
     def apply(self, parameters: ModelParameters) -> ModelParameters:
-        return _rebuild(parameters, self._edit(parameters), self.label)
+        return rebuild(parameters, self._edit(parameters), self.label)
 
     def _edit(self, parameters: ModelParameters) -> dict[str, Any]:
         # the current value only gives the type, so a segment needs no plant
-        data = _editable_dict(parameters, self.path, with_plant=False)
-        container, key, old = _locate(data, self.path, self.label)
-        container[key] = _typed_like(old, self.value, self.label, self.path, self.value_text)
+        data = editable_dict(parameters, self.path, with_plant=False)
+        container, key, old = locate(data, self.path, self.label)
+        container[key] = typed_like(old, self.value, self.label, self.path, self.value_text)
         return data
 
 
@@ -394,18 +387,18 @@ class ScaleParameter(Manipulation):
 
     @property
     def text(self) -> str:
-        return f"scale:{'.'.join(self.path)}={_format_number(self.factor)}"
+        return f"scale:{'.'.join(self.path)}={format_number(self.factor)}"
 
     def check(self, parameters: ModelParameters) -> None:
         self._edit(parameters, with_plant=False)
 
     def apply(self, parameters: ModelParameters) -> ModelParameters:
-        return _rebuild(parameters, self._edit(parameters, with_plant=True), self.label)
+        return rebuild(parameters, self._edit(parameters, with_plant=True), self.label)
 
     def _edit(self, parameters: ModelParameters, with_plant: bool) -> dict[str, Any]:
-        data = _editable_dict(parameters, self.path, with_plant=with_plant)
-        container, key, old = _locate(data, self.path, self.label)
-        container[key] = _scaled(old, self.factor, self.label, self.path)
+        data = editable_dict(parameters, self.path, with_plant=with_plant)
+        container, key, old = locate(data, self.path, self.label)
+        container[key] = scaled(old, self.factor, self.label, self.path)
         return data
 
 
@@ -467,7 +460,7 @@ def _parse(text: str) -> Manipulation:
     if not value:
         raise InputError(f"manipulation {raw!r}: no value after '='")
     parsed = _parse_value(value, raw)
-    text = _format_number(parsed) if _is_number(parsed) else value
+    text = format_number(parsed) if is_number(parsed) else value
     return SetParameter(path=path, value=parsed, value_text=text)
 
 
@@ -575,137 +568,7 @@ def normalise_manipulations(manipulations: Iterable[str | Manipulation]) -> tupl
     return tuple(parse_manipulation(m).text for m in manipulations)
 
 
-# ============================================================================ set / scale
-
-
-def _editable_dict(parameters: ModelParameters, path: tuple[str, ...], with_plant: bool) -> dict:
-    """``parameters.to_dict()`` (a deep copy), with the segment named by ``path`` filled in.
-
-    Segments without an override are absent from to_dict(); a path
-    ``segments.SEG.FIELD`` creates the entry, taking the current value from the plant
-    when ``with_plant`` (needed by ``scale``).
-    """
-    data = copy.deepcopy(parameters.to_dict())
-    if len(path) == 3 and path[0] == "segments" and path[1] in SEGMENT_NAMES:
-        seg, fld = path[1], path[2]
-        if fld in ("mass", "inertia"):
-            entry = data.setdefault("segments", {}).setdefault(seg, {})
-            if fld not in entry:
-                if with_plant:
-                    mass, inertia = segment_mass_properties(parameters)[seg]
-                    entry[fld] = mass if fld == "mass" else inertia
-                else:
-                    entry[fld] = 1.0  # a placeholder of the right type (check only)
-    return data
-
-
-def _locate(data: dict, path: tuple[str, ...], manipulation: str) -> tuple[Any, Any, Any]:
-    """(container, key, current value) of ``path`` in ``data``; InputError naming the path."""
-    node: Any = data
-    dotted = ".".join(path)
-    for depth, part in enumerate(path):
-        where = ".".join(path[:depth]) or "top level"
-        if isinstance(node, dict):
-            if part not in node:
-                known = ", ".join(str(k) for k in node)
-                raise InputError(
-                    f"manipulation {manipulation!r}: unknown parameter path {dotted!r} "
-                    f"({where} has {known})"
-                )
-            key: Any = part
-        elif isinstance(node, list):
-            if not part.isdigit() or int(part) >= len(node):
-                raise InputError(
-                    f"manipulation {manipulation!r}: unknown parameter path {dotted!r} "
-                    f"({where} is a list of {len(node)}: use an index 0..{len(node) - 1})"
-                )
-            key = int(part)
-        else:
-            raise InputError(
-                f"manipulation {manipulation!r}: unknown parameter path {dotted!r} "
-                f"({where} is a value, not a section)"
-            )
-        if depth == len(path) - 1:
-            return node, key, node[key]
-        node = node[key]
-    raise AssertionError("unreachable")
-
-
-def _is_number(value: Any) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool)
-
-
-def _typed_like(
-    old: Any, new: Any, manipulation: str, path: tuple[str, ...], text: str = ""
-) -> Any:
-    """``new`` checked to be of the kind of ``old`` (boolean, number, list of numbers, string).
-
-    ``text`` is the value as written: a string field takes it when YAML read a word such
-    as ``yes`` as a boolean. A boolean field takes what YAML reads as one (true/false,
-    yes/no, on/off) and the numbers 1 and 0.
-    """
-    dotted = ".".join(path)
-    if isinstance(old, bool):
-        if isinstance(new, bool):
-            return new
-        if _is_number(new) and new in (0, 1):
-            return bool(new)
-        raise InputError(
-            f"manipulation {manipulation!r}: {dotted} needs true or false (yes/no, 1/0), "
-            f"got {text or new!r}"
-        )
-    if _is_number(old):
-        if not _is_number(new):
-            raise InputError(f"manipulation {manipulation!r}: {dotted} needs a number, got {new!r}")
-        return float(new)
-    if isinstance(old, list):
-        if not isinstance(new, list) or not all(_is_number(v) for v in new):
-            example = ", ".join("0" for _ in old)
-            raise InputError(
-                f"manipulation {manipulation!r}: {dotted} needs a list of numbers like "
-                f"[{example}], got {new!r}"
-            )
-        return [float(v) for v in new]
-    if isinstance(old, str):
-        if isinstance(new, bool) and text:
-            return text
-        if not isinstance(new, (str, int, float)) or isinstance(new, bool):
-            raise InputError(f"manipulation {manipulation!r}: {dotted} needs a string, got {new!r}")
-        return new if isinstance(new, str) else _format_number(new)
-    if isinstance(old, dict):
-        fields = ", ".join(str(k) for k in old)
-        raise InputError(
-            f"manipulation {manipulation!r}: {dotted} is a section; set one of its fields "
-            f"({dotted}.FIELD, FIELD one of {fields})"
-        )
-    raise InputError(
-        f"manipulation {manipulation!r}: {dotted} cannot be set (a {type(old).__name__})"
-    )
-
-
-def _scaled(old: Any, factor: float, manipulation: str, path: tuple[str, ...]) -> Any:
-    if _is_number(old):
-        return old * factor
-    if isinstance(old, list) and all(_is_number(v) for v in old):
-        return [v * factor for v in old]
-    raise InputError(
-        f"manipulation {manipulation!r}: {'.'.join(path)} is not numeric and cannot be scaled"
-    )
-
-
-def _rebuild(parameters: ModelParameters, data: dict, manipulation: str) -> ModelParameters:
-    """Validate an edited mapping as a parameter set; ParameterError naming the manipulation."""
-    source = parameters.source or "<parameters>"
-    try:
-        return parameters_from_dict(data, source=source)
-    except ParameterError as err:
-        message = str(err)
-        if message.startswith(f"{source}: "):
-            message = message[len(source) + 2 :]
-        raise ParameterError(f"manipulation {manipulation!r}: {message}") from None
-
-
-# ============================================================================ geometry
+# ============================================================================ GAS, one leg
 
 
 def freeze_joint_terms(
@@ -725,25 +588,6 @@ def freeze_joint_terms(
     lengths = dict(old)
     lengths[joint] = (a0 + a1 * x0 + a2 * x0 * x0, 0.0, 0.0)
     return parameters.with_muscle(muscle, mtc_length=lengths)
-
-
-# ============================================================================ one leg
-
-
-def segment_mass_properties(parameters: ModelParameters) -> dict[str, tuple[float, float]]:
-    """(mass kg, inertia about the CM about the hinge axis kg m^2) per segment, from the plant.
-
-    Read from the MultibodyPlant built from ``parameters`` (SDF values with the set's
-    ``segments`` overrides applied), keyed by :data:`~drake_jump.model.params.SEGMENT_NAMES`.
-    """
-    plant = _plant(parameters)
-    out = {}
-    for seg in SEGMENT_NAMES:
-        spatial = plant.GetBodyByName(seg).default_spatial_inertia()
-        mass = float(spatial.get_mass())
-        central = spatial.CalcRotationalInertia().ShiftToCenterOfMass(mass, spatial.get_com())
-        out[seg] = (mass, float(central[1, 1]))
-    return out
 
 
 def one_leg(parameters: ModelParameters) -> ModelParameters:
@@ -780,133 +624,6 @@ def one_leg(parameters: ModelParameters) -> ModelParameters:
         for m in parameters.muscles
     )
     return dataclasses.replace(parameters, muscles=muscles, segments=segments)
-
-
-# ============================================================================ postures
-
-
-class _Plant:
-    """A MultibodyPlant of a parameter set with one context, for posture geometry."""
-
-    def __init__(self, parameters: ModelParameters) -> None:
-
-        self.plant = _plant(parameters)
-        self.context = self.plant.CreateDefaultContext()
-        self.bodies = [self.plant.GetBodyByName(s) for s in SEGMENTS]
-
-    def set(self, phi: Sequence[float]) -> None:
-
-        self.plant.SetPositions(self.context, posture_to_positions(phi))
-
-    def cm(self) -> np.ndarray:
-        """Whole-body CM in world (x, y, z), m."""
-        return self.plant.CalcCenterOfMassPositionInWorld(self.context)
-
-    def joints(self) -> np.ndarray:
-        """World positions (4, 3) of toe, ankle, knee and hip, m: each segment's origin."""
-        return np.array([b.EvalPoseInWorld(self.context).translation() for b in self.bodies])
-
-
-def _plant(parameters: ModelParameters):
-    from pydrake.systems.framework import DiagramBuilder
-
-    return add_skeleton(DiagramBuilder(), parameters).plant
-
-
-def cm_offset_from_toe(parameters: ModelParameters, posture_phi: Sequence[float]) -> float:
-    """Horizontal distance (m) of the whole-body CM in front of (+x) the toe in a posture."""
-    plant = _Plant(parameters)
-    plant.set(posture_phi)
-    return float(plant.cm()[0] - plant.joints()[0][0])
-
-
-def balance_on_toe(
-    parameters: ModelParameters, posture_phi: Sequence[float]
-) -> tuple[float, float, float, float]:
-    """The posture with the same joint angles, turned about the toe so the CM is above it.
-
-    The toe hinge carries no moment and no MTC spans it, so only a posture with the
-    whole-body CM vertically above the toe is static. Changing phi1 (rad) with the
-    joint angles fixed turns the body rigidly about the toe, so phi1 is corrected by
-    pi/2 minus the angle of the toe-to-CM vector (from the plant's CM), which puts the
-    CM's x on the toe's. Raises InputError if a joint then lies at or below the floor.
-    """
-    return _balance(_Plant(parameters), posture_phi)
-
-
-def _balance(plant: _Plant, posture_phi: Sequence[float]) -> tuple[float, float, float, float]:
-    phi = np.asarray(posture_phi, dtype=float)
-    if phi.shape != (4,) or not np.all(np.isfinite(phi)):
-        raise InputError(f"posture: expected 4 finite segment angles (rad), got {posture_phi!r}")
-    plant.set(phi)
-    rel = plant.cm() - plant.joints()[0]
-    turn = math.pi / 2 - math.atan2(rel[2], rel[0])
-    phi = phi + math.remainder(turn, 2 * math.pi)  # the smallest turn, in [-pi, pi]
-    plant.set(phi)
-    joints = plant.joints()
-    offset = plant.cm()[0] - joints[0][0]
-    if abs(offset) > 1e-9:  # a rigid rotation is exact; this guards the toe-hinge assumption
-        raise InputError(f"posture: could not balance the CM above the toe (offset {offset} m)")
-
-    for name, point in zip(JOINTS[1:], joints[1:], strict=True):
-        if point[2] <= joints[0][2]:
-            raise InputError(
-                f"posture {[round(float(a), 4) for a in phi]}: balanced on the toe, the "
-                f"{name} is at or below the floor (z = {point[2]:.3f} m)"
-            )
-    return tuple(float(v) for v in phi)
-
-
-def squat_depth_posture(
-    parameters: ModelParameters, depth: float, reference: str | Sequence[float] | None = None
-) -> tuple[float, float, float, float]:
-    """A squat ``depth`` times as deep as ``reference``, balanced on the toe (rad).
-
-    Depth scales the flexion of all three joints from full extension: each geometry
-    angle (ankle, knee, hip; 0 = anatomical 180 deg) of the reference posture (a name,
-    four angles phi1..phi4 in rad, or the set's default posture) is multiplied by
-    ``depth`` (> 0; 1 = the reference, < 1 shallower, > 1 deeper), then phi1 is solved
-    with :func:`balance_on_toe` so the CM stays above the toe. A shallower squat is
-    thus also less dorsiflexed at the ankle, with the heel higher (the model has no
-    heel contact). At depth 1 the result differs from the reference only by the
-    re-balancing of phi1 (1e-5 rad for the revised squat, whose CM is 1e-5 m behind
-    the toe).
-    """
-    return squat_depth_series(parameters, [depth], reference)[0]
-
-
-def squat_depth_series(
-    parameters: ModelParameters,
-    depths: Sequence[float],
-    reference: str | Sequence[float] | None = None,
-) -> list[tuple[float, float, float, float]]:
-    """Postures (phi1..phi4, rad) of a series of squat depths, each balanced on the toe.
-
-    One :func:`squat_depth_posture` per entry of ``depths`` (e.g. 0.7 shallow ... 1.1
-    deep), in the given order, on one plant of ``parameters``.
-    """
-    if reference is None or isinstance(reference, str):
-        ref = np.asarray(parameters.posture(reference), dtype=float)
-    else:
-        ref = np.asarray(reference, dtype=float)
-        if ref.shape != (4,) or not np.all(np.isfinite(ref)):
-            raise InputError(
-                f"reference posture: expected 4 finite angles (rad), got {reference!r}"
-            )
-    plant = _Plant(parameters)
-    out = []
-    for depth in depths:
-        if not (_is_number(depth) and math.isfinite(depth) and depth > 0):
-            raise InputError(f"squat depth: must be a finite number > 0, got {depth!r}")
-        joint_angles = np.diff(ref) * depth  # geometry angles phi_{i+1} - phi_i, scaled
-        if np.any(np.abs(joint_angles) >= math.pi):
-            raise InputError(
-                f"squat depth {depth}: flexes a joint by 180 deg or more "
-                f"(geometry angles {[round(float(a), 3) for a in joint_angles]} rad)"
-            )
-        phi = np.concatenate([[ref[0]], ref[0] + np.cumsum(joint_angles)])
-        out.append(_balance(plant, phi))
-    return out
 
 
 def posture_manipulation(posture_phi: Sequence[float]) -> str:
