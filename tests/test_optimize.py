@@ -517,13 +517,14 @@ def test_bad_variables(kwargs, message):
         ({"max_evaluations": 5}, "less than one CMA-ES generation"),
         ({"method": "ga"}, "unknown optimizer 'ga'"),
         ({"seed": -1}, "seed: must be >= 0"),
-        ({"nlopt": NloptSettings(algorithm="LD_SLSQP")}, "derivative-free"),
-        ({"cmaes": CmaesSettings(popsize=1)}, "popsize"),
+        ({"nlopt": lambda: NloptSettings(algorithm="LD_SLSQP")}, "derivative-free"),
+        ({"cmaes": lambda: CmaesSettings(popsize=1)}, "popsize"),
     ],
 )
 def test_bad_settings(kwargs, message):
+    """Each back end's settings check themselves (so they are made inside the check)."""
     with pytest.raises(InputError, match=message):
-        OptimizerSettings(**kwargs)
+        OptimizerSettings(**{k: v() if callable(v) else v for k, v in kwargs.items()})
 
 
 def test_unreachable_scheduler(problem, tmp_path):
@@ -645,7 +646,7 @@ def test_stall_needs_a_gathered_population(problem):
     """The stall test stops CMA-ES only when the best has stopped improving *and* the
     population's median has come within stall_median_gap_m of it."""
     c = CmaesSettings(popsize=8, stall_tol_m=1e-6, stall_generations=3, stall_median_gap_m=1e-5)
-    run = opt._Run(problem, OptimizerSettings(cmaes=c), None, None, False, None)
+    n = len(problem.variables.names)
 
     def history(bests, median_gap):
         return [
@@ -654,14 +655,10 @@ def test_stall_needs_a_gathered_population(problem):
         ]
 
     flat = [1.4, 1.4 + 2e-6, 1.4 + 2e-6, 1.4 + 2e-6, 1.4 + 2.5e-6]
-    run.state.history = history(flat, 5e-6)
-    assert run.stalled()
-    run.state.history = history(flat, 5e-4)  # still exploring
-    assert not run.stalled()
-    run.state.history = history([1.4, 1.4, 1.4, 1.4 + 1e-5, 1.4 + 2e-5], 5e-6)  # improving
-    assert not run.stalled()
-    run.state.history = history(flat[:3], 0.0)  # too few generations
-    assert not run.stalled()
+    assert c.stalled(history(flat, 5e-6), n)
+    assert not c.stalled(history(flat, 5e-4), n)  # still exploring
+    assert not c.stalled(history([1.4, 1.4, 1.4, 1.4 + 1e-5, 1.4 + 2e-5], 5e-6), n)  # improving
+    assert not c.stalled(history(flat[:3], 0.0), n)  # too few generations
 
 
 # ----------------------------------------------------------------------------- problem

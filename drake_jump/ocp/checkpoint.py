@@ -3,33 +3,14 @@
 A checkpoint is a pickle of a mapping (``format``, ``version``, ``fingerprint``,
 ``problem``, ``settings``, ``state``) written atomically and synced to disk
 (:func:`~drake_jump.util.files.atomic_write_bytes`), so a killed run leaves the last
-finished generation. ``state`` is a :class:`RunState`: counters, history, the best
-candidate, CMA-ES's own state (pycma's object and its private random generator,
-:class:`Randn`) or the NLopt phase's record of finished evaluations
-(:class:`NloptPhase`).
-
-Reading a checkpoint runs none of its content. A checkpoint is a file a user hands in
-(``--resume``), and an ordinary unpickler calls whatever callable the file names: an
-allow-list of modules is no defence (``numpy.testing``'s ``runstring`` is ``exec``,
-``numpy.load`` unpickles another file, a dotted name such as ``os.system`` is found in any
-module that imports ``os``), nor is one of classes alone, since unpickling calls a class
-it is given (pycma's ``CMAEvolutionStrategy(...)`` evaluates option strings and may
-write log files). :class:`_CheckpointUnpickler` therefore (i) resolves only exact
-(module, name) pairs: the pycma classes a CMA-ES pickle refers to, this module's
-classes, a few function references pycma's options hold, and numpy's reconstructors
-of dtypes, arrays, scalars and random generators; (ii) calls nothing but those
-reconstructors, each with a check of its arguments' types; (iii) makes an object of a
-listed class with ``cls.__new__(cls)`` and fills its ``__dict__`` (no ``__init__``, no
-``__setstate__`` of a Python class, no ``setattr``), and adds list, dict and set items
-through the built-in types' own methods, with keys of plain types. A file that asks for
-anything else is refused with one line naming what it asked for; a checkpoint of
-another pycma version that refers to other classes is refused the same way (start the
-run again). A data format (JSON and ``.npz``) was the other choice; it would mean
-rebuilding pycma's CMAEvolutionStrategy from its internal attributes (some thirty
-objects of twenty classes), tied to one pycma version just the same, and would not read
-the checkpoints written so far. The first save of each phase is read back with the
+finished generation. ``state`` is a :class:`~drake_jump.ocp.state.RunState`: counters,
+history, the best candidate and each back end's record (CMA-ES's pycma object with its
+private random generator, NLopt's and IPOPT's records of finished evaluations,
+:mod:`drake_jump.ocp.backends`). Reading one runs none of its content
+(:mod:`drake_jump.ocp.safe_pickle`); the first save of each phase is read back with the
 same reader (:func:`write_checkpoint`), so a run never writes a checkpoint it cannot
-resume.
+resume. A checkpoint written before IPOPT had a record of its own holds it as NLopt's:
+:func:`read_checkpoint` moves it.
 
 A checkpoint belongs to one problem and one set of optimiser settings (everything but
 the budget): :func:`fingerprint` is their digest and :func:`check_matches` names what
@@ -41,26 +22,26 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
-import functools
 import hashlib
-import importlib
-import io
 import json
-import math
 import os
 import pickle
 import stat
 import sys
-import warnings
 from collections.abc import Iterator, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from drake_jump.model.equilibrium import InitialState
+from drake_jump.ocp.backends.ipopt import IpoptRecord
+from drake_jump.ocp.backends.nlopt import NloptRecord
 from drake_jump.ocp.parallel import STATE_KEYS
+from drake_jump.ocp.safe_pickle import RefusedError, allowed_object
+from drake_jump.ocp.safe_pickle import loads as _loads
+from drake_jump.ocp.state import Phase, RunState
 from drake_jump.util.errors import InputError
 from drake_jump.util.files import atomic_write_bytes
 
@@ -69,67 +50,12 @@ CHECKPOINT_VERSION = 2
 """2: the run's state is a :class:`RunState` (1 held a mapping)."""
 EQUILIBRIUM_AGREEMENT = 1e-6
 """Relative: a checkpoint's solved equilibrium and this process's must agree this well."""
+_REPLAY_RECORDS = {"nlopt": NloptRecord, "ipopt": IpoptRecord}
+"""The :class:`RunState` fields of the replayed back ends' records, and their types."""
 
 
 class CheckpointError(InputError):
     """A checkpoint file is missing, corrupt, or belongs to another problem."""
-
-
-class Randn:
-    """CMA-ES's normal sampler on a private, picklable generator (not numpy's global)."""
-
-    def __init__(self, seed: int) -> None:
-        self.generator = np.random.RandomState(seed)
-
-    def __call__(self, *shape: int) -> np.ndarray:
-        return self.generator.standard_normal(shape)
-
-
-@dataclass
-class NloptPhase:
-    """The NLopt phase of a run: its box, budget and every finished evaluation (NLopt's
-    algorithms are deterministic, so a resumed phase replays them from ``cache``)."""
-
-    start: np.ndarray
-    """The starting point (a decision vector)."""
-    lower: np.ndarray
-    upper: np.ndarray
-    """Bounds of the phase (the variables' bounds, or a box around the CMA-ES result)."""
-    max_eval: int
-    """Evaluations the phase may spend."""
-    evaluations_before: int
-    """The run's evaluations when the phase started."""
-    failed_before: int
-    """The run's failed evaluations when the phase started."""
-    cache: dict[bytes, float] = field(default_factory=dict)
-    """Objective (m) of each evaluated point, by the bytes of its decision vector."""
-
-
-@dataclass
-class RunState:
-    """The state of one optimisation: what a checkpoint stores."""
-
-    phase: str
-    """``cmaes``, ``nlopt``, ``ipopt`` or ``done``."""
-    initial_state: dict[str, Any]
-    """:meth:`InitialState.to_dict` of the start, to the last bit (a resumed run starts
-    where the first session did)."""
-    es: Any = None
-    """pycma's CMAEvolutionStrategy (None before the CMA-ES phase starts)."""
-    nlopt: NloptPhase | None = None
-    """The record of a deterministic back end's phase (NLopt's, or IPOPT's)."""
-    evaluations: int = 0
-    generations: int = 0
-    """CMA-ES generations and NLopt checkpoint blocks."""
-    failed_evaluations: int = 0
-    wall_time_s: float = 0.0
-    """s, over all sessions, at the last save."""
-    history: list[dict[str, Any]] = field(default_factory=list)
-    best_apex_m: float = -math.inf
-    """m: the best objective so far."""
-    best_x: np.ndarray | None = None
-    """The decision vector of the best objective."""
-    stop_reason: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -142,338 +68,6 @@ class Checkpoint:
     settings: dict[str, Any]
     """The optimiser settings' ``describe()``."""
     state: RunState
-
-
-# ----------------------------------------------------------------------------- reading
-#
-# What a checkpoint may hold, by exact (module, name); any other global is refused
-# before its module is imported. The lists are what a real checkpoint refers to
-# (pickletools on a run's file: pycma 4.x, numpy 2.x; numpy 1.x's module names of the
-# same functions are read as numpy 2's).
-
-_CLASSES = {
-    "cma.boundary_handler": ("BoundTransform",),
-    "cma.evolution_strategy": (
-        "CMAEvolutionStrategy",
-        "_CMASolutionDict_functional",
-        "_CMAStopDict",
-        "_StopTolXStagnation",
-    ),
-    "cma.logger": ("CMADataLogger",),
-    "cma.optimization_tools": ("BestSolution",),
-    "cma.options_parameters": ("CMAOptions", "CMAParameters"),
-    "cma.recombination_weights": ("RecombinationWeights",),
-    "cma.sampler": ("GaussFullSampler",),
-    "cma.sigma_adaptation": ("CMAAdaptSigmaCSA",),
-    "cma.transformations": (
-        "BoxConstraintsLinQuadTransformation",
-        "DiagonalDecoding",
-        "GenoPheno",
-        "RoundIntegerVariables",
-    ),
-    "cma.utilities.utils": (
-        "BlancClass",
-        "DictFromTagsInString",
-        "ElapsedWCTime",
-        "MoreToWrite",
-        "SolutionDict",
-    ),
-    __name__: ("NloptPhase", "Randn", "RunState"),
-}
-"""Plain Python classes. An object of one is made by ``cls.__new__(cls)`` and its
-``__dict__`` is filled; the class is never called (its ``__init__`` never runs: pycma's
-would evaluate option strings and may write log files). None of them defines
-``__new__``, ``__setstate__``, ``__setattr__``, ``__hash__`` or ``__eq__``, and those
-that are lists or dicts get their items through ``list``'s and ``dict``'s own methods."""
-_VALUES = {
-    "cma.evolution_strategy": ("_cc_from_c1", "_pass"),
-    "cma.options_parameters": ("is_feasible",),
-    "numpy.linalg": ("eigh",),
-    "numpy": ("ndarray",),
-    "numpy.random._mt19937": ("MT19937",),
-}
-"""Functions pycma's options hold and the types the reconstructors take: references the
-reader hands out but never calls."""
-_STATEFUL = ("numpy.random.mtrand.RandomState", "numpy.random._mt19937.MT19937")
-"""Types (besides arrays and dtypes) whose own ``__setstate__`` a checkpoint may call:
-numpy's random generator and its bit generator, whose state is numbers."""
-_MODULE_ALIASES = {
-    "numpy.core.multiarray": "numpy._core.multiarray",
-    "numpy.core.numeric": "numpy._core.numeric",
-}
-"""numpy 1.x's names of the reconstructors (numpy 2 renamed the package)."""
-_BIT_GENERATOR = "MT19937"
-
-
-class RefusedError(pickle.UnpicklingError):
-    """A checkpoint asks for something its reader does not do: a global outside the
-    lists, a call of anything but a reconstructor with its usual arguments, ..."""
-
-
-def _is_shape(value: Any) -> bool:
-    return type(value) is tuple and all(type(n) is int and n >= 0 for n in value)
-
-
-def _is_plain_dtype(value: Any) -> bool:
-    return isinstance(value, np.dtype) and not value.hasobject
-
-
-def _is_key(value: Any) -> bool:
-    """A dict key or set item whose hashing and comparison run no Python code."""
-    if type(value) is tuple:
-        return all(_is_key(v) for v in value)
-    return type(value) in (str, bytes, int, float, bool, type(None)) or (
-        isinstance(value, np.generic) and not isinstance(value, np.object_)
-    )
-
-
-def _dtype_args(a: tuple) -> bool:
-    return 1 <= len(a) <= 3 and type(a[0]) is str and all(type(b) is bool for b in a[1:])
-
-
-def _reconstruct_args(a: tuple) -> bool:
-    return len(a) == 3 and a[0] is np.ndarray and _is_shape(a[1]) and type(a[2]) in (bytes, str)
-
-
-def _scalar_args(a: tuple) -> bool:
-    return len(a) == 2 and _is_plain_dtype(a[0]) and type(a[1]) is bytes
-
-
-def _frombuffer_args(a: tuple) -> bool:
-    return (
-        len(a) in (4, 5)
-        and type(a[0]) in (bytes, bytearray)
-        and _is_plain_dtype(a[1])
-        and _is_shape(a[2])
-        and type(a[3]) is str
-        and a[3] in ("C", "F")
-        and (len(a) == 4 or a[4] is None or _is_shape(a[4]))
-    )
-
-
-def _bit_generator_args(a: tuple) -> bool:
-    mt = _allowed()[("numpy.random._mt19937", "MT19937")]
-    return len(a) <= 1 and all(b is mt or (type(b) is str and b == _BIT_GENERATOR) for b in a)
-
-
-def _random_state_args(a: tuple) -> bool:
-    allowed = _allowed()
-    mt = allowed[("numpy.random._mt19937", "MT19937")]
-    ctor = allowed[("numpy.random._pickle", "__bit_generator_ctor")]
-    first = len(a) >= 1 and (type(a[0]) is mt or (type(a[0]) is str and a[0] == _BIT_GENERATOR))
-    return first and len(a) <= 2 and (len(a) == 1 or a[1] is ctor)
-
-
-_CALLS = {
-    ("numpy", "dtype"): _dtype_args,
-    ("numpy._core.multiarray", "_reconstruct"): _reconstruct_args,
-    ("numpy._core.multiarray", "scalar"): _scalar_args,
-    ("numpy._core.numeric", "_frombuffer"): _frombuffer_args,
-    ("numpy.random._pickle", "__bit_generator_ctor"): _bit_generator_args,
-    ("numpy.random._pickle", "__randomstate_ctor"): _random_state_args,
-}
-"""The only callables a checkpoint may call, numpy's reconstructors of a dtype, an array,
-a scalar and a random generator, each with a check of its arguments' types (strings,
-shapes, bytes, a dtype without Python objects)."""
-
-
-def _resolve(module: str, name: str) -> Any:
-    """The object at ``module.name``, or None (not in this version of the library)."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # numpy.core's deprecation
-        try:
-            return getattr(importlib.import_module(module), name, None)
-        except ImportError:
-            return None
-
-
-@functools.cache
-def _allowed() -> dict[tuple[str, str], Any]:
-    """Every (module, name) a checkpoint may refer to, and its object."""
-    names = [(m, n) for m, ns in _CLASSES.items() for n in ns]
-    names += [(m, n) for m, ns in _VALUES.items() for n in ns] + list(_CALLS)
-    objects = {key: _resolve(*key) for key in names}
-    return {key: obj for key, obj in objects.items() if obj is not None}
-
-
-@functools.cache
-def _classes() -> frozenset[type]:
-    allowed = _allowed()
-    return frozenset(allowed[(m, n)] for m, ns in _CLASSES.items() for n in ns if (m, n) in allowed)
-
-
-@functools.cache
-def _stateful() -> tuple[type, ...]:
-    found = (_resolve(*path.rsplit(".", 1)) for path in _STATEFUL)
-    return (np.ndarray, np.dtype, *(t for t in found if isinstance(t, type)))
-
-
-def _calls() -> list[tuple[Any, Any]]:
-    allowed = _allowed()
-    return [(allowed[key], check) for key, check in _CALLS.items() if key in allowed]
-
-
-def _describe(obj: Any) -> str:
-    name = getattr(obj, "__qualname__", None) or type(obj).__qualname__
-    module = getattr(obj, "__module__", None) or type(obj).__module__
-    return f"{module}.{name}"
-
-
-class _Dispatch(dict):
-    """An opcode table: an opcode left out is refused, one pickle does not know is corrupt."""
-
-    def __missing__(self, code: int):
-        if code in pickle._Unpickler.dispatch:
-            raise RefusedError(f"pickle opcode {bytes([code])!r}")
-        raise pickle.UnpicklingError(f"invalid opcode {bytes([code])!r}")
-
-
-class _CheckpointUnpickler(pickle._Unpickler):
-    """The standard library's pure-Python unpickler with its opcode table restricted (the
-    C unpickler's cannot be): globals only from the lists above, calls (REDUCE) only of
-    numpy's reconstructors with checked arguments, objects only of the listed classes and
-    made without calling them (NEWOBJ with no arguments, BUILD filling ``__dict__``),
-    items added through ``list``'s, ``dict``'s and ``set``'s own methods with keys of
-    plain types. No opcode that calls a class (INST, OBJ), no persistent ids, extension
-    codes or out-of-band buffers."""
-
-    dispatch = _Dispatch(
-        (code, load)
-        for code, load in pickle._Unpickler.dispatch.items()
-        if bytes([code])
-        not in (
-            pickle.INST,
-            pickle.OBJ,
-            pickle.PERSID,
-            pickle.BINPERSID,
-            pickle.EXT1,
-            pickle.EXT2,
-            pickle.EXT4,
-            pickle.NEXT_BUFFER,
-            pickle.READONLY_BUFFER,
-        )
-    )
-
-    def find_class(self, module: str, name: str) -> Any:
-        obj = _allowed().get((_MODULE_ALIASES.get(module, module), name))
-        if obj is None:
-            raise RefusedError(f"{module}.{name}")
-        return obj
-
-    def load_reduce(self) -> None:
-        stack = self.stack
-        args = stack.pop()
-        func = stack[-1]
-        for allowed, check in _calls():
-            if func is allowed:
-                if type(args) is not tuple or not check(args):
-                    raise RefusedError(f"a call of {_describe(func)} with other arguments")
-                stack[-1] = func(*args)
-                return
-        raise RefusedError(f"a call of {_describe(func)}")
-
-    dispatch[pickle.REDUCE[0]] = load_reduce
-
-    def _new(self, cls: Any, args: Any, kwargs: Any = None) -> None:
-        if not (isinstance(cls, type) and cls in _classes()):
-            raise RefusedError(f"an object of {_describe(cls)}")
-        if type(args) is not tuple or args or kwargs not in (None, {}):
-            raise RefusedError(f"an object of {_describe(cls)} made with arguments")
-        self.append(cls.__new__(cls))
-
-    def load_newobj(self) -> None:
-        args = self.stack.pop()
-        self._new(self.stack.pop(), args)
-
-    dispatch[pickle.NEWOBJ[0]] = load_newobj
-
-    def load_newobj_ex(self) -> None:
-        kwargs = self.stack.pop()
-        args = self.stack.pop()
-        self._new(self.stack.pop(), args, kwargs if type(kwargs) is dict else None)
-
-    dispatch[pickle.NEWOBJ_EX[0]] = load_newobj_ex
-
-    def load_build(self) -> None:
-        state = self.stack.pop()
-        inst = self.stack[-1]
-        if type(inst) in _classes():
-            if type(state) is not dict or not all(type(k) is str for k in state):
-                raise RefusedError(f"a state of {_describe(type(inst))} other than attributes")
-            inst.__dict__.update({sys.intern(k): v for k, v in state.items()})
-        elif isinstance(inst, _stateful()) and not isinstance(inst, type):
-            inst.__setstate__(state)
-            if isinstance(inst, np.dtype) and inst.hasobject:
-                raise RefusedError("a dtype of Python objects")
-        else:
-            raise RefusedError(f"a state of {_describe(type(inst))}")
-
-    dispatch[pickle.BUILD[0]] = load_build
-
-    def _target(self, kind: type) -> Any:
-        target = self.stack[-1]
-        if not isinstance(target, kind):
-            raise RefusedError(f"{kind.__name__} items added to {_describe(type(target))}")
-        return target
-
-    def _keys(self, keys: list) -> None:
-        if not all(_is_key(k) for k in keys):
-            raise RefusedError("a key of a type other than str, bytes, a number or a tuple")
-
-    def load_append(self) -> None:
-        value = self.stack.pop()
-        list.append(self._target(list), value)
-
-    dispatch[pickle.APPEND[0]] = load_append
-
-    def load_appends(self) -> None:
-        items = self.pop_mark()
-        list.extend(self._target(list), items)
-
-    dispatch[pickle.APPENDS[0]] = load_appends
-
-    def load_setitem(self) -> None:
-        value = self.stack.pop()
-        key = self.stack.pop()
-        self._keys([key])
-        dict.__setitem__(self._target(dict), key, value)
-
-    dispatch[pickle.SETITEM[0]] = load_setitem
-
-    def load_setitems(self) -> None:
-        items = self.pop_mark()
-        self._keys(items[0::2])
-        target = self._target(dict)
-        for i in range(0, len(items) - 1, 2):
-            dict.__setitem__(target, items[i], items[i + 1])
-
-    dispatch[pickle.SETITEMS[0]] = load_setitems
-
-    def load_dict(self) -> None:
-        items = self.pop_mark()
-        self._keys(items[0::2])
-        self.append(dict(zip(items[0::2], items[1::2], strict=False)))
-
-    dispatch[pickle.DICT[0]] = load_dict
-
-    def load_additems(self) -> None:
-        items = self.pop_mark()
-        self._keys(items)
-        set.update(self._target(set), items)
-
-    dispatch[pickle.ADDITEMS[0]] = load_additems
-
-    def load_frozenset(self) -> None:
-        items = self.pop_mark()
-        self._keys(items)
-        self.append(frozenset(items))
-
-    dispatch[pickle.FROZENSET[0]] = load_frozenset
-
-
-def _loads(data: bytes) -> Any:
-    """Unpickle ``data`` with :class:`_CheckpointUnpickler`."""
-    return _CheckpointUnpickler(io.BytesIO(data)).load()
 
 
 def fingerprint(problem: Mapping[str, Any], settings: Mapping[str, Any]) -> str:
@@ -592,7 +186,9 @@ START_AGAIN = "start the run again without --resume (with another --checkpoint f
 
 def read_checkpoint(path: str | Path) -> Checkpoint:
     """The contents of a checkpoint file, else CheckpointError (one line). Its content
-    runs no code: :class:`_CheckpointUnpickler`."""
+    runs no code: :class:`~drake_jump.ocp.safe_pickle.CheckpointUnpickler`. A checkpoint
+    of an IPOPT run written before IPOPT had its own record is read as one that has
+    (:func:`_upgrade`)."""
     path = Path(path)
     check_file_kind(path)
     if not path.is_file():
@@ -623,6 +219,7 @@ def read_checkpoint(path: str | Path) -> Checkpoint:
     wrong = _wrong_field(data.get("fingerprint"), problem, settings, state)
     if wrong:
         raise CheckpointError(f"{path}: not a drake_jump optimisation checkpoint ({wrong})")
+    _upgrade(state, settings)
     return Checkpoint(
         fingerprint=data["fingerprint"], problem=problem, settings=settings, state=state
     )
@@ -634,12 +231,11 @@ def _wrong_field(key: Any, problem: Any, settings: Any, state: Any) -> str | Non
         return "its fingerprint, problem or settings"
     if type(state) is not RunState:
         return "its state"
-    es_type = _allowed().get(("cma.evolution_strategy", "CMAEvolutionStrategy"))
+    es_type = allowed_object("cma.evolution_strategy", "CMAEvolutionStrategy")
     checks = {
-        "phase": state.phase in ("cmaes", "nlopt", "ipopt", "done"),
+        "phase": type(state.phase) is str and state.phase in {p.value for p in Phase},
         "initial_state": type(state.initial_state) is dict,
         "es": state.es is None or type(state.es) is es_type,
-        "nlopt": state.nlopt is None or type(state.nlopt) is NloptPhase,
         "counters": all(
             type(n) is int for n in (state.evaluations, state.generations, state.failed_evaluations)
         ),
@@ -647,13 +243,25 @@ def _wrong_field(key: Any, problem: Any, settings: Any, state: Any) -> str | Non
         "best_x": state.best_x is None or type(state.best_x) is np.ndarray,
         "stop_reason": type(state.stop_reason) is dict,
     }
-    if state.nlopt is not None:
-        n = state.nlopt
-        checks["nlopt"] = all(type(a) is np.ndarray for a in (n.start, n.lower, n.upper)) and (
-            type(n.cache) is dict and all(type(k) is bytes for k in n.cache)
+    for name, record_type in _REPLAY_RECORDS.items():
+        r = getattr(state, name)
+        checks[name] = r is None or (
+            type(r) is record_type
+            and all(type(a) is np.ndarray for a in (r.start, r.lower, r.upper))
+            and type(r.cache) is dict
+            and all(type(k) is bytes for k in r.cache)
         )
     wrong = [name for name, ok in checks.items() if not ok]
     return f"its state's {wrong[0]}" if wrong else None
+
+
+def _upgrade(state: RunState, settings: dict[str, Any]) -> None:
+    """Move the IPOPT record of a checkpoint written before IPOPT had a field of its own
+    (it was held as NLopt's, the only back end of an ``ipopt`` run) to that field."""
+    if settings.get("method") == "ipopt" and state.nlopt is not None and state.ipopt is None:
+        old = state.nlopt
+        state.ipopt = IpoptRecord(**{f.name: getattr(old, f.name) for f in fields(IpoptRecord)})
+        state.nlopt = None
 
 
 def _differences(stored: Any, mine: Any, prefix: str) -> list[str]:
