@@ -1,0 +1,113 @@
+"""The typed schema of study and sweep files and of the optimiser settings: strict
+loading (one line naming the file and the key), documentation generated from it, and
+one name per setting in files and on the command line."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import pytest
+
+from drake_jump.model.params import read_yaml
+from drake_jump.model.resources import model_directory
+from drake_jump.ocp.optimizer import CmaesSettings, IpoptSettings, NloptSettings, OptimizerSettings
+from drake_jump.studies.schema import (
+    DOCS_PATH,
+    OptimizerEntry,
+    StudyFile,
+    SweepFile,
+    formats_markdown,
+    optimizer_settings,
+)
+from drake_jump.util.errors import InputError
+from drake_jump.util.schema import load_typed
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.parametrize(
+    "path", sorted(model_directory().glob("study_*.yaml")), ids=lambda p: p.stem
+)
+def test_every_built_in_file_fits_the_schema(path):
+    data = read_yaml(path, "study file")
+    load_typed(SweepFile if "sweep" in data else StudyFile, data, str(path))
+
+
+@pytest.mark.parametrize(
+    ("data", "expected"),
+    [
+        ({"conditions": [{"name": "a", "nmae": 1}]}, "f.yaml: conditions[0]: unknown key 'nmae'"),
+        ({"conditions": []}, "f.yaml: conditions: expected at least 1 entries"),
+        (
+            {"conditions": [{"name": "a"}], "optimizer": {"popsize": 1}},
+            "f.yaml: optimizer.popsize: must be >= 2, got 1",
+        ),
+        (
+            {"conditions": [{"name": "a"}], "optimizer": {"popsize": True}},
+            "f.yaml: optimizer.popsize: expected a whole number, got True",
+        ),
+        (
+            {"conditions": [{"name": "a"}], "optimizer": {"sigma0": "1"}},
+            "f.yaml: optimizer.sigma0: expected a number, got '1'",
+        ),
+        (
+            {"conditions": [{"name": "a"}], "optimizer": {"method": "bfgs"}},
+            "f.yaml: optimizer.method: 'bfgs' is not one of",
+        ),
+        (
+            {"conditions": [{"name": "a"}], "comparisons": [{"pairs": [{"baseline": "a"}]}]},
+            "f.yaml: comparisons[0].pairs[0]: missing key 'condition'",
+        ),
+        (
+            {"conditions": [{"name": "a", "control": 5}]},
+            "f.yaml: conditions[0].control: expected text or list of number or mapping, got 5",
+        ),
+        ([1, 2], "f.yaml: top level: expected a mapping"),
+    ],
+)
+def test_a_bad_study_file_is_one_line_naming_the_key(data, expected):
+    with pytest.raises(InputError) as err:
+        load_typed(StudyFile, data, "f.yaml")
+    message = str(err.value)
+    assert message.startswith(expected)
+    assert "\n" not in message
+
+
+def test_a_bad_sweep_file_names_the_key_inside_a_union():
+    bad = {"sweep": {"tornado": [{"property": "fmax", "muscle": "VAS"}]}}
+    with pytest.raises(InputError, match=r"^s.yaml: sweep.tornado\[0\]: unknown key 'muscle'"):
+        load_typed(SweepFile, bad, "s.yaml")
+
+
+def test_the_documentation_is_generated_from_the_schema():
+    """docs/file_formats.md is what ``python -m drake_jump.studies.schema`` writes: run
+    it again after changing the schema."""
+    assert (ROOT / DOCS_PATH).read_text(encoding="utf-8") == formats_markdown()
+    for cls in (StudyFile, SweepFile, OptimizerEntry):
+        for f in dataclasses.fields(cls):
+            assert f"| `{f.name}` |" in formats_markdown()
+            assert f.metadata["help"], f"{cls.__name__}.{f.name} has no help"
+
+
+def test_every_back_end_setting_has_one_key_and_the_same_default():
+    """Every field of every back end's settings is a key of OptimizerEntry (CMA-ES's by
+    its own name, the others' prefixed by the back end), with the back end's default."""
+    keys = {f.name for f in dataclasses.fields(OptimizerEntry)}
+    for prefix, cls in (("", CmaesSettings), ("nlopt_", NloptSettings), ("ipopt_", IpoptSettings)):
+        for f in dataclasses.fields(cls):
+            assert prefix + f.name in keys, f"{cls.__name__}.{f.name} cannot be set from a file"
+    assert OptimizerEntry().settings() == OptimizerSettings()
+    assert len(keys) == 3 + sum(
+        len(dataclasses.fields(c)) for c in (CmaesSettings, NloptSettings, IpoptSettings)
+    )
+
+
+def test_settings_of_every_back_end_from_a_mapping():
+    settings = optimizer_settings(
+        {"method": "ipopt", "ipopt_tol": 1e-4, "nlopt_algorithm": "LN_SBPLX", "popsize": 8}
+    )
+    assert settings.method == "ipopt" and settings.ipopt.tol == 1e-4
+    assert settings.nlopt.algorithm == "LN_SBPLX" and settings.cmaes.popsize == 8
+    with pytest.raises(InputError, match=r"^fast: .*NLopt algorithm 'GD_MLSL'"):
+        optimizer_settings({"nlopt_algorithm": "GD_MLSL"}, "fast")
