@@ -24,7 +24,7 @@ from drake_jump.ocp.checkpoint import read_checkpoint
 BIN = Path(sys.executable).parent
 SCRIPT = str(BIN / "drake-jump")
 DASK = str(BIN / "dask")
-ENDLESS = ["--tolfun", "0", "--max-evaluations", "1000000", "--no-progress"]
+ENDLESS = ["--tolfun-m", "0", "--stall-tol-m", "0", "--max-evaluations", "1000000", "--no-progress"]
 """An optimisation that goes on until it is stopped."""
 
 

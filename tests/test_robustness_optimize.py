@@ -27,7 +27,7 @@ from drake_jump.util.errors import InputError
 from .conftest import wait_for_generations
 
 CLI = [sys.executable, "-m", "drake_jump.cli"]
-ENDLESS = ["--tolfun", "0", "--max-evaluations", "1000000", "--no-progress"]
+ENDLESS = ["--tolfun-m", "0", "--stall-tol-m", "0", "--max-evaluations", "1000000", "--no-progress"]
 """A run that goes on until it is stopped."""
 
 

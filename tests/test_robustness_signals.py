@@ -25,7 +25,7 @@ from .conftest import wait_for_generations
 SCRIPT = str(Path(sys.executable).with_name("drake-jump"))
 """The console script (entry point ``drake_jump.cli:main``)."""
 MODULE = [sys.executable, "-m", "drake_jump.cli"]
-ENDLESS = ["--tolfun", "0", "--max-evaluations", "1000000", "--no-progress"]
+ENDLESS = ["--tolfun-m", "0", "--stall-tol-m", "0", "--max-evaluations", "1000000", "--no-progress"]
 """An optimisation that goes on until it is stopped."""
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")

@@ -8,6 +8,7 @@ options of one stimulation family (its times and rates) are in
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import sys
 from typing import Any, NoReturn
@@ -24,9 +25,12 @@ from drake_jump.model.params import (
     skeleton_file,
 )
 from drake_jump.model.resources import model_directory
+from drake_jump.ocp.optimizer import OptimizerSettings
 from drake_jump.sim.model import Model, manipulated_model
+from drake_jump.studies.schema import OptimizerEntry, optimizer_settings
 from drake_jump.util.errors import DrakeJumpError, InputError
 from drake_jump.util.files import Named, check_output_file
+from drake_jump.util.schema import add_options, given_options, option_flag
 
 EXIT_USAGE = 2
 """Exit status of every user error (one line on stderr)."""
@@ -324,3 +328,31 @@ def format_summary(summary: dict[str, Any]) -> str:
 def print_error(command: str, message: str) -> None:
     """One line on stderr: ``drake-jump COMMAND: MESSAGE``."""
     print(f"drake-jump {command}: {message}", file=sys.stderr)
+
+
+def add_optimizer_options(parser: argparse.ArgumentParser, default_note: str = "") -> None:
+    """A flag for every optimiser setting (:class:`~drake_jump.studies.schema.OptimizerEntry`:
+    the keys of a study file's ``optimizer``, by the same names), in a group of their own;
+    ``default_note`` replaces each default in the help (e.g. "default: the study's")."""
+    group = parser.add_argument_group(
+        "optimiser settings (the keys of a study file's optimizer, by the same names)"
+    )
+    add_options(group, OptimizerEntry, default_note=default_note)
+
+
+def optimizer_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The optimiser settings given on the command line, by their keys."""
+    return given_options(args, OptimizerEntry)
+
+
+def optimizer_settings_of(options: dict[str, Any]) -> OptimizerSettings:
+    """The OptimizerSettings of command-line ``options`` (the defaults for the others);
+    InputError naming the flag of a bad value."""
+    try:
+        return optimizer_settings(options, "")
+    except InputError as err:
+        text = str(err)
+        name, sep, rest = text.partition(":")
+        if sep and name in {f.name for f in dataclasses.fields(OptimizerEntry)}:
+            text = f"{option_flag(name)}:{rest}"
+        raise InputError(text) from None

@@ -12,11 +12,14 @@ from drake_jump.cli.common import (
     EXIT_USAGE,
     add_json_argument,
     add_model_arguments,
+    add_optimizer_options,
     check_json_destination,
     format_summary,
     jump_model,
     load_initial_state,
     model_input,
+    optimizer_options,
+    optimizer_settings_of,
     parse_bounds,
     parse_depth,
     parse_seconds,
@@ -33,14 +36,7 @@ from drake_jump.control.registry import FAMILIES
 from drake_jump.model.params import MUSCLE_NAMES
 from drake_jump.ocp.checkpoint import check_file_kind
 from drake_jump.ocp.engines import DEFAULT_ENGINE, ENGINES
-from drake_jump.ocp.optimizer import (
-    DEFAULT_MAX_EVALUATIONS,
-    METHODS,
-    CmaesSettings,
-    NloptSettings,
-    OptimizerSettings,
-    optimize,
-)
+from drake_jump.ocp.optimizer import optimize
 from drake_jump.ocp.parallel import DEFAULT_CONNECT_TIMEOUT_S
 from drake_jump.ocp.problem import DEFAULT, OptimalControlProblem
 from drake_jump.ocp.records import result_record
@@ -67,13 +63,6 @@ def add_arguments(parser: argparse.ArgumentParser, families: Iterable[type[Contr
     families = tuple(families)
     add_model_arguments(parser)
     p = parser
-    p.add_argument(
-        "--optimizer",
-        choices=METHODS,
-        default="cmaes",
-        help="back end: CMA-ES (default), Drake's NLopt, or CMA-ES polished by NLopt",
-    )
-    p.add_argument("--seed", type=int, default=0, help="seed of CMA-ES (default 0)")
     where = p.add_mutually_exclusive_group()
     where.add_argument(
         "--workers",
@@ -106,33 +95,7 @@ def add_arguments(parser: argparse.ArgumentParser, families: Iterable[type[Contr
         help="give up on an unreachable --scheduler after S seconds "
         f"(default {DEFAULT_CONNECT_TIMEOUT_S:g})",
     )
-    p.add_argument(
-        "--max-evaluations",
-        type=int,
-        default=DEFAULT_MAX_EVALUATIONS,
-        metavar="N",
-        help=f"budget of jumps (default {DEFAULT_MAX_EVALUATIONS})",
-    )
-    p.add_argument(
-        "--popsize",
-        type=int,
-        default=CmaesSettings.popsize,
-        help=f"CMA-ES population (default {CmaesSettings.popsize})",
-    )
-    p.add_argument(
-        "--tolfun",
-        type=float,
-        default=CmaesSettings.tolfun_m,
-        metavar="M",
-        help=f"CMA-ES stops when recent apexes agree within M metres, or the best "
-        f"gains less than that over its history (default {CmaesSettings.tolfun_m:g})",
-    )
-    p.add_argument(
-        "--nlopt-algorithm",
-        default=NloptSettings.algorithm,
-        metavar="NAME",
-        help=f"derivative-free NLopt algorithm (default {NloptSettings.algorithm})",
-    )
+    add_optimizer_options(p)
     examples = ", ".join(command_line(cls).bounds_example for cls in families)
     p.add_argument(
         "--bounds",
@@ -207,13 +170,7 @@ def run(args: argparse.Namespace) -> int:
             ("--warm-start", getattr(args, "warm_start", None)),
         ],
     )
-    settings = OptimizerSettings(
-        method=args.optimizer,
-        seed=args.seed,
-        max_evaluations=args.max_evaluations,
-        cmaes=CmaesSettings(popsize=args.popsize, tolfun_m=args.tolfun, stall_tol_m=args.tolfun),
-        nlopt=NloptSettings(algorithm=args.nlopt_algorithm),
-    )
+    settings = optimizer_settings_of(optimizer_options(args))
     initial_state = load_initial_state(args.initial_state)
     model, posture, ramp_rate = jump_model(args, line.family)
     shared = {} if args.scale is None else {"scale_s": args.scale}
@@ -232,7 +189,7 @@ def run(args: argparse.Namespace) -> int:
         engine=args.engine,
         minimum_cm_height=parse_depth(args.minimum_cm_height),
     )
-    if args.optimizer == "nlopt" and (args.workers != 1 or args.scheduler):
+    if settings.method == "nlopt" and (args.workers != 1 or args.scheduler):
         print(f"{args.prog}: note: NLopt evaluates serially in this process", file=sys.stderr)
     result = optimize(
         problem,

@@ -153,7 +153,7 @@ def optimizer_settings(
     try:
         return entry.settings()
     except InputError as err:
-        raise InputError(f"{where}: {err}") from None
+        raise InputError(f"{where}: {err}" if where else str(err)) from None
 
 
 # ----------------------------------------------------------------------------- study files

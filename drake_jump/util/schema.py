@@ -443,11 +443,15 @@ def add_options(
             base = _strip(next(a for a in get_args(base) if a is not type(None)))
         if get_origin(base) is Literal:
             extra["choices"] = [str(v) for v in get_args(base)]
+        optional = _is_union(_strip(tp))
         if base is bool:
             extra["type"] = _bool
             extra["metavar"] = "true|false"
-        else:
-            extra["type"] = _parser_of(tp)
+        elif "choices" not in extra:
+            parse = _parser_of(tp)
+            extra["type"] = _or_none(parse) if optional else parse
+            name = {int: "N", float: (meta.get("unit") or "X").upper()}.get(base, "NAME")
+            extra["metavar"] = f"{name}|none" if optional else name
         parser.add_argument(
             option_flag(f.name, prefix),
             *meta.get("aliases", ()),
@@ -456,6 +460,13 @@ def add_options(
             help=f"{meta.get('help', '')}{unit} ({default})",
             **extra,
         )
+
+
+def _or_none(parse: Any) -> Any:
+    def parse_or_none(text: str) -> Any:
+        return None if text.strip().lower() in ("none", "null") else parse(text)
+
+    return parse_or_none
 
 
 def _bool(text: str) -> bool:
