@@ -12,11 +12,14 @@ import pytest
 from drake_jump.model.params import read_yaml
 from drake_jump.model.resources import model_directory
 from drake_jump.ocp.optimizer import CmaesSettings, IpoptSettings, NloptSettings, OptimizerSettings
+from drake_jump.studies.format import builtin_study
+from drake_jump.studies.options import StudyOptions
 from drake_jump.studies.schema import (
     DOCS_PATH,
     OptimizerEntry,
     StudyFile,
     SweepFile,
+    entry_values,
     formats_markdown,
     optimizer_settings,
 )
@@ -111,3 +114,16 @@ def test_settings_of_every_back_end_from_a_mapping():
     assert settings.nlopt.algorithm == "LN_SBPLX" and settings.cmaes.popsize == 8
     with pytest.raises(InputError, match=r"^fast: .*NLopt algorithm 'GD_MLSL'"):
         optimizer_settings({"nlopt_algorithm": "GD_MLSL"}, "fast")
+
+
+def test_study_options_change_any_setting_by_its_key():
+    study = builtin_study("strengthening")
+    settings = StudyOptions(settings={"popsize": 12, "nlopt_algorithm": "LN_SBPLX"}).settings_for(
+        study
+    )
+    assert settings.cmaes.popsize == 12 and settings.nlopt.algorithm == "LN_SBPLX"
+    assert settings.max_evaluations == study.optimizer_settings().max_evaluations
+    with pytest.raises(InputError, match=r"^options: popsize: must be >= 2"):
+        StudyOptions(settings={"popsize": 1}).settings_for(study)
+    # the inverse of OptimizerEntry.settings
+    assert optimizer_settings(entry_values(settings)) == settings

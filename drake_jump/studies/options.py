@@ -10,12 +10,14 @@ suite, executed notebooks and quick looks.
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from typing import Any, Protocol
 
 from drake_jump.analysis.figures import FIGURE_FORMATS
 from drake_jump.ocp.optimizer import OptimizerSettings
 from drake_jump.studies.jobs import default_workers
+from drake_jump.studies.schema import with_options
 from drake_jump.util.errors import InputError
 
 
@@ -62,6 +64,11 @@ class StudyOptions:
     """Seed of every optimisation (None: the settings')."""
     max_evaluations: int | None = None
     """Budget of every optimisation, jumps (None: the settings')."""
+    settings: Mapping[str, Any] = field(default_factory=dict)
+    """Optimiser settings of every optimisation by their keys
+    (:class:`~drake_jump.studies.schema.OptimizerEntry`, as in a file's ``optimizer``
+    and on the command line), over the file's; :attr:`seed` and
+    :attr:`max_evaluations`, when given, over these."""
     fast_budget: bool = False
     """Use the study's fast-mode optimiser settings (``fast``)."""
     animation: bool = True
@@ -88,12 +95,12 @@ class StudyOptions:
         settings = self.optimizer
         if settings is None:
             settings = study.optimizer_settings(fast=self.fast_budget)
-        changes: dict[str, Any] = {}
+        changes = dict(self.settings)
         if self.seed is not None:
             changes["seed"] = self.seed
         if self.max_evaluations is not None:
             changes["max_evaluations"] = self.max_evaluations
-        return replace(settings, **changes) if changes else settings
+        return with_options(settings, changes, "options") if changes else settings
 
 
 __all__ = ["FAST_ENV", "FAST_FORMATS", "HasOptimizerSettings", "StudyOptions", "fast_mode"]

@@ -140,6 +140,30 @@ class OptimizerEntry:
         )
 
 
+def entry_values(settings: OptimizerSettings) -> dict[str, Any]:
+    """The keys of :class:`OptimizerEntry` that make ``settings`` (the inverse of
+    :meth:`OptimizerEntry.settings`)."""
+    out: dict[str, Any] = {
+        "method": settings.method,
+        "seed": settings.seed,
+        "max_evaluations": settings.max_evaluations,
+        **dataclasses.asdict(settings.cmaes),
+    }
+    for backend in ("nlopt", "ipopt"):
+        out |= {
+            f"{backend}_{k}": v for k, v in dataclasses.asdict(getattr(settings, backend)).items()
+        }
+    return out
+
+
+def with_options(
+    settings: OptimizerSettings, options: Mapping[str, Any], where: str = "options"
+) -> OptimizerSettings:
+    """``settings`` with some keys of :class:`OptimizerEntry` changed (checked as in a
+    file; InputError naming ``where``)."""
+    return optimizer_settings({**entry_values(settings), **options}, where)
+
+
 FAST_OPTIMIZER: dict[str, Any] = {"max_evaluations": 160, "popsize": 8}
 """The optimiser settings of fast mode when a file gives none (key ``fast``)."""
 
