@@ -26,6 +26,7 @@ from drake_jump.model.params import (
 )
 from drake_jump.model.resources import model_directory
 from drake_jump.ocp.optimizer import OptimizerSettings
+from drake_jump.ocp.parallel import DEFAULT_CONNECT_TIMEOUT_S
 from drake_jump.sim.model import Model, manipulated_model
 from drake_jump.studies.schema import OptimizerEntry, optimizer_settings
 from drake_jump.util.errors import DrakeJumpError, InputError
@@ -356,3 +357,37 @@ def optimizer_settings_of(options: dict[str, Any]) -> OptimizerSettings:
         if sep and name in {f.name for f in dataclasses.fields(OptimizerEntry)}:
             text = f"{option_flag(name)}:{rest}"
         raise InputError(text) from None
+
+
+def add_run_options(
+    parser: argparse.ArgumentParser, workers_default: int | None, workers_default_text: str
+) -> None:
+    """Where a command's optimisations run, with one meaning in every command:
+    ``--workers N`` processes on this machine, or ``--scheduler ADDRESS`` a Dask cluster
+    (given up after ``--connect-timeout S``), and ``--no-progress`` (``args.progress``)."""
+    group = parser.add_argument_group("where it runs")
+    where = group.add_mutually_exclusive_group()
+    where.add_argument(
+        "--workers",
+        type=int,
+        default=workers_default,
+        metavar="N",
+        help=f"processes on this machine (default {workers_default_text})",
+    )
+    where.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="run on the Dask cluster of this scheduler (tcp://host:8786) instead",
+    )
+    group.add_argument(
+        "--connect-timeout",
+        type=parse_seconds,
+        default=DEFAULT_CONNECT_TIMEOUT_S,
+        metavar="S",
+        help="give up on an unreachable --scheduler after S seconds "
+        f"(default {DEFAULT_CONNECT_TIMEOUT_S:g})",
+    )
+    group.add_argument(
+        "--no-progress", dest="progress", action="store_false", help="no progress bar"
+    )

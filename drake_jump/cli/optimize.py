@@ -13,6 +13,7 @@ from drake_jump.cli.common import (
     add_json_argument,
     add_model_arguments,
     add_optimizer_options,
+    add_run_options,
     check_json_destination,
     format_summary,
     jump_model,
@@ -22,7 +23,6 @@ from drake_jump.cli.common import (
     optimizer_settings_of,
     parse_bounds,
     parse_depth,
-    parse_seconds,
 )
 from drake_jump.cli.families import (
     OPTIMIZE,
@@ -37,7 +37,6 @@ from drake_jump.model.params import MUSCLE_NAMES
 from drake_jump.ocp.checkpoint import check_file_kind
 from drake_jump.ocp.engines import DEFAULT_ENGINE, ENGINES
 from drake_jump.ocp.optimizer import optimize
-from drake_jump.ocp.parallel import DEFAULT_CONNECT_TIMEOUT_S
 from drake_jump.ocp.problem import DEFAULT, OptimalControlProblem
 from drake_jump.ocp.records import result_record
 from drake_jump.util.errors import InputError
@@ -63,14 +62,11 @@ def add_arguments(parser: argparse.ArgumentParser, families: Iterable[type[Contr
     families = tuple(families)
     add_model_arguments(parser)
     p = parser
-    where = p.add_mutually_exclusive_group()
-    where.add_argument(
-        "--workers",
-        type=int,
-        default=1,
-        metavar="N",
-        help="evaluate each population on N processes of this machine "
-        "(default 1: in this process, fastest with the compiled engine)",
+    add_run_options(
+        p,
+        workers_default=1,
+        workers_default_text="1: this process, whose threads evaluate each population on "
+        "every core with the compiled engine",
     )
     p.add_argument(
         "--threads",
@@ -80,20 +76,6 @@ def add_arguments(parser: argparse.ArgumentParser, families: Iterable[type[Contr
         help="in this process, evaluate each population on N threads (default: one per "
         "core with the compiled engine, whose jumps release Python's lock; 1 with the "
         "Diagram's)",
-    )
-    where.add_argument(
-        "--scheduler",
-        default=None,
-        metavar="ADDRESS",
-        help="evaluate on the Dask cluster of this scheduler (tcp://host:8786)",
-    )
-    p.add_argument(
-        "--connect-timeout",
-        type=parse_seconds,
-        default=DEFAULT_CONNECT_TIMEOUT_S,
-        metavar="S",
-        help="give up on an unreachable --scheduler after S seconds "
-        f"(default {DEFAULT_CONNECT_TIMEOUT_S:g})",
     )
     add_optimizer_options(p)
     examples = ", ".join(command_line(cls).bounds_example for cls in families)
@@ -148,7 +130,6 @@ def add_arguments(parser: argparse.ArgumentParser, families: Iterable[type[Contr
         help="write the optimiser's state here after every generation",
     )
     p.add_argument("--resume", action="store_true", help="continue the run saved in --checkpoint")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_json_argument(p)
     add_family_arguments(p, OPTIMIZE, families)
     p.set_defaults(handler=run, prog=p.prog)
@@ -198,7 +179,7 @@ def run(args: argparse.Namespace) -> int:
         scheduler=args.scheduler,
         checkpoint=args.checkpoint,
         resume=args.resume,
-        progress=not args.no_progress,
+        progress=args.progress,
         connect_timeout_s=args.connect_timeout,
         threads=args.threads,
     )
