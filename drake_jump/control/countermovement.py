@@ -32,8 +32,21 @@ from drake_jump.control.base import (
     StimulationKernel,
     Variable,
 )
+from drake_jump.control.spec import (
+    INTERVAL,
+    MUSCLE,
+    MUSCLE_LIST,
+    NUMBER,
+    OPTIMIZE,
+    RATE,
+    SIMULATE,
+    TIMES,
+    FamilySpec,
+    Option,
+    common_options,
+)
 from drake_jump.model.physics import jit
-from drake_jump.util.checks import MUSCLES, by_muscle, number, rate, rate_to_json
+from drake_jump.util.checks import MUSCLES, by_muscle, is_number, number, rate, rate_to_json
 from drake_jump.util.errors import InputError
 
 N = N_MUSCLES
@@ -416,7 +429,7 @@ class CountermovementVariables(DecisionVariables):
         off_bounds_s: tuple[float, float] = DEFAULT_OFF_BOUNDS_S,
         on_bounds_s: tuple[float, float] = DEFAULT_ON_BOUNDS_S,
         bounds: Mapping[str, tuple[float, float]] | None = None,
-        scale_s: Mapping[str, float] | None = None,
+        scale_s: float | Mapping[str, float] | None = None,
         off_scale_s: float = DEFAULT_OFF_SCALE_S,
         on_scale_s: float = DEFAULT_ON_SCALE_S,
         first_switch_at_zero: bool = True,
@@ -431,8 +444,8 @@ class CountermovementVariables(DecisionVariables):
         (the others switch off with the reference). ``off_bounds_s``/``on_bounds_s``
         bound every free switch-off / switch-on time; ``bounds`` overrides single
         variables by name (``{"GAS.on": (0.3, 0.7)}``); ``scale_s`` gives the scales
-        by name (None: :data:`DEFAULT_SCALES_S`), ``off_scale_s``/``on_scale_s`` those
-        of the variables it does not name. ``rise_rate``
+        by name (a number: that of every variable; None: :data:`DEFAULT_SCALES_S`),
+        ``off_scale_s``/``on_scale_s`` those of the variables it does not name. ``rise_rate``
         defaults to ``drop_rate``."""
         if reference_muscle not in MUSCLES:
             raise InputError(
@@ -460,6 +473,8 @@ class CountermovementVariables(DecisionVariables):
                 raise InputError(
                     f"bounds: unknown variable {name!r} (variables: {', '.join(names)})"
                 )
+        if is_number(scale_s):
+            scale_s = dict.fromkeys(names, scale_s)
         scales = dict(scale_s or {})
         for name in scales:
             if name not in names:
@@ -557,3 +572,183 @@ class CountermovementVariables(DecisionVariables):
             "minimum_stimulation": dict(zip(MUSCLES, self.minimum_stimulation, strict=True)),
             "variables": {v.name: v.to_dict() for v in self.time_variables},
         }
+
+
+# ----------------------------------------------------------------------------- description
+
+_TIME_NAMES: tuple[str, ...] = tuple(f"{m}.{k}" for k in (OFF, ON) for m in MUSCLES)
+
+PLAIN_ON_TIMES = (0.26, 0.26, 0.25, 0.26, 0.23, 0.23)
+"""s: a plain countermovement jump (every MTC switched off at t = 0, hip extensors on
+first) that sinks about 0.15 m and takes off; our choice, from trial runs (the default
+control of ``simulate``)."""
+
+
+def _warm_start(options: Mapping[str, Any], control: Control) -> dict[str, Any]:
+    """Initial switch-off and switch-on times: those of ``control`` (a countermovement
+    control), within the bounds of the variables of ``options``."""
+    probe = CountermovementVariables.create(**options)
+    x = np.clip(probe.decision_vector(control), probe.lower, probe.upper)
+    times = probe.switch_times(x)
+    return {**options, "initial_off_s": list(times[:N]), "initial_on_s": list(times[N:])}
+
+
+def _times(control: CountermovementControl) -> tuple[tuple[str, ...], np.ndarray]:
+    return _TIME_NAMES, control.vector()
+
+
+def _with_times(control: CountermovementControl, times: np.ndarray) -> CountermovementControl:
+    return CountermovementControl.from_vector(
+        times,
+        drop_rate=control.drop_rate,
+        rise_rate=control.rise_rate_per_s,
+        minimum_stimulation=control.minimum_stimulation,
+    )
+
+
+def _describe(control: Mapping[str, Any]) -> list[str]:
+    def row(label: str, key: str) -> str:
+        return f"{label:20s}" + "".join(f"{control[key][m]:8.4f}" for m in MUSCLES)
+
+    def text(value: Any) -> str:
+        return str(rate_to_json(float(value)))
+
+    return [
+        row("switch-off (s)", "off_times_s"),
+        row("switch-on (s)", "on_times_s"),
+        f"dSTIM/dt            drop {text(control['drop_rate_per_s'])}, rise "
+        f"{text(control['rise_rate_per_s'])} 1/s",
+    ]
+
+
+_COMMON = common_options(None, "per variable, matched to the apex's sensitivity")
+
+SPEC = FamilySpec(
+    control=CountermovementControl,
+    variables=CountermovementVariables,
+    options=(
+        Option(
+            "off_times", TIMES, [0.0] * N, "switch-off time of each MTC", "s", commands=(SIMULATE,)
+        ),
+        Option(
+            "on_times",
+            TIMES,
+            list(PLAIN_ON_TIMES),
+            "switch-on time of each MTC, not before its switch-off",
+            "s",
+            commands=(SIMULATE,),
+            default_text=",".join(f"{t:g}" for t in PLAIN_ON_TIMES)
+            + ": a plain countermovement jump",
+        ),
+        Option(
+            "initial_off_s",
+            TIMES,
+            list(DEFAULT_INITIAL_OFF_S),
+            "starting switch-off "
+            "times (any clock: shifted so that the reference's is "
+            f"{DEFAULT_REFERENCE_OFF_S:g} s)",
+            "s",
+            commands=(OPTIMIZE,),
+            default_text="an optimum at dSTIM/dt inf",
+            aliases=("initial_off_times",),
+        ),
+        Option(
+            "initial_on_s",
+            TIMES,
+            list(DEFAULT_INITIAL_ON_S),
+            "starting switch-on times, on the clock of the switch-off times",
+            "s",
+            commands=(OPTIMIZE,),
+            default_text="an optimum at dSTIM/dt inf",
+            aliases=("initial_on_times",),
+        ),
+        Option(
+            "reference_muscle",
+            MUSCLE,
+            DEFAULT_REFERENCE_MUSCLE,
+            "the MTC whose switch-off time is fixed",
+            choices=MUSCLES,
+            commands=(OPTIMIZE,),
+        ),
+        Option(
+            "free_off",
+            MUSCLE_LIST,
+            list(DEFAULT_FREE_OFF),
+            "MTCs besides the reference "
+            "whose switch-off time is a variable (the others switch off with it)",
+            commands=(OPTIMIZE,),
+            choices=None,
+        ),
+        Option(
+            "off_bounds_s",
+            INTERVAL,
+            DEFAULT_OFF_BOUNDS_S,
+            "bounds of every free "
+            "switch-off time, on a clock on which the reference switches off at "
+            f"{DEFAULT_REFERENCE_OFF_S:g} s",
+            "s",
+            commands=(OPTIMIZE,),
+            default_text="{:g}:{:g}".format(*DEFAULT_OFF_BOUNDS_S),
+        ),
+        Option(
+            "on_bounds_s",
+            INTERVAL,
+            DEFAULT_ON_BOUNDS_S,
+            "bounds of every switch-on time, on the same clock",
+            "s",
+            commands=(OPTIMIZE,),
+            default_text="{:g}:{:g}".format(*DEFAULT_ON_BOUNDS_S),
+        ),
+        *_COMMON[:2],
+        Option(
+            "off_scale_s",
+            NUMBER,
+            DEFAULT_OFF_SCALE_S,
+            "scale of a switch-off time without its own in scale_s",
+            "s",
+            commands=(OPTIMIZE,),
+        ),
+        Option(
+            "on_scale_s",
+            NUMBER,
+            DEFAULT_ON_SCALE_S,
+            "scale of a switch-on time without its own in scale_s",
+            "s",
+            commands=(OPTIMIZE,),
+        ),
+        _COMMON[2],
+        Option(
+            "drop_rate",
+            RATE,
+            math.inf,
+            "dSTIM/dt after a switch-off, and after the switch-on unless the rise rate is given",
+            "1/s",
+            aliases=("rate",),
+            default_text="inf: instant",
+        ),
+        Option(
+            "rise_rate",
+            RATE,
+            None,
+            "dSTIM/dt after the switch-on",
+            "1/s",
+            default_text="the drop rate",
+        ),
+        Option(
+            "minimum_stimulation",
+            NUMBER,
+            DEFAULT_MINIMUM_STIMULATION,
+            "STIM level after a switch-off",
+            bounds=(0.0, 1.0),
+        ),
+    ),  # fmt: skip
+    ramp_option="rise_rate",
+    warm_start=_warm_start,
+    times=_times,
+    with_times=_with_times,
+    describe=_describe,
+    bounds_name="NAME",
+    bounds_example="GAS.on=0.3:0.7",
+    starts_from=(CountermovementControl.family,),
+)
+"""The countermovement family's description (:mod:`drake_jump.control.spec`)."""

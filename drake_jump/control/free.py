@@ -49,6 +49,21 @@ from drake_jump.control.base import (
     StimulationKernel,
     Variable,
 )
+from drake_jump.control.spec import (
+    COUNT,
+    LEVELS,
+    NUMBER,
+    NUMBERS,
+    OPTIMIZE,
+    RATE,
+    SIMULATE,
+    TIMES,
+    FamilySpec,
+    Option,
+    common_options,
+    reference_muscle_option,
+    switch_bound_options,
+)
 from drake_jump.model.physics import jit
 from drake_jump.util.checks import (
     MUSCLES,
@@ -591,3 +606,150 @@ class FreeStimulationVariables(DecisionVariables):
             "node_times_s": list(self.node_times),
             "free": {v.name: v.to_dict() for v in self.variables},
         }
+
+
+# ----------------------------------------------------------------------------- description
+
+
+def _warm_start(options: Mapping[str, Any], control: Control) -> dict[str, Any]:
+    """Start at ``control``: a one-switch optimum (every level 1, its ramp rate the rate
+    limit unless ``max_rate`` is given) or a free control (its levels, its nodes unless
+    ``nodes`` or ``node_times`` are given)."""
+    out = dict(options)
+    on = np.asarray(control.switch_on_times, dtype=float)
+    out["initial_switch_times"] = list(on - on.min())
+    out.setdefault("max_rate", control.rise_rate)
+    if isinstance(control, FreeStimulationControl):
+        if "nodes" not in out and "node_times" not in out:
+            out["node_times"] = list(control.node_times)
+        nodes = len(out["node_times"]) if out.get("node_times") is not None else out.get("nodes")
+        if nodes == control.nodes:
+            out["initial_levels"] = [list(row) for row in control.levels]
+    return out
+
+
+def _times(control: FreeStimulationControl) -> tuple[tuple[str, ...], np.ndarray]:
+    return MUSCLES, np.asarray(control.switch_times, dtype=float)
+
+
+def _with_times(control: FreeStimulationControl, times: np.ndarray) -> FreeStimulationControl:
+    return FreeStimulationControl.create(
+        times, control.levels, control.node_times, control.max_rate
+    )
+
+
+def _describe(control: Mapping[str, Any]) -> list[str]:
+    limit = float(control["max_rate_per_s"])
+    nodes = control["node_times_s"]
+    lines = [
+        f"nodes               {len(nodes)} per MTC, from the switch to {nodes[-1]:g} s after it",
+        "|dSTIM/dt| limit    " + ("none" if math.isinf(limit) else f"{limit:g} 1/s"),
+    ]
+    for m in MUSCLES:
+        lines.append(f"levels {m:<13s}" + " ".join(f"{x:.2f}" for x in control["levels"][m]))
+    return lines
+
+
+_COMMON = common_options(DEFAULT_SWITCH_SCALE_S)
+
+SPEC = FamilySpec(
+    control=FreeStimulationControl,
+    variables=FreeStimulationVariables,
+    options=(
+        Option(
+            "switch_times",
+            TIMES,
+            list(DEFAULT_INITIAL_SWITCH_TIMES),
+            "switch time of each MTC",
+            "s",
+            commands=(SIMULATE,),
+            default_text="the bang-bang optimum of the revised set",
+        ),
+        Option(
+            "levels",
+            LEVELS,
+            1.0,
+            "STIM level of each node: L1,...,LN for every MTC, or "
+            "six lists separated by / (SOL..HAM)",
+            bounds=(0.0, 1.0),
+            commands=(SIMULATE,),
+            default_text="1: one switch",
+        ),
+        Option(
+            "initial_switch_times",
+            TIMES,
+            list(DEFAULT_INITIAL_SWITCH_TIMES),
+            "starting switch times",
+            "s",
+            commands=(OPTIMIZE,),
+            default_text="the bang-bang optimum of the revised set",
+        ),
+        Option(
+            "initial_levels",
+            LEVELS,
+            1.0,
+            "starting level of each node (as levels)",
+            bounds=(0.0, 1.0),
+            commands=(OPTIMIZE,),
+            default_text="1: one switch",
+        ),
+        Option(
+            "nodes",
+            COUNT,
+            None,
+            "nodes per MTC",
+            default_text=f"{DEFAULT_NODES}; a warm start of this family: its own",
+        ),
+        Option(
+            "horizon_s",
+            NUMBER,
+            DEFAULT_HORIZON_S,
+            "the nodes cover this long after each switch",
+            "s",
+        ),
+        Option(
+            "node_times",
+            NUMBERS,
+            None,
+            "explicit node times after the switch (the first 0, strictly increasing)",
+            "s",
+            default_text="uniform over the horizon",
+        ),
+        Option(
+            "max_rate",
+            RATE,
+            math.inf,
+            "limit of |dSTIM/dt|",
+            "1/s",
+            default_text="inf: instant steps",
+        ),
+        Option(
+            "minimum_stimulation",
+            NUMBER,
+            DEFAULT_MINIMUM_STIMULATION,
+            "lowest level of a node",
+            bounds=(0.0, 1.0),
+            commands=(OPTIMIZE,),
+        ),
+        reference_muscle_option(DEFAULT_REFERENCE_MUSCLE),
+        *switch_bound_options(DEFAULT_LOWER_S, DEFAULT_UPPER_S),
+        *_COMMON[:2],
+        Option(
+            "level_scale",
+            NUMBER,
+            DEFAULT_LEVEL_SCALE,
+            "typical change of a level (CMA-ES step)",
+            commands=(OPTIMIZE,),
+        ),
+        _COMMON[2],
+    ),  # fmt: skip
+    ramp_option="max_rate",
+    warm_start=_warm_start,
+    times=_times,
+    with_times=_with_times,
+    describe=_describe,
+    bounds_name="NAME",
+    bounds_example="RF.u3=0.5:1",
+    starts_from=("switch_time", FreeStimulationControl.family),
+)
+"""The free family's description (:mod:`drake_jump.control.spec`)."""

@@ -1,30 +1,84 @@
-"""The stimulation families by name, for reading controls back from files."""
+"""The stimulation families by name: one registry of their descriptions.
+
+Each family module declares its :class:`~drake_jump.control.spec.FamilySpec` (``SPEC``);
+this module registers the built-in ones, and everything above the control layer (the
+command line, study files, sweeps, result files) finds a family here by its name or its
+Control class. Adding a family is its module and one :func:`register` line.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from typing import Any
 
+from drake_jump.control import countermovement, free, switch_time
 from drake_jump.control.base import Control
 from drake_jump.control.countermovement import CountermovementControl
-from drake_jump.control.free import FreeStimulationControl
+from drake_jump.control.spec import FamilySpec
 from drake_jump.control.switch_time import SwitchTimeControl
 from drake_jump.util.errors import InputError
 
-FAMILIES: dict[str, type[Control]] = {
-    cls.family: cls for cls in (SwitchTimeControl, CountermovementControl, FreeStimulationControl)
-}
+SPECS: dict[str, FamilySpec] = {}
+"""Every family's description, by its ``family`` name, in the order registered."""
+
+
+def register(spec: FamilySpec) -> FamilySpec:
+    """Make ``spec``'s family known by its name (ValueError if the name is taken by
+    another family, or if the description does not match the family's ``create``)."""
+    spec.check()
+    taken = SPECS.get(spec.name)
+    if taken is not None and taken is not spec:
+        raise ValueError(f"a control family named {spec.name!r} is already registered")
+    SPECS[spec.name] = spec
+    return spec
+
+
+def unregister(name: str) -> None:
+    """Forget the family ``name`` (a test's own family)."""
+    SPECS.pop(name, None)
+
+
+register(switch_time.SPEC)
+register(countermovement.SPEC)
+register(free.SPEC)
+
+
+class _Families(Mapping[str, type[Control]]):
+    """The Control class of every registered family, by name (a view of :data:`SPECS`)."""
+
+    def __getitem__(self, name: str) -> type[Control]:
+        return SPECS[name].control
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(SPECS)
+
+    def __len__(self) -> int:
+        return len(SPECS)
+
+
+FAMILIES: Mapping[str, type[Control]] = _Families()
 """Every stimulation family, by its ``family`` name."""
 
 
 def family(name: str) -> type[Control]:
     """The family called ``name``, else InputError listing the families."""
+    return spec(name).control
+
+
+def spec(name_or_family: str | type[Control]) -> FamilySpec:
+    """The description of a family, by name or Control class (InputError if unknown)."""
+    name = name_or_family if isinstance(name_or_family, str) else None
+    if name is None:
+        name = getattr(name_or_family, "family", None)
     try:
-        return FAMILIES[name]
+        found = SPECS[name]
     except (KeyError, TypeError):
         raise InputError(
-            f"unknown control family {name!r}: use one of {', '.join(FAMILIES)}"
+            f"unknown control family {name_or_family!r}: use one of {', '.join(SPECS)}"
         ) from None
+    if not isinstance(name_or_family, str) and found.control is not name_or_family:
+        raise InputError(f"control family {name!r} is not registered for {name_or_family}")
+    return found
 
 
 CONTROL_KEY = "control"

@@ -26,6 +26,17 @@ from drake_jump.control.base import (
     StimulationKernel,
     Variable,
 )
+from drake_jump.control.spec import (
+    OPTIMIZE,
+    RATE,
+    SIMULATE,
+    TIMES,
+    FamilySpec,
+    Option,
+    common_options,
+    reference_muscle_option,
+    switch_bound_options,
+)
 from drake_jump.model.physics import jit
 from drake_jump.util.checks import MUSCLES, by_muscle, number, rate, rate_to_json
 from drake_jump.util.errors import InputError
@@ -248,3 +259,80 @@ class SwitchTimeVariables(DecisionVariables):
             "ramp_rate_per_s": rate_to_json(self.ramp_rate),
             "free": {v.name: v.to_dict() for v in self.free},
         }
+
+
+# ----------------------------------------------------------------------------- description
+
+
+def _warm_start(options: Mapping[str, Any], control: Control) -> dict[str, Any]:
+    """Initial switch times: ``control``'s switch-on times relative to the first, within
+    the bounds of the variables of ``options`` (any family has switch-on times)."""
+    probe = SwitchTimeVariables.create(**options)
+    lower = dict(zip(probe.names, probe.lower, strict=True))
+    upper = dict(zip(probe.names, probe.upper, strict=True))
+    low, high = float(min(lower.values())), float(max(upper.values()))
+    on = np.asarray(control.switch_on_times, dtype=float)
+    relative = on - on.min()
+    start = [
+        float(np.clip(t, lower.get(m, low), upper.get(m, high)))
+        for m, t in zip(MUSCLES, relative, strict=True)
+    ]
+    return {**options, "initial_switch_times": start}
+
+
+def _times(control: SwitchTimeControl) -> tuple[tuple[str, ...], np.ndarray]:
+    return MUSCLES, np.asarray(control.switch_times, dtype=float)
+
+
+def _with_times(control: SwitchTimeControl, times: np.ndarray) -> SwitchTimeControl:
+    return SwitchTimeControl.create(times, control.ramp_rate)
+
+
+def _describe(control: Mapping[str, Any]) -> list[str]:
+    ramp = float(control["ramp_rate_per_s"])
+    return [] if math.isinf(ramp) else [f"ramp rate           {ramp:g} 1/s"]
+
+
+SPEC = FamilySpec(
+    control=SwitchTimeControl,
+    variables=SwitchTimeVariables,
+    options=(
+        Option(
+            "switch_times",
+            TIMES,
+            list(RUN_A_SWITCH_TIMES),
+            "switch time of each MTC",
+            "s",
+            commands=(SIMULATE,),
+            default_text="those of the published run A",
+        ),
+        Option(
+            "initial_switch_times",
+            TIMES,
+            list(RUN_A_SWITCH_TIMES),
+            "starting switch times; the reference MTC stays at its value here",
+            "s",
+            commands=(OPTIMIZE,),
+            default_text="those of the published run A",
+        ),
+        reference_muscle_option(DEFAULT_REFERENCE_MUSCLE),
+        *switch_bound_options(DEFAULT_LOWER_S, DEFAULT_UPPER_S),
+        *common_options(DEFAULT_SCALE_S),
+        Option(
+            "ramp_rate",
+            RATE,
+            math.inf,
+            "STIM rise rate after the switch",
+            "1/s",
+            default_text="inf: instant",
+        ),
+    ),  # fmt: skip
+    ramp_option="ramp_rate",
+    warm_start=_warm_start,
+    times=_times,
+    with_times=_with_times,
+    describe=_describe,
+    bounds_name="MUSCLE",
+    bounds_example="GAS=0.05:0.3",
+)
+"""The switch-time family's description (:mod:`drake_jump.control.spec`)."""

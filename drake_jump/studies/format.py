@@ -77,9 +77,11 @@ the condition)::
 Plain ``optimise`` is the switch-time family with its defaults, so ``control:
 optimise`` means what it always did. A family name resolves through
 :func:`drake_jump.control.registry.family`; the options of a family are the keyword
-arguments of its decision variables' ``create`` (:mod:`drake_jump.studies.families`).
-A ``ramp-rate:R`` manipulation sets the switch-time family's ``ramp_rate`` (of an
-optimised condition and of explicit switch times). The ``keys`` of a comparison are
+arguments of its decision variables' ``create``, named in the family's description
+(:class:`drake_jump.control.spec.FamilySpec`; the same names as the command line's flags).
+A ``ramp-rate:R`` manipulation sets the family's ramp option (``ramp_rate``,
+``rise_rate``, ``max_rate``; of an optimised condition) and the ramp rate of explicit
+switch times. The ``keys`` of a comparison are
 keys of a jump's summary or of the propulsion numbers
 (:data:`drake_jump.studies.numbers.COMPARABLE`); the default keys (apex, total MTC
 work, efficacy) serve a comparison that gives a ``name`` but no ``keys``. Quote
@@ -116,6 +118,7 @@ from typing import Any
 
 from drake_jump.control.base import Control
 from drake_jump.control.registry import control_from_dict, family
+from drake_jump.control.spec import OPTIMIZE
 from drake_jump.control.switch_time import SwitchTimeControl
 from drake_jump.model.manipulations import (
     AppliedManipulations,
@@ -819,6 +822,7 @@ def _optimise(value: Any, where: str) -> ConditionControl:
         entry = optimisation(fam)
     except InputError as err:
         raise InputError(f"{where}: {err}") from None
+    options = entry.canonical(options, OPTIMIZE, where)  # aliases by their option names
     entry.create(options, where)
     limit = value.get("minimum_cm_height", DEFAULT_LIMIT)
     if limit is not None and not isinstance(limit, str):
@@ -907,7 +911,7 @@ def _check_needs(conditions: list[Condition]) -> None:
                 key = entry.rate_option
                 if key is None:
                     raise InputError(
-                        f"{where}: ramp-rate applies to the switch-time family, not to "
+                        f"{where}: ramp-rate applies to a family with a ramp option, not to "
                         f"{control.family.family} (give the family's rates as options)"
                     )
                 given = control.options.get(key)
