@@ -526,6 +526,109 @@ def initial_activations(path: str | Path, q, tendon_forces) -> np.ndarray:
     )
 
 
+_TIME_EPS, _LEVEL_EPS = 1e-12, 1e-12
+"""s and STIM: two points of an excitation closer than this are one (rounding of sums)."""
+
+
+def _level_map(level: np.ndarray, stim0: float, a0: float) -> np.ndarray:
+    """Our STIM levels as OpenSim excitations: piecewise linear through (0, 0),
+    (STIM0, a0) and (1, 1), so the start is OpenSim's static one and 0 and 1 stay."""
+    level = np.asarray(level, dtype=float)
+    below = level * (a0 / stim0) if stim0 > 0.0 else np.zeros_like(level)
+    above = a0 + (level - stim0) * ((1.0 - a0) / (1.0 - stim0)) if stim0 < 1.0 else level
+    return np.where(level < stim0, below, above)
+
+
+def _stimulation_samples(
+    control: Control, stim0: np.ndarray, end_time: float, tolerance: float = 1e-9
+) -> list[tuple[float, np.ndarray]]:
+    """``control``'s STIM (6,) from STIM0 just before t = 0 to ``end_time`` (s), as
+    points of a piecewise linear function: both sides of every breakpoint (a step is two
+    points at one time) and, between breakpoints, as many points as make the linear
+    interpolation exact to ``tolerance`` (one per smooth segment for a ramp)."""
+    kernel, p = control.kernel, control.parameters(stim0)
+    breaks = [float(b) for b in control.breakpoints(stim0) if 0.0 < b < end_time]
+    edges = [0.0, *breaks, float(end_time)]
+
+    def value(t: float, start: float) -> np.ndarray:
+        phase, out = np.zeros(len(stim0)), np.empty(len(stim0))
+        kernel.segment(start, p, phase)
+        kernel.stimulation(t, p, phase, out)
+        return out
+
+    points: list[tuple[float, np.ndarray]] = [(0.0, np.asarray(stim0, dtype=float))]
+    for a, b in zip(edges[:-1], edges[1:], strict=True):
+        if b <= a:
+            continue
+
+        va, vb = value(a, a), value(b, a)
+        points.append((a, va))
+        stack = [(a, va, b, vb, 0)]
+        while stack:  # halve a piece until its midpoint is on the line of its ends
+            t0, v0, t1, v1, depth = stack.pop()
+            mid = 0.5 * (t0 + t1)
+            vm = value(mid, a)
+            if depth < 12 and np.max(np.abs(vm - 0.5 * (v0 + v1))) > tolerance:
+                stack += [(mid, vm, t1, v1, depth + 1), (t0, v0, mid, vm, depth + 1)]
+            else:
+                points.append((t1, v1))
+    return points
+
+
+def excitation_points(
+    control: Control, stim0: Sequence[float], a0: Sequence[float], end_time: float
+) -> list[list[tuple[float, float]]]:
+    """Per MTC, the points (s, excitation) of the piecewise linear excitation that
+    :func:`simulate_in_opensim` prescribes for ``control``: its STIM(t) (any family,
+    through its kernel and breakpoints), levels mapped by :func:`_level_map` (STIM0 ->
+    ``a0``), every instant step a linear change over :data:`SWITCH_RISE_S` (OpenSim's
+    integrator needs a continuous control), held beyond ``end_time``. For a switch-time
+    control this is STIM0 -> a0 up to the switch and then a rise to 1 in the time ours
+    takes (instant: SWITCH_RISE_S)."""
+    s0 = np.asarray(stim0, dtype=float)
+    samples = _stimulation_samples(control, s0, end_time)
+    out = []
+    for i in range(len(s0)):
+        raw = [(t, float(v[i])) for t, v in samples]
+        knots: list[tuple[float, float]] = [raw[0]]
+        for t, v in raw[1:]:  # a knot where a piece crosses STIM0, the map's kink
+            t0, v0 = knots[-1]
+            crosses = min(v0, v) < s0[i] - _LEVEL_EPS and max(v0, v) > s0[i] + _LEVEL_EPS
+            if t > t0 + _TIME_EPS and crosses:
+                knots.append((t0 + (t - t0) * (s0[i] - v0) / (v - v0), float(s0[i])))
+            knots.append((t, v))
+        mapped = [(t, float(_level_map(np.array(v), s0[i], float(a0[i])))) for t, v in knots]
+        out.append(_continuous(mapped, end_time))
+    return out
+
+
+def _continuous(points: list[tuple[float, float]], end_time: float) -> list[tuple[float, float]]:
+    """``points`` (a step: two at one time) as strictly increasing times: each step a
+    linear change over :data:`SWITCH_RISE_S` (less if the next point comes sooner), the
+    flat stretches without inner points, the last level held a second beyond ``end_time``."""
+    kept: list[tuple[float, float]] = []
+    for k, (t, v) in enumerate(points):
+        if kept and t <= kept[-1][0] + _TIME_EPS:
+            if abs(v - kept[-1][1]) <= _LEVEL_EPS:
+                continue
+            later = [q for q in points[k + 1 :] if q[0] > kept[-1][0] + _TIME_EPS]
+            t1 = kept[-1][0]
+            rise = SWITCH_RISE_S if not later else min(SWITCH_RISE_S, 0.5 * (later[0][0] - t1))
+            t2 = t1 + rise
+            v2 = v if not later else v + (later[0][1] - v) * (t2 - t1) / (later[0][0] - t1)
+            kept.append((t2, v2))
+            continue
+        kept.append((t, v))
+    kept.append((max(end_time, kept[-1][0]) + 1.0, kept[-1][1]))
+    simple = [kept[0]]
+    for k in range(1, len(kept) - 1):  # no inner points of a straight stretch
+        (ta, va), (t, v), (tb, vb) = simple[-1], kept[k], kept[k + 1]
+        if abs(va + (vb - va) * (t - ta) / (tb - ta) - v) > _LEVEL_EPS:
+            simple.append(kept[k])
+    simple.append(kept[-1])
+    return simple
+
+
 def simulate_in_opensim(
     path: str | Path,
     model: Model,
@@ -535,31 +638,26 @@ def simulate_in_opensim(
     accuracy: float = 1e-6,
 ) -> OpenSimJump:
     """Simulate the exported model ``path`` in OpenSim from ``init``'s posture at rest to
-    ``end_time`` (s) with ``control``'s switch-time excitations.
+    ``end_time`` (s) with ``control``'s STIM(t) as the excitations (any family).
 
     Each MTC's excitation starts at the activation whose equilibrium tendon force in
-    OpenSim equals our initial F_SE (so the start is static there as in drake_jump), and
-    rises to 1 at its switch time (over :data:`SWITCH_RISE_S` for an instant switch, else
-    at the control's rate). OpenSim's default integrator (Runge-Kutta-Merson) at
-    ``accuracy``."""
+    OpenSim equals our initial F_SE (so the start is static there as in drake_jump) and
+    then follows our STIM (:func:`excitation_points`: STIM0 maps to that activation, 0
+    and 1 stay; an instant step is a rise over :data:`SWITCH_RISE_S`). OpenSim's default
+    integrator (Runge-Kutta-Merson) at ``accuracy``."""
     osim = import_opensim()
     q0 = posture_to_positions(init.posture_phi)
     a0 = initial_activations(path, q0, initial_tendon_forces(model, init))
+    points = excitation_points(control, init.stim0, a0, end_time)
     t0 = time.perf_counter()
     om = osim.Model(str(path))
     controller = osim.PrescribedController()
-    controller.setName("switch_times")
-    rate = control.rise_rate
+    controller.setName("stimulation")
     for i, name in enumerate(MUSCLE_NAMES):
         controller.addActuator(om.getMuscles().get(name))
-        ts = float(control.switch_on_times[i])
-        rise = SWITCH_RISE_S if math.isinf(rate) else (1.0 - a0[i]) / rate
         f = osim.PiecewiseLinearFunction()
-        if ts > 0.0:
-            f.addPoint(0.0, a0[i])
-        f.addPoint(ts, a0[i])
-        f.addPoint(ts + rise, 1.0)
-        f.addPoint(max(end_time, ts + rise) + 1.0, 1.0)
+        for t, e in points[i]:
+            f.addPoint(t, e)
         controller.prescribeControlForActuator(name, f)
     om.addController(controller)
     state = om.initSystem()
