@@ -635,16 +635,6 @@ def test_bad_families_fail_in_one_line(tmp_path, no_simulation, case):
                 {
                     "name": "a",
                     "manipulations": ["ramp-rate:5"],
-                    "control": {"optimise": "countermovement"},
-                }
-            ],
-            "ramp-rate applies to the switch-time family, not to countermovement",
-        ),
-        (
-            [
-                {
-                    "name": "a",
-                    "manipulations": ["ramp-rate:5"],
                     "control": {"optimise": {"ramp_rate": 10}},
                 }
             ],
@@ -668,6 +658,23 @@ def test_bad_needs_fail_in_one_line(conditions, expected, no_simulation):
     with pytest.raises(InputError) as info:
         study_from_dict(data)
     assert "\n" not in str(info.value) and expected in str(info.value)
+
+
+def test_a_ramp_rate_manipulation_sets_the_rise_rate_of_a_countermovement(no_simulation):
+    """Every family with a ramp option takes it from ``ramp-rate:R`` (the
+    countermovement family's is its rise rate after the switch-on)."""
+    study = study_from_dict(
+        family_study(
+            {
+                "name": "a",
+                "manipulations": ["ramp-rate:5"],
+                "control": {"optimise": "countermovement"},
+            }
+        )
+    )
+    condition = study.condition("a")
+    assert condition.ramp_rate == 5.0
+    assert optimisation(study.family("a")).rate_option == "rise_rate"
 
 
 @pytest.mark.parametrize(
