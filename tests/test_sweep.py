@@ -6,13 +6,17 @@ from __future__ import annotations
 
 import fcntl
 import io
+import itertools
 import json
 import os
+import re
 import signal
 import sqlite3
 import subprocess
 import sys
 import time
+from collections import Counter
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -24,18 +28,22 @@ from drake_jump.model.manipulations import apply_manipulations
 from drake_jump.model.params import MUSCLE_NAMES
 from drake_jump.sim.model import manipulated_model
 from drake_jump.studies.format import load_study
+from drake_jump.studies.options import StudyOptions
 from drake_jump.studies.sweep import (
     BUILTIN_SWEEPS,
     COLUMNS,
     LOCK_NAME,
     REFERENCE,
     STORE_NAME,
+    Section,
     load_sweep,
     plan,
     read_store,
     sweep_command,
 )
+from drake_jump.studies.sweep import folder as sweep_folder
 from drake_jump.util.errors import InputError
+from drake_jump.util.tables import Column, Table
 
 VENV = Path(sys.executable).parent
 CLI = str(VENV / "drake-jump")
@@ -550,6 +558,41 @@ def test_a_grid_of_three_properties_writes_its_slices(tmp_path):
         "scale:segments.hat.mass=0.95",
     ]
     table = (tmp_path / "out" / "grid_three.md").read_text()
-    # one slice per factor of the third axis
-    assert "hat mass x 0.95:\n" in table and "hat mass x 1.05:\n" in table
+    # one row per point, with its factor of each of the three axes
+    header = "| VAS fmax | hatze_rate | hat mass | re-optimised (mm) | reference's control (mm) |"
+    assert header in table.splitlines()
+    lines = table.splitlines()
+    for combo in itertools.product(("0.9", "1.1"), ("1", "1.2"), ("0.95", "1.05")):
+        start = "| " + " | ".join(combo) + " | "
+        assert sum(line.startswith(start) for line in lines) == 1, (combo, table)
     assert (tmp_path / "out" / "grid_three.png").is_file()
+
+
+# ---------------------------------------------------------------- the folder's tables
+
+
+def test_a_table_of_the_sweep_folder_is_written_and_shown_on_its_index(tiny, tmp_path, monkeypatch):
+    """The sweep folder's tables come from one tuple (``folder.SECTIONS``): a table added
+    there is written as NAME.md and NAME.csv and shown on the index page, whose list of
+    files is every file the folder writer made and nothing else."""
+    _, _, outcome = tiny
+
+    def kinds(outcome):
+        counts = Counter(r["kind"] for r in outcome.rows)
+        columns = (Column("kind"), Column("points"))
+        return [Section(Table("kinds", "Points of each kind.", columns, sorted(counts.items())))]
+
+    monkeypatch.setattr(sweep_folder, "SECTIONS", (*sweep_folder.SECTIONS, kinds))
+    folder = tmp_path / "folder"
+    folder.mkdir()
+    sweep_folder.write_sweep_folder(replace(outcome, out_dir=folder), StudyOptions.fast())
+    # reference + 2 muscles x 2 factors + 2 x 2 grid
+    assert (folder / "kinds.csv").read_text() == "kind,points\ngrid,4\nreference,1\ntornado,4\n"
+    assert "| tornado | 4 |" in (folder / "kinds.md").read_text()
+    index = (folder / "index.md").read_text()
+    assert "Points of each kind.\n\n| kind | points |" in index and "| grid | 4 |" in index
+    assert "<td>reference</td>" in (folder / "index.html").read_text()
+    listed = re.findall(r"^- `([^`]+)`$", index, flags=re.M)
+    assert "kinds.md" in listed and "kinds.csv" in listed
+    assert set(listed) | {"index.md", "index.html"} == {p.name for p in folder.iterdir()}
+    assert len(listed) == len(set(listed))
