@@ -82,7 +82,7 @@ STUDY_SCRIPT = textwrap.dedent(
     from dataclasses import replace
     from pathlib import Path
 
-    from drake_jump.studies import runner
+    from drake_jump.studies import folder, runner
     from drake_jump.studies.format import study_from_dict
 
     warnings.filterwarnings("ignore", "This process .* is multi-threaded", DeprecationWarning)
@@ -104,14 +104,14 @@ STUDY_SCRIPT = textwrap.dedent(
     outcome = runner.run_study(study, out / "one", one)
     two = replace(one, workers=2)
     parent = os.getpid()
-    real = runner.write_report
+    real = folder.write_report
 
     def noted(results, out_dir, **kwargs):
         if Path(out_dir).name == "report":  # the report of all conditions
             (out / "main_report_pid").write_text(str(os.getpid()))
         return real(results, out_dir, **kwargs)
 
-    runner.write_report = noted
+    folder.write_report = noted
     runner.write_study_folder(outcome, out / "two", two)
     print("main report forked", (out / "main_report_pid").read_text() != str(parent))
 
@@ -120,7 +120,7 @@ STUDY_SCRIPT = textwrap.dedent(
             raise RuntimeError("a failure in the forked process")
         return real(*args, **kwargs)
 
-    runner.write_report = fails_in_the_child
+    folder.write_report = fails_in_the_child
     runner.write_study_folder(outcome, out / "redrawn", two)
     """
 )

@@ -30,6 +30,7 @@ from drake_jump.analysis.report import MANIFEST
 from drake_jump.cli import main
 from drake_jump.model.resources import model_directory
 from drake_jump.studies.format import builtin_study_path
+from drake_jump.studies.outcome import ConditionOutcome, StudyOutcome
 from drake_jump.util.errors import InputError
 from drake_jump.util.files import (
     atomic_write_text,
@@ -252,7 +253,8 @@ def test_study_out_dot_inside_its_own_folder(tmp_path, monkeypatch, capsys):
         with build_folder(out) as tmp:
             (tmp / "study.json").write_text(json.dumps({"study": study.name}))
             (tmp / "summary.md").write_text("| the new summary |\n")
-        return SimpleNamespace(summaries=dict, interrupted=False)
+        new = ConditionOutcome("the_new_run", "invalid", error="the test's")
+        return StudyOutcome(study, {"the_new_run": new}, out, 0.0)
 
     monkeypatch.setattr(runner, "run_study", run_study)
     monkeypatch.setattr(runner, "findings", lambda outcome: [])
@@ -260,7 +262,7 @@ def test_study_out_dot_inside_its_own_folder(tmp_path, monkeypatch, capsys):
     fake_study_folder(folder, "countermovement")
     monkeypatch.chdir(folder)
     assert main(["study", "countermovement", "--fast", "--no-progress", "--out", "."]) == 0
-    assert "| the new summary |" in capsys.readouterr().out
+    assert "| the_new_run | invalid |" in capsys.readouterr().out  # the outcome's summary
     assert (folder / "summary.md").read_text() == "| the new summary |\n"
 
 

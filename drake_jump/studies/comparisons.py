@@ -9,7 +9,7 @@ also the split of the difference of effective energy gained in the propulsion ph
 (:func:`decomposition`, :func:`energy_flows`) and a paragraph saying it in words
 (:func:`explanation`).
 
-Tables (:func:`comparison_markdown`, :func:`comparisons_csv`) and figures
+Tables (:func:`comparison_tables`, :func:`comparisons_table`) and figures
 (:func:`comparison_figures`: each scalar key's values and difference against the pairs'
 ``x`` or side by side; each per-MTC key as bars by MTC) are drawn from those rows.
 """
@@ -29,7 +29,7 @@ from drake_jump.model.skeleton import GRAVITY
 from drake_jump.studies.format import Comparison, Pair
 from drake_jump.studies.numbers import COMPARABLE
 from drake_jump.util.checks import MUSCLES
-from drake_jump.util.tables import csv_table, markdown_table
+from drake_jump.util.tables import Column, Table
 
 Summaries = Mapping[str, Mapping[str, Any] | None]
 """The summary of each condition by name (None for one that failed)."""
@@ -161,18 +161,19 @@ def _pair_cell(pair_row: Mapping[str, Any]) -> str:
     return f"{pair_row['condition']} − {pair_row['baseline']}"
 
 
-def comparison_markdown(comparison: Comparison, rows: Sequence[Mapping[str, Any]]) -> str:
-    """The comparison's tables: one row per pair with each scalar key's values
-    (condition and baseline) and difference, then per per-MTC key its values and
-    differences by MTC."""
+def comparison_tables(comparison: Comparison, rows: Sequence[Mapping[str, Any]]) -> list[Table]:
+    """The comparison's tables: ``NAME``, one row per pair with each scalar key's values
+    (condition vs baseline) and difference, then ``NAME_KEY`` per per-MTC key, its
+    values and differences by MTC. Cells are shown as the key's :class:`Quantity`
+    formats them (the numbers at full precision: :func:`comparisons_table`)."""
     scalar = [k for k in comparison.keys if not COMPARABLE[k].per_muscle]
     per_muscle = [k for k in comparison.keys if COMPARABLE[k].per_muscle]
-    parts = []
+    tables = []
     if scalar:
-        header = ["pair", "condition − baseline"]
+        columns = [Column("pair"), Column("condition − baseline")]
         for key in scalar:
             q = COMPARABLE[key]
-            header += [q.label, q.difference_label]
+            columns += [Column(q.label), Column(q.difference_label)]
         body = []
         for r in rows:
             cells = [r["label"], _pair_cell(r)]
@@ -183,7 +184,7 @@ def comparison_markdown(comparison: Comparison, rows: Sequence[Mapping[str, Any]
                     q.difference(v["difference"]),
                 ]
             body.append(cells)
-        parts.append(markdown_table(header, body))
+        tables.append(Table(comparison.name, "", columns, body))
     for key in per_muscle:
         q = COMPARABLE[key]
         body = []
@@ -199,15 +200,23 @@ def comparison_markdown(comparison: Comparison, rows: Sequence[Mapping[str, Any]
                 body.append([r["label"], label, *cells])
         unit = f"; differences in {q.difference_unit}" if q.difference_unit else ""
         title = f"{q.label[0].upper()}{q.label[1:]} by MTC{unit}:"
-        parts.append(title + "\n\n" + markdown_table(["pair", "", *MUSCLES], body))
-    return "\n".join(parts)
+        columns = [Column("pair"), Column(""), *(Column(m) for m in MUSCLES)]
+        tables.append(Table(f"{comparison.name}_{key}", title, columns, body))
+    return tables
 
 
-def comparisons_csv(results: Sequence[tuple[Comparison, Sequence[Mapping[str, Any]]]]) -> str:
-    """Every named comparison's numbers, one line per pair, key and MTC (the MTC empty
-    for a scalar key): values of the baseline and the condition and their difference,
-    in the key's unit."""
-    header = [
+def comparison_markdown(comparison: Comparison, rows: Sequence[Mapping[str, Any]]) -> str:
+    """The Markdown of :func:`comparison_tables` (each with its title)."""
+    return "\n".join(t.markdown(title=True) for t in comparison_tables(comparison, rows))
+
+
+def comparisons_table(
+    results: Sequence[tuple[Comparison, Sequence[Mapping[str, Any]]]],
+) -> Table:
+    """``comparisons``: every named comparison's numbers, one line per pair, key and MTC
+    (the MTC empty for a scalar key): values of the baseline and the condition and their
+    difference, in the key's unit."""
+    names = (
         "comparison",
         "pair",
         "x",
@@ -218,7 +227,7 @@ def comparisons_csv(results: Sequence[tuple[Comparison, Sequence[Mapping[str, An
         "baseline_value",
         "condition_value",
         "difference",
-    ]
+    )
     lines = []
     for comparison, rows in results:
         for r in rows:
@@ -232,7 +241,18 @@ def comparisons_csv(results: Sequence[tuple[Comparison, Sequence[Mapping[str, An
                         )
                 else:
                     lines.append([*head, "", *(v[w] for w in _WHAT)])
-    return csv_table(header, lines)
+    return Table(
+        "comparisons",
+        "Every named comparison's values and differences (condition - baseline), in each "
+        "key's unit.",
+        [Column(n) for n in names],
+        lines,
+    )
+
+
+def comparisons_csv(results: Sequence[tuple[Comparison, Sequence[Mapping[str, Any]]]]) -> str:
+    """The CSV of :func:`comparisons_table`."""
+    return comparisons_table(results).csv()
 
 
 _WHAT = ("baseline", "condition", "difference")

@@ -7,13 +7,15 @@ writes ``free/``: a table (apex, gain over the start, total MTC work, efficacy, 
 per MTC what the free STIM does that one switch does not, and the height each MTC's
 most dispensable node level is worth), a figure of STIM(t) and the
 active state per MTC of each pair, and, where free conditions of one start differ only
-in their nodes, the apex gain against the nodes per MTC. It returns the Markdown the
-study's index shows.
+in their nodes, the apex gain against the nodes per MTC; its index page shows them and
+each table is also written as ``NAME.md`` and ``NAME.csv``. It returns what it wrote
+(:class:`FreeStimulation`), which the study's index shows too.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -28,7 +30,8 @@ from drake_jump.control.free import FreeStimulationControl
 from drake_jump.model.params import MUSCLE_NAMES
 from drake_jump.ocp.engines import make_evaluator
 from drake_jump.studies.format import OPTIMISE, Study
-from drake_jump.util.files import atomic_write_text
+from drake_jump.util.pages import Page
+from drake_jump.util.tables import Column, Table
 
 LEVEL_PROBE = 0.1
 """How far :func:`level_losses` lowers one node's level."""
@@ -87,19 +90,35 @@ def free_pairs(study: Study, conditions: Mapping[str, Any]) -> list[tuple[str, s
     return out
 
 
-def write_free_stimulation(study: Study, conditions: Mapping[str, Any], folder: Path) -> str:
-    """Write ``folder/free/`` (module docstring); the index's Markdown ('' without free
-    conditions)."""
+@dataclass(frozen=True)
+class FreeStimulation:
+    """What :func:`write_free_stimulation` wrote into ``free/``: its tables and figures."""
+
+    tables: tuple[Table, ...]
+    figures: tuple[str, ...]
+    """File names of the figures in ``free/`` (the nodes' convergence, then each pair)."""
+
+    def markdown(self, folder: str = "free/") -> str:
+        """The tables and figures as Markdown (the figures linked under ``folder``)."""
+        parts = [t.markdown(title=True) for t in self.tables]
+        parts += [f"![{Path(f).stem}]({folder}{f})\n" for f in self.figures]
+        return "\n".join(parts)
+
+
+def _rate(max_rate: float) -> float | str:
+    return "inf" if max_rate == float("inf") else max_rate
+
+
+def write_free_stimulation(
+    study: Study, conditions: Mapping[str, Any], folder: Path
+) -> FreeStimulation | None:
+    """Write ``folder/free/`` (module docstring: its index page, its tables as ``NAME.md``
+    and ``NAME.csv`` and its figures); what it holds (None without free conditions)."""
     pairs = free_pairs(study, conditions)
     if not pairs:
-        return ""
+        return None
     out = folder / "free"
     out.mkdir()
-    header = (
-        "| condition | start | nodes | max dSTIM/dt (1/s) | apex (m) | gain (mm) | "
-        "total MTC work (J) | Δ work (J) | efficacy | Δ efficacy |\n"
-        "|---|---|---|---|---|---|---|---|---|---|\n"
-    )
     rows, features, losses, figures = [], [], [], []
     by_start: dict[tuple[str, float], list[tuple[int, float, str]]] = {}
     for name, start in pairs:
@@ -107,23 +126,28 @@ def write_free_stimulation(study: Study, conditions: Mapping[str, Any], folder: 
         fs, bs = free.summary, base.summary
         control = conditions[name].control
         gain = (fs["apex_height_m"] - bs["apex_height_m"]) * 1000.0
-        rate = "inf" if control.max_rate == float("inf") else f"{control.max_rate:g}"
         rows.append(
-            f"| {name} | {start} | {control.nodes} | {rate} | {fs['apex_height_m']:.5f} | "
-            f"{gain:+.3f} | {fs['total_mtc_work_J']:.1f} | "
-            f"{fs['total_mtc_work_J'] - bs['total_mtc_work_J']:+.1f} | "
-            f"{fs['efficacy_ratio']:.4f} | {fs['efficacy_ratio'] - bs['efficacy_ratio']:+.4f} |\n"
+            [
+                name,
+                start,
+                control.nodes,
+                _rate(control.max_rate),
+                fs["apex_height_m"],
+                gain,
+                fs["total_mtc_work_J"],
+                fs["total_mtc_work_J"] - bs["total_mtc_work_J"],
+                fs["efficacy_ratio"],
+                fs["efficacy_ratio"] - bs["efficacy_ratio"],
+            ]
         )
         described = stimulation_features(free)
-        features.append(f"| {name} | " + " | ".join(described[m] for m in MUSCLE_NAMES) + " |\n")
+        features.append([name, *(described[m] for m in MUSCLE_NAMES)])
         probed = level_losses(conditions[name].model, free)
         losses.append(
-            f"| {name} | "
-            + " | ".join(f"{probed[m][0]:+.3f} ({probed[m][1]:.0f} ms)" for m in MUSCLE_NAMES)
-            + " |\n"
+            [name, *(f"{probed[m][0]:+.3f} ({probed[m][1]:.0f} ms)" for m in MUSCLE_NAMES)]
         )
         stimulation_figure(free, base, out / f"{name}.png", labels=(name, start))
-        figures.append(f"\n![{name}](free/{name}.png)\n")
+        figures.append(f"{name}.png")
         by_start.setdefault((start, control.max_rate), []).append((control.nodes, gain, name))
     convergence = []
     for (start, _), entries in by_start.items():
@@ -137,33 +161,50 @@ def write_free_stimulation(study: Study, conditions: Mapping[str, Any], folder: 
             out / f"{stem}.png",
             title=f"free minus {start}",
         )
-        convergence.append(f"\n![{stem}](free/{stem}.png)\n")
-    feature_header = (
-        "| condition | "
-        + " | ".join(MUSCLE_NAMES)
-        + " |\n|---|"
-        + "---|" * len(MUSCLE_NAMES)
-        + "\n"
-    )
-    text = "".join(
-        [
+        convergence.append(f"{stem}.png")
+    by_mtc = [Column("condition"), *(Column(m) for m in MUSCLE_NAMES)]
+    tables = (
+        Table(
+            "optima",
             "Each free-form optimum beside the one-switch optimum it started from "
-            "(gain: its apex minus the start's, on the Diagram).\n\n",
-            header,
-            *rows,
-            "\nWhat each MTC's free STIM does between its switch and take-off:\n\n",
-            feature_header,
-            *features,
-            f"\nApex lost (mm) when one node's level comes down by {LEVEL_PROBE:g}, the "
+            "(gain: its apex minus the start's, on the Diagram).",
+            [
+                Column("condition"),
+                Column("start"),
+                Column("nodes"),
+                Column("max dSTIM/dt", "1/s", "g"),
+                Column("apex", "m", ".5f"),
+                Column("gain", "mm", "+.3f"),
+                Column("total MTC work", "J", ".1f"),
+                Column("Δ work", "J", "+.1f"),
+                Column("efficacy", None, ".4f"),
+                Column("Δ efficacy", None, "+.4f"),
+            ],
+            rows,
+        ),
+        Table(
+            "features",
+            "What each MTC's free STIM does between its switch and take-off:",
+            by_mtc,
+            features,
+        ),
+        Table(
+            "level_losses",
+            f"Apex lost (mm) when one node's level comes down by {LEVEL_PROBE:g}, the "
             "smallest loss over each MTC's nodes before take-off (the node's start after "
             "the switch; nodes beyond a ramp's reach skipped). The compiled apex is smooth "
             "to about 0.001 mm: no loss below -0.001 means no single level wants to come "
-            "down from the optimum:\n\n",
-            feature_header,
-            *losses,
-            *convergence,
-            *figures,
-        ]
+            "down from the optimum:",
+            by_mtc,
+            losses,
+        ),
     )
-    atomic_write_text(out / "index.md", "# Free stimulation\n\n" + text.replace("](free/", "]("))
-    return text
+    found = FreeStimulation(tables, (*convergence, *figures))
+    page = Page("Free stimulation")
+    for table in tables:
+        page.table(table)
+        page.text("\n")
+    for figure in found.figures:
+        page.image(Path(figure).stem, figure)
+    page.write(out)
+    return found
