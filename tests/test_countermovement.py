@@ -582,7 +582,7 @@ def test_a_countermovement_result_file_is_rerun_as_a_countermovement(cmj):
     record must come back as the same countermovement jump, not as a squat jump."""
     import json
 
-    from drake_jump.analysis.report import result_from_record
+    from drake_jump.analysis.results import result_from_record
     from drake_jump.util.files import to_jsonable
 
     record = json.loads(json.dumps(to_jsonable(cmj.record(command="test"))))

@@ -19,7 +19,7 @@ from drake_jump.analysis.forceplate import (
     trial_from_arrays,
     write_trial,
 )
-from drake_jump.analysis.report import save_result
+from drake_jump.analysis.results import save_result
 from drake_jump.cli.main import main
 from drake_jump.model.skeleton import GRAVITY
 from drake_jump.util.errors import InputError

@@ -20,10 +20,11 @@ from PIL import Image
 
 import drake_jump
 from drake_jump.analysis import bookkeeping as analysis
-from drake_jump.analysis import figures, report
+from drake_jump.analysis import figures, report, results
 from drake_jump.cli import main as cli_main
 from drake_jump.model.params import JOINT_NAMES, MUSCLE_NAMES
 from drake_jump.util.errors import DrakeJumpError, InputError, ParameterError
+from drake_jump.util.tables import Column, Table
 
 ROOT = Path(__file__).resolve().parents[1]
 RUN_A_STATE = ROOT / "sdf" / "run_a_initial_state.yaml"
@@ -198,11 +199,10 @@ def test_work_table_values_equal_the_results(full_report, conditions, model):
         assert float(keyed[name, "mtc_work"]["total"]) == pytest.approx(
             r.summary["total_mtc_work_J"], rel=1e-12
         )
-        # the Markdown table (Table 1 layout) shows the same numbers, rounded
+        # the Markdown table shows the same numbers, rounded
         md = (folder / "work.md").read_text()
-        first_table = md.split("## ")[1]
-        line = next(t for t in first_table.splitlines() if t.startswith(f"| {name} |"))
-        cells = [c.strip() for c in line.strip("|").split("|")][1:]
+        line = next(t for t in md.splitlines() if t.startswith(f"| {name} | mtc_work |"))
+        cells = [c.strip() for c in line.strip("|").split("|")][2:]
         assert cells == [f"{r.summary['mtc_work_J'][m]:.1f}" for m in MUSCLE_NAMES] + [
             f"{r.summary['total_mtc_work_J']:.1f}"
         ]
@@ -276,6 +276,38 @@ def test_existing_report_is_replaced_and_a_foreign_folder_refused(conditions, tm
     assert sorted(p.name for p in tmp_path.iterdir()) == ["mine", "out"]
 
 
+def test_a_table_added_to_the_report_is_written_and_shown(conditions, tmp_path, monkeypatch):
+    """A table builder added in one place (TABLE_BUILDERS) is written as NAME.md and
+    NAME.csv, listed in report.json and Report.files, and shown and linked on the index
+    pages; a report without it has none of these."""
+
+    def apexes(analyses):
+        columns = (Column("condition"), Column("apex", "m", ".3f"))
+        rows = [(name, a.result.summary["apex_height_m"]) for name, a in analyses.items()]
+        return Table("apexes", "Apex height per condition.", columns, rows)
+
+    monkeypatch.setattr(report, "TABLE_BUILDERS", (*report.TABLE_BUILDERS, apexes))
+    written = report.write_report(conditions, tmp_path / "with", **CHEAP)
+    folder = written.folder
+    assert {"apexes.md", "apexes.csv"} <= set(written.files)
+    assert sorted(written.files) == sorted(p.name for p in folder.iterdir())
+    assert json.loads((folder / report.MANIFEST).read_text())["files"] == sorted(written.files)
+    rows = _csv_rows(folder / "apexes.csv")
+    assert [(row["condition"], float(row["apex (m)"])) for row in rows] == [
+        (name, r.summary["apex_height_m"]) for name, r in conditions.items()
+    ]
+    md, page = (folder / "index.md").read_text(), (folder / "index.html").read_text()
+    assert "Apex height per condition." in md and "[apexes.csv](apexes.csv)" in md
+    assert '<a href="apexes.csv">' in page
+    for name, r in conditions.items():
+        line = f"| {name} | {r.summary['apex_height_m']:.3f} |"
+        assert line in md and line in (folder / "apexes.md").read_text()
+    monkeypatch.undo()
+    plain = report.write_report(conditions, tmp_path / "without", **CHEAP)
+    assert not [f for f in plain.files if f.startswith("apexes")]
+    assert "apexes" not in (plain.folder / "index.md").read_text()
+
+
 def test_a_failing_report_leaves_nothing_half_written(conditions, tmp_path, monkeypatch):
     out = tmp_path / "out"
     report.write_report({"a": conditions["run A"]}, out, **CHEAP)
@@ -285,7 +317,7 @@ def test_a_failing_report_leaves_nothing_half_written(conditions, tmp_path, monk
         raise RuntimeError("disk full")
 
     # late, when the figures are written: the old report stays as it was
-    monkeypatch.setattr(report, "energy_tables", broken)
+    monkeypatch.setattr(report, "TABLE_BUILDERS", (*report.TABLE_BUILDERS, broken))
     with pytest.raises(RuntimeError, match="disk full"):
         report.write_report({"b": conditions["ramp 20/s"]}, out, **CHEAP)
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
@@ -300,7 +332,7 @@ def test_a_failing_report_leaves_nothing_half_written(conditions, tmp_path, monk
 
 
 def test_simulate_json_is_re_run_to_the_same_jump(run_a_json, run_a):
-    loaded = report.load_result(run_a_json)
+    loaded = results.load_result(run_a_json)
     assert loaded.rerun
     assert loaded.apex_difference_m == pytest.approx(0.0, abs=1e-9)
     np.testing.assert_allclose(loaded.result.mtc_work, run_a.mtc_work, rtol=0, atol=1e-9)
@@ -310,14 +342,14 @@ def test_simulate_json_is_re_run_to_the_same_jump(run_a_json, run_a):
 
 
 def test_stored_time_series_are_used_as_they_are(run_a, tmp_path):
-    path = report.save_result(run_a, tmp_path / "a.json")
-    loaded = report.load_result(path)
+    path = results.save_result(run_a, tmp_path / "a.json")
+    loaded = results.load_result(path)
     assert not loaded.rerun
-    for name in report.TIME_SERIES_FIELDS:
+    for name in results.TIME_SERIES_FIELDS:
         np.testing.assert_array_equal(getattr(loaded.result, name), getattr(run_a, name))
     assert loaded.result.summary["apex_height_m"] == run_a.summary["apex_height_m"]
     assert loaded.result.initial_state == run_a.initial_state
-    assert {"time", "q", "se_force", "mtc_work"} <= set(report.TIME_SERIES_FIELDS)
+    assert {"time", "q", "se_force", "mtc_work"} <= set(results.TIME_SERIES_FIELDS)
 
 
 def test_optimizer_style_records_are_accepted(run_a_json):
@@ -328,7 +360,7 @@ def test_optimizer_style_records_are_accepted(run_a_json):
     as_list = {k: v for k, v in record.items() if k != "control"}
     as_list["switch_times_s"] = [record["switch_times_s"][m] for m in MUSCLE_NAMES]
     for variant in (record, as_list):
-        loaded = report.result_from_record(variant, where="optimize.json")
+        loaded = results.result_from_record(variant, where="optimize.json")
         assert loaded.rerun and loaded.stored["evaluations"] == 1234
         assert loaded.apex_difference_m == pytest.approx(0.0, abs=1e-9)
 
@@ -342,7 +374,7 @@ def test_result_files_of_the_earlier_format_re_run_to_the_same_jump(name):
     path = ROOT / "tests" / "data" / f"legacy_{name}_result.json"
     record = json.loads(path.read_text())
     assert "family" not in record.get("control", {})
-    loaded = report.load_result(path)
+    loaded = results.load_result(path)
     assert loaded.rerun
     assert loaded.apex_difference_m == pytest.approx(0.0, abs=1e-9)
     assert loaded.result.control.to_dict()["family"] == (
@@ -359,7 +391,7 @@ def test_a_countermovement_result_with_time_series_round_trips(tmp_path):
     model = drake_jump.load_countermovement_model()
     control = drake_jump.CountermovementControl.create([0.0] * 6, [0.25] * 6, drop_rate=10.0)
     jump = drake_jump.simulate(model, control)
-    loaded = report.load_result(report.save_result(jump, tmp_path / "cmj.json"))
+    loaded = results.load_result(results.save_result(jump, tmp_path / "cmj.json"))
     assert not loaded.rerun
     assert loaded.result.control == control
     np.testing.assert_array_equal(loaded.result.heel_force, jump.heel_force)
@@ -419,7 +451,7 @@ def test_bad_result_files_give_one_line_errors(run_a_json, tmp_path, case, error
     elif case == "unknown control family":
         _write(path, dict(good, control=dict(good["control"], family="twitch")))
     with pytest.raises(error, match=message) as info:
-        report.load_result(path)
+        results.load_result(path)
     assert isinstance(info.value, DrakeJumpError)
     assert "\n" not in str(info.value) and str(path) in str(info.value)
 

@@ -22,7 +22,7 @@ SCRIPT = textwrap.dedent(
     from tqdm import tqdm
 
     import drake_jump
-    from drake_jump.analysis import report
+    from drake_jump.analysis import drawing, report
     from drake_jump.studies import runner  # noqa: F401 - its progress bars' settings
 
     # Python warns of any fork of a process with an OS thread besides the main one (an
@@ -39,7 +39,7 @@ SCRIPT = textwrap.dedent(
     options = dict(formats=("png",), animation=True, replay=False,
                    figure_names=("stick", "work", "energy"))
     tqdm(total=1, disable=True).close()  # as a study's bar without a terminal: no thread
-    print("can fork", report._can_fork())
+    print("can fork", drawing.can_fork())
     one = report.write_report(runs, out / "one", models=models, workers=1, **options)
     two = report.write_report(runs, out / "two", models=models, workers=2, **options)
     print("same list", one.files == two.files)

@@ -22,7 +22,7 @@ from drake_jump.analysis.forceplate import (
     analyse_trial,
     trial_from_arrays,
 )
-from drake_jump.analysis.report import load_result
+from drake_jump.analysis.results import load_result
 from drake_jump.cli import main
 from drake_jump.cli.scale import parse_moments
 from drake_jump.model.manipulations import apply_manipulations

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import yaml
 
-from drake_jump.analysis.report import load_result
+from drake_jump.analysis.results import load_result
 from drake_jump.cli import main
 from drake_jump.model.params import MUSCLE_NAMES
 from drake_jump.ocp.problem import constrained_apex

@@ -66,7 +66,7 @@ from drake_jump.model.skeleton import GRAVITY
 from drake_jump.sim.result import SimulationResult
 from drake_jump.util.errors import InputError
 from drake_jump.util.files import atomic_write_text
-from drake_jump.util.tables import csv_table, fmt, markdown_table
+from drake_jump.util.tables import Column, Table
 
 MAX_TRIAL_BYTES = 64 << 20
 """Largest trial file read, bytes."""
@@ -766,26 +766,36 @@ METRIC_COLUMNS: tuple[tuple[str, str, str], ...] = (
 """Columns of the metrics tables: (JumpMetrics field, label, format)."""
 
 
-def metrics_tables(rows: Mapping[str, tuple[str, JumpMetrics]]) -> dict[str, str]:
-    """``forceplate.csv`` and ``forceplate.md``: one row per trial ``{name: (kind,
-    metrics)}`` (kind: simulated or measured), the columns of :data:`METRIC_COLUMNS`."""
-    keys = [k for k, _, _ in METRIC_COLUMNS]
-    csv_rows, md_rows = [], []
+METRICS_NOTE = (
+    "The same method for both kinds (drake_jump.analysis.forceplate): body weight from "
+    "quiet standing, velocity by integrating (F - BW) / m, heights as the CM's rise "
+    "from take-off to the apex (impulse: v_TO^2 / 2g; flight time: g T^2 / 8). A "
+    "simulated jump is its vertical GRF sampled at 1 kHz after 1 s of quiet standing "
+    "at M g, with a landing, without noise."
+)
+
+
+def metrics_table(rows: Mapping[str, tuple[str, JumpMetrics]]) -> Table:
+    """``forceplate``: one row per trial ``{name: (kind, metrics)}`` (kind: simulated or
+    measured), the columns of :data:`METRIC_COLUMNS` (named by their keys, the unit in
+    each name), numbers at full precision in its CSV."""
+    columns = (
+        Column("trial"),
+        Column("kind"),
+        *(Column(key, format=spec.format) for key, _, spec in METRIC_COLUMNS),
+    )
+    body = []
     for name, (kind, m) in rows.items():
         values = m.to_dict()
-        csv_rows.append([name, kind, *(values[k] for k in keys)])
-        md_rows.append([name, kind, *(fmt(values[k], spec) for k, _, spec in METRIC_COLUMNS)])
-    md = "# Force-plate metrics\n\n" + markdown_table(
-        ["trial", "kind", *(label for _, label, _ in METRIC_COLUMNS)], md_rows
+        body.append([name, kind, *(values[key] for key, _, _ in METRIC_COLUMNS)])
+    return Table(
+        "forceplate",
+        "Force-plate metrics of each trial (the unit ends each column's name: m, s, N, W, "
+        "kg; `_bw` in body weights, `_ns` N s, `_m_s` m/s).",
+        columns,
+        body,
+        notes=(METRICS_NOTE,),
     )
-    md += (
-        "\nThe same method for both kinds (drake_jump.analysis.forceplate): body weight from "
-        "quiet standing, velocity by integrating (F - BW) / m, heights as the CM's rise "
-        "from take-off to the apex (impulse: v_TO^2 / 2g; flight time: g T^2 / 8). A "
-        "simulated jump is its vertical GRF sampled at 1 kHz after 1 s of quiet standing "
-        "at M g, with a landing, without noise.\n"
-    )
-    return {"forceplate.csv": csv_table(["trial", "kind", *keys], csv_rows), "forceplate.md": md}
 
 
 def forceplate_figure(

@@ -16,7 +16,7 @@ from drake_jump.analysis.forceplate import (
     simulated_trial,
     write_trial,
 )
-from drake_jump.analysis.report import load_result
+from drake_jump.analysis.results import load_result
 from drake_jump.cli.common import add_json_argument, check_json_destination, parse_interval
 from drake_jump.model.scaling import BODY_MASS_RANGE_KG
 from drake_jump.util.errors import InputError

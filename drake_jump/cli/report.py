@@ -15,7 +15,8 @@ from drake_jump.analysis.forceplate import (
     parse_trial,
     read_text,
 )
-from drake_jump.analysis.report import FIGURES, MANIFEST, load_result, write_report
+from drake_jump.analysis.report import FIGURES, MANIFEST, write_report
+from drake_jump.analysis.results import load_result
 from drake_jump.util.errors import InputError
 from drake_jump.util.files import (
     check_distinct,
