@@ -9,6 +9,7 @@ from drake_jump.analysis.figures import save_figure
 from drake_jump.demo.figures import stick_figure, sweep_figure, wire_label
 from drake_jump.demo.jump import Sweep
 from drake_jump.util.files import atomic_write_text, build_folder, json_text
+from drake_jump.util.tables import Column, Table
 
 MARKER = "sweep.json"
 """File that marks a folder as a demonstration sweep (so a new run may replace it)."""
@@ -25,23 +26,33 @@ TABLE_COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("wire_energy_J", "in wire (J)", "{:.3f}"),
     ("energy_residual_fraction", "residual / released", "{:.1e}"),
 )
+"""Columns of the sweep's table: (key of :meth:`Sweep.table` rows, label, format)."""
+
+
+_NO_WIRE = "none"
+"""The wire length of the model without a wire (``inf`` in the sweep's JSON)."""
+
+
+def sweep_table(result: Sweep) -> Table:
+    """``sweep``: one row per wire length (``inf``: no wire), the columns of
+    :data:`TABLE_COLUMNS` and whether the model left the floor."""
+    columns = [Column(label, format=spec.format) for _, label, spec in TABLE_COLUMNS]
+    columns.append(Column("left the floor", format=lambda took_off: "yes" if took_off else "no"))
+    rows = [
+        [*(_cell(row, key) for key, _, _ in TABLE_COLUMNS), row["took_off"]]
+        for row in result.table()
+    ]
+    return Table("sweep", "Efficacy ratio against wire length.", tuple(columns), rows)
+
+
+def _cell(row: dict, key: str) -> float | str:
+    value = row[key]
+    return _NO_WIRE if key == "wire_length_m" and math.isinf(value) else value
 
 
 def markdown_table(result: Sweep) -> str:
     """The sweep as a Markdown table (one row per wire length)."""
-    lines = [
-        "| " + " | ".join(c[1] for c in TABLE_COLUMNS) + " | left the floor |",
-        "|" + "---|" * (len(TABLE_COLUMNS) + 1),
-    ]
-    for row in result.table():
-        cells = []
-        for key, _, fmt in TABLE_COLUMNS:
-            value = row[key]
-            cells.append(
-                "none" if key == "wire_length_m" and math.isinf(value) else fmt.format(value)
-            )
-        lines.append("| " + " | ".join(cells) + f" | {'yes' if row['took_off'] else 'no'} |")
-    return "\n".join(lines) + "\n"
+    return sweep_table(result).markdown()
 
 
 def figure_jumps(result: Sweep) -> list:
