@@ -41,30 +41,30 @@ def test_every_built_in_file_fits_the_schema(path):
     ("data", "expected"),
     [
         ({"conditions": [{"name": "a", "nmae": 1}]}, "f.yaml: conditions[0]: unknown key 'nmae'"),
-        ({"conditions": []}, "f.yaml: conditions: expected at least 1 entries"),
+        ({"conditions": []}, "f.yaml: conditions: expected at least 1 entry"),
         (
             {"conditions": [{"name": "a"}], "optimizer": {"popsize": 1}},
-            "f.yaml: optimizer.popsize: must be >= 2, got 1",
+            "f.yaml: optimizer: popsize: must be >= 2, got 1",
         ),
         (
             {"conditions": [{"name": "a"}], "optimizer": {"popsize": True}},
-            "f.yaml: optimizer.popsize: expected a whole number, got True",
+            "f.yaml: optimizer: popsize: expected a whole number, got True",
         ),
         (
             {"conditions": [{"name": "a"}], "optimizer": {"sigma0": "1"}},
-            "f.yaml: optimizer.sigma0: expected a number, got '1'",
+            "f.yaml: optimizer: sigma0: expected a number, got '1'",
         ),
         (
             {"conditions": [{"name": "a"}], "optimizer": {"method": "bfgs"}},
-            "f.yaml: optimizer.method: 'bfgs' is not one of",
+            "f.yaml: optimizer: method: 'bfgs' is not one of",
         ),
         (
             {"conditions": [{"name": "a"}], "comparisons": [{"pairs": [{"baseline": "a"}]}]},
-            "f.yaml: comparisons[0].pairs[0]: missing key 'condition'",
+            "f.yaml: comparisons[0]: pairs[0]: missing key 'condition'",
         ),
         (
             {"conditions": [{"name": "a", "control": 5}]},
-            "f.yaml: conditions[0].control: expected text or list of number or mapping, got 5",
+            "f.yaml: conditions[0]: control: expected text or list of number or mapping, got 5",
         ),
         ([1, 2], "f.yaml: top level: expected a mapping"),
     ],
@@ -79,7 +79,7 @@ def test_a_bad_study_file_is_one_line_naming_the_key(data, expected):
 
 def test_a_bad_sweep_file_names_the_key_inside_a_union():
     bad = {"sweep": {"tornado": [{"property": "fmax", "muscle": "VAS"}]}}
-    with pytest.raises(InputError, match=r"^s.yaml: sweep.tornado\[0\]: unknown key 'muscle'"):
+    with pytest.raises(InputError, match=r"^s.yaml: sweep: tornado\[0\]: unknown key 'muscle'"):
         load_typed(SweepFile, bad, "s.yaml")
 
 

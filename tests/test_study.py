@@ -238,7 +238,7 @@ BAD = {
         ),
         "given twice",
     ),
-    "not a string": (set_manipulation({"strengthen": 1.2}), "expected a string"),
+    "not a string": (set_manipulation({"strengthen": 1.2}), "manipulations[0]: expected text"),
     "manipulations not a list": (
         lambda d: d["conditions"][1].__setitem__("manipulations", "strengthen:VAS:1.2"),
         "expected a list",
@@ -268,7 +268,7 @@ BAD = {
     "negative switch time": (set_control([-0.1] + TIMES[1:]), "must be >= 0"),
     "switch time mapping missing a muscle": (
         set_control({"switch_times": dict(zip(MUSCLE_NAMES[:5], TIMES, strict=False))}),
-        "missing key 'HAM'",
+        "switch times: missing HAM",
     ),
     "duplicate condition": (
         lambda d: d["conditions"][1].__setitem__("name", "reference"),
@@ -283,7 +283,7 @@ BAD = {
         lambda d: d["conditions"].__setitem__(1, "stronger"),
         "conditions[1]: expected a mapping",
     ),
-    "no conditions": (lambda d: d.update(conditions=[]), "non-empty list"),
+    "no conditions": (lambda d: d.update(conditions=[]), "conditions: expected at least 1 entry"),
     "missing conditions": (lambda d: d.pop("conditions"), "missing key 'conditions'"),
     "comparison of an unknown condition": (
         lambda d: d.update(comparisons=[["reference", "weaker"]]),
@@ -769,7 +769,7 @@ def test_optimizer_settings_of_a_study(no_simulation):
         study_from_dict(family_study({"name": "a"}, optimizer={"sigma0": 0}))
     with pytest.raises(InputError, match="optimizer: stall_generations"):
         study_from_dict(family_study({"name": "a"}, optimizer={"stall_generations": 2.5}))
-    with pytest.raises(InputError, match="fast: optimizer: budget of 4 evaluations is less"):
+    with pytest.raises(InputError, match="fast: budget of 4 evaluations is less"):
         study_from_dict(family_study({"name": "a"}, fast={"max_evaluations": 4}))
 
 

@@ -112,7 +112,7 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -134,13 +134,20 @@ from drake_jump.model.params import (
     read_yaml,
 )
 from drake_jump.model.resources import model_directory
-from drake_jump.ocp.optimizer import CmaesSettings, OptimizerSettings
+from drake_jump.ocp.optimizer import OptimizerSettings
 from drake_jump.ocp.problem import DEFAULT as DEFAULT_LIMIT
 from drake_jump.sim.model import Model, manipulated_model
 from drake_jump.studies.families import optimisation
 from drake_jump.studies.numbers import COMPARABLE, DEFAULT_KEYS
+from drake_jump.studies.schema import (
+    FAST_OPTIMIZER,
+    ControlChoice,
+    StudyFile,
+    optimizer_settings,
+)
 from drake_jump.util.checks import by_muscle, number
 from drake_jump.util.errors import DrakeJumpError, EquilibriumError, InputError
+from drake_jump.util.schema import load_typed
 
 BUILTIN_STUDIES: tuple[str, ...] = (
     "strengthening",
@@ -155,47 +162,9 @@ BUILTIN_STUDIES: tuple[str, ...] = (
 OPTIMISE, REUSE, EXPLICIT = "optimise", "reuse", "explicit"
 """Where a condition's control comes from: optimised, another condition's, or given."""
 
-FAST_OPTIMIZER: dict[str, Any] = {"max_evaluations": 160, "popsize": 8}
-"""The optimiser settings of fast mode when a study file gives none (key ``fast``)."""
-
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+-]*$")
-_STUDY_KEYS = (
-    "name",
-    "description",
-    "model",
-    "heel_contact",
-    "manipulations",
-    "optimizer",
-    "fast",
-    "conditions",
-    "comparisons",
-    "published",
-)
-_CMAES_KEYS = tuple(f.name for f in fields(CmaesSettings))
-"""Keys of an ``optimizer`` mapping that set the CMA-ES settings: the fields of
-:class:`CmaesSettings`."""
-_OPTIMIZER_KEYS = ("method", "seed", "max_evaluations", *_CMAES_KEYS)
-_PUBLISHED_KEYS = ("source", "conditions")
-_PUBLISHED_VALUE_KEYS = ("mtc_work_J", "total_J", "efficacy_ratio")
-_CONDITION_KEYS = ("name", "description", "manipulations", "start", "control")
-_START_KEYS = ("lowest_posture_of",)
-_CONTROL_KEYS = ("optimise", "optimize", "reuse", "switch_times")
 _OPTIMISE_KEYS = ("family", "minimum_cm_height", "initial", "seeds")
 """Keys of an ``optimise`` mapping besides the family's own options."""
-_COMPARISON_KEYS = (
-    "name",
-    "description",
-    "conditions",
-    "baseline",
-    "pairs",
-    "keys",
-    "axis",
-    "explain",
-    "report",
-)
-_PAIR_KEYS = ("baseline", "condition", "label", "x")
-
-
 # ============================================================================ data
 
 
@@ -382,7 +351,8 @@ class Study:
     heel_contact: bool = False
     """Every condition stands on toe and heel (key ``heel_contact``)."""
     optimizer: dict[str, Any] = field(default_factory=dict)
-    """Optimiser settings of the study (key ``optimizer``; :data:`_OPTIMIZER_KEYS`)."""
+    """Optimiser settings of the study (key ``optimizer``; the keys of
+    :class:`~drake_jump.studies.schema.OptimizerEntry`)."""
     fast: dict[str, Any] = field(default_factory=dict)
     """Optimiser settings in fast mode (key ``fast``; default :data:`FAST_OPTIMIZER`)."""
 
@@ -515,19 +485,6 @@ class Study:
         return out
 
 
-def optimizer_settings(values: Mapping[str, Any]) -> OptimizerSettings:
-    """OptimizerSettings of a study file's ``optimizer`` mapping (InputError if bad)."""
-    values = _keys(values, "optimizer", _OPTIMIZER_KEYS, ())
-    kwargs = {k: values[k] for k in ("method", "seed", "max_evaluations") if k in values}
-    cmaes = {k: values[k] for k in _CMAES_KEYS if k in values}
-    try:
-        if cmaes:
-            kwargs["cmaes"] = CmaesSettings(**cmaes)
-        return OptimizerSettings(**kwargs)
-    except (InputError, TypeError, ValueError) as err:
-        raise InputError(f"optimizer: {err}") from None
-
-
 # ============================================================================ loading
 
 
@@ -587,18 +544,6 @@ def study_from_dict(
         raise InputError(message) from None
 
 
-def _keys(mapping: Any, where: str, allowed: tuple[str, ...], required: tuple[str, ...]):
-    if not isinstance(mapping, Mapping):
-        raise InputError(f"{where}: expected a mapping, got {type(mapping).__name__}")
-    for key in mapping:
-        if key not in allowed:
-            raise InputError(f"{where}: unknown key {key!r} (allowed: {', '.join(allowed)})")
-    for key in required:
-        if key not in mapping:
-            raise InputError(f"{where}: missing key {key!r}")
-    return mapping
-
-
 def _name(value: Any, where: str) -> str:
     if not isinstance(value, str) or not _NAME.match(value):
         raise InputError(
@@ -654,12 +599,9 @@ def study_header(
     except InputError as err:
         raise InputError(f"manipulations: {err}") from None
     optimizer = _settings_mapping(data.get("optimizer"), "optimizer")
-    optimizer_settings(optimizer)
+    optimizer_settings(optimizer, "optimizer")
     fast = _settings_mapping(data.get("fast"), "fast")
-    try:
-        optimizer_settings(fast)
-    except InputError as err:
-        raise InputError(f"fast: {err}") from None
+    optimizer_settings(fast, "fast")
     return name, description, model, parameters, common, optimizer, fast
 
 
@@ -669,19 +611,16 @@ def _study_from_dict(data, source, base_dir, default_name) -> Study:
             "a sweep (key 'sweep'): run it with drake-jump study FILE "
             "(drake_jump.studies.sweep.load_sweep)"
         )
-    data = _keys(data, "top level", _STUDY_KEYS, ("conditions",))
+    load_typed(StudyFile, data)  # the shape: keys, types, ranges
     name, description, model, parameters, common, optimizer, fast = study_header(
         data, base_dir, default_name or "study"
     )
     heel_contact = _flag(data.get("heel_contact", False), "heel_contact")
 
     raw_conditions = data["conditions"]
-    if not isinstance(raw_conditions, list) or not raw_conditions:
-        raise InputError("conditions: expected a non-empty list of conditions")
     conditions: list[Condition] = []
     for i, raw in enumerate(raw_conditions):
         where = f"conditions[{i}]"
-        raw = _keys(raw, where, _CONDITION_KEYS, ("name",))
         cname = _name(raw["name"], where)
         where = f"condition {cname!r}"
         if cname in (c.name for c in conditions):
@@ -729,7 +668,6 @@ def _study_from_dict(data, source, base_dir, default_name) -> Study:
 def _published(value: Any, names: list[str]) -> dict[str, Any]:
     if value is None:
         return {}
-    value = _keys(value, "published", _PUBLISHED_KEYS, _PUBLISHED_KEYS)
     if not isinstance(value["source"], str):
         raise InputError("published.source: expected a citation string")
     conditions = value["conditions"]
@@ -740,7 +678,6 @@ def _published(value: Any, names: list[str]) -> dict[str, Any]:
         where = f"published.conditions.{cname}"
         if cname not in names:
             raise InputError(f"{where}: no condition of that name")
-        figures = _keys(figures, where, _PUBLISHED_VALUE_KEYS, ("mtc_work_J", "total_J"))
         work = figures["mtc_work_J"]
         if not isinstance(work, list) or len(work) != len(MUSCLE_NAMES):
             raise InputError(f"{where}.mtc_work_J: expected 6 numbers (J, SOL..HAM)")
@@ -771,7 +708,6 @@ def _load_model(model: str, base_dir: Path | None) -> ModelParameters:
 def _start(value: Any, where: str) -> str | None:
     if value is None:
         return None
-    value = _keys(value, f"{where}: start", _START_KEYS, _START_KEYS)
     source = value["lowest_posture_of"]
     if not isinstance(source, str):
         raise InputError(
@@ -794,7 +730,7 @@ def _control(value: Any, where: str) -> ConditionControl:
     if isinstance(value, Mapping) and "family" in value:
         control = control_from_dict(value, where)
         return ConditionControl(EXPLICIT, control=control, family=type(control))
-    value = _keys(value, where, _CONTROL_KEYS, ())
+    load_typed(ControlChoice, value, where, top="")
     if len(value) != 1:
         raise InputError(f"{where}: give exactly one of optimise, reuse, switch_times")
     if "reuse" in value:
@@ -846,9 +782,6 @@ def _optimise(value: Any, where: str) -> ConditionControl:
 
 
 def _switch_times(value: Any, where: str) -> tuple[float, ...]:
-    if isinstance(value, Mapping):
-        value = _keys(value, f"{where}: switch_times", MUSCLE_NAMES, MUSCLE_NAMES)
-        value = [value[m] for m in MUSCLE_NAMES]
     try:
         times = by_muscle(value, "switch time", low=0.0)
     except InputError as err:
@@ -976,7 +909,6 @@ def _group(conditions: tuple[str, ...], baseline: str) -> Comparison:
 def _comparison(entry: Any, where: str, names: list[str]) -> Comparison:
     if not isinstance(entry, Mapping):
         entry = {"conditions": entry}
-    entry = _keys(entry, where, _COMPARISON_KEYS, ())
     if ("conditions" in entry) == ("pairs" in entry):
         raise InputError(f"{where}: give either conditions (a list) or pairs")
     if "pairs" in entry:
@@ -988,7 +920,6 @@ def _comparison(entry: Any, where: str, names: list[str]) -> Comparison:
         pairs = []
         for k, p in enumerate(raw):
             w = f"{where}.pairs[{k}]"
-            p = _keys(p, w, _PAIR_KEYS, ("baseline", "condition"))
             _check_condition_names([p["baseline"], p["condition"]], w, names)
             if p["baseline"] == p["condition"]:
                 raise InputError(f"{w}: needs two different conditions")

@@ -199,6 +199,23 @@ class StartEntry:
 
 
 @schema
+class ControlChoice:
+    """A condition's control as a mapping without ``family``: one of these keys."""
+
+    optimise: str | dict[str, Any] | None = key(
+        None,
+        help="a family's name, or a mapping of `family`, the family's options, "
+        "`minimum_cm_height` (m, a posture or null), `initial` (a condition whose optimum "
+        "starts this one) and `seeds` (optimisations with consecutive seeds)",
+    )
+    optimize: str | dict[str, Any] | None = key(None, help="the same as `optimise`")
+    reuse: str | None = key(None, help="the optimal control of another condition")
+    switch_times: list[float] | dict[str, float] | None = key(
+        None, unit="s", help="explicit switch times, SOL..HAM (a list or a mapping)"
+    )
+
+
+@schema
 class ConditionEntry:
     """One condition (an entry of ``conditions``): manipulations of the base model and a
     control."""
@@ -209,10 +226,9 @@ class ConditionEntry:
     start: StartEntry | None = key(None, help="start from another condition's lowest posture")
     control: str | list[float] | dict[str, Any] = key(
         "optimise",
-        help="`optimise` (the switch-time family's defaults), `{optimise: {family: NAME, "
-        "OPTION: VALUE, minimum_cm_height, initial, seeds}}`, `{reuse: CONDITION}`, "
-        "`{switch_times: [6 numbers]}` (s, SOL..HAM) or a control mapping with `family` "
-        "(as in a result file); a family's options: `drake-jump optimize --help`",
+        help="`optimise` (the switch-time family's defaults), a mapping of ControlChoice, "
+        "six switch times (s, SOL..HAM), or a control mapping with `family` (as in a "
+        "result file); the options of each family are listed below",
     )
 
 
@@ -223,7 +239,9 @@ class PairEntry:
     baseline: str = key(help="the condition subtracted")
     condition: str = key(help="the condition compared with it")
     label: str | int | float | None = key(None, help="names the pair (default: the condition)")
-    x: float | None = key(None, help="the pair's position on the comparison's axis")
+    x: float | str | None = key(
+        None, help="the pair's position on the comparison's axis (a number, or `inf`)"
+    )
 
 
 @schema

@@ -172,14 +172,16 @@ def _json(data: Any) -> str:
     return json.dumps(data, allow_nan=True, default=str)
 
 
-def load_typed[T](cls: type[T], data: Any, where: str = "") -> T:
+def load_typed[T](cls: type[T], data: Any, where: str = "", top: str = "top level") -> T:
     """``data`` checked against the schema dataclass ``cls`` and built into it;
-    InputError of one line (``where: key.path: what is wrong``) otherwise."""
+    InputError of one line (``where: key: key[2]: what is wrong``) otherwise; ``top``
+    names the mapping itself (none for a mapping inside another, named by ``where``)."""
     try:
         return _adapter(cls).validate_json(_json(data), strict=True)
     except ValidationError as err:
-        message = _message(cls, err.errors())
-        raise InputError(f"{where}: {message}" if where else message) from None
+        path, text = _message(cls, err.errors())
+        parts = [p for p in (where, path or top) if p]
+        raise InputError(": ".join([*parts, text])) from None
 
 
 def _walk(cls: type, loc: Sequence[Any]) -> tuple[str, Any, Any]:
@@ -197,14 +199,14 @@ def _walk(cls: type, loc: Sequence[Any]) -> tuple[str, Any, Any]:
                 continue
         parent = tp
         if dataclasses.is_dataclass(tp) and isinstance(item, str):
-            path += f".{item}" if path else item
+            path += f": {item}" if path else item
             tp = _hints(tp).get(item, Any)
         elif isinstance(item, int):
             path += f"[{item}]"
             args = get_args(tp)
             tp = args[0] if args else Any
         else:
-            path += f".{item}" if path else str(item)
+            path += f": {item}" if path else str(item)
             args = get_args(tp)
             tp = args[-1] if args else Any
     return path, tp, parent
@@ -253,15 +255,15 @@ def _one(cls: type, error: Mapping[str, Any]) -> tuple[str, str]:
     loc = tuple(error["loc"])
     if kind == "unexpected_keyword_argument":
         path, _, parent = _walk(cls, loc)
-        where, _, name = path.rpartition(".")
+        where, _, name = path.rpartition(": ")
         allowed = ""
         if dataclasses.is_dataclass(parent):
             allowed = f" (allowed: {', '.join(f.name for f in dataclasses.fields(parent))})"
-        return where or "top level", f"unknown key {name!r}{allowed}"
+        return where, f"unknown key {name!r}{allowed}"
     path, tp, _ = _walk(cls, loc)
     if kind in ("missing", "missing_argument", "missing_keyword_argument"):
-        where, _, name = path.rpartition(".")
-        return where or "top level", f"missing key {name!r}"
+        where, _, name = path.rpartition(": ")
+        return where, f"missing key {name!r}"
     if kind in _TYPES:
         return path, f"expected {_TYPES[kind]}, got {_got(value)}"
     if kind == "literal_error":
@@ -274,10 +276,14 @@ def _one(cls: type, error: Mapping[str, Any]) -> tuple[str, str]:
     ):
         if kind == name:
             limit = next(iter(ctx.values())) if ctx else "?"
+            limit = f"{limit:g}" if isinstance(limit, (int, float)) else limit
             return path, f"must be {op} {limit}, got {_got(value)}"
     if kind == "too_short":
-        got = ctx.get("actual_length", 0)
-        return path, f"expected at least {ctx.get('min_length', 1)} entries, got {got or 'none'}"
+        got, least = ctx.get("actual_length", 0), ctx.get("min_length", 1)
+        return (
+            path,
+            f"expected at least {least} entr{'y' if least == 1 else 'ies'}, got {got or 'none'}",
+        )
     if kind == "too_long":
         return (
             path,
@@ -288,9 +294,10 @@ def _one(cls: type, error: Mapping[str, Any]) -> tuple[str, str]:
     return path, f"{error['msg']} (got {_got(value)})" if value is not None else error["msg"]
 
 
-def _message(cls: type, errors: Sequence[Mapping[str, Any]]) -> str:
-    """One line for pydantic's ``errors``: the first error, or, when the first errors are
-    the branches of one union (the same place), what that place accepts."""
+def _message(cls: type, errors: Sequence[Mapping[str, Any]]) -> tuple[str, str]:
+    """(where, what) of pydantic's ``errors`` (where empty: the top level): the first
+    error, or, when the first errors are the branches of one union (the same place),
+    what that place accepts."""
     # a key the schema does not know explains more than the missing one it stands for
     errors = sorted(errors, key=lambda e: e["type"] != "unexpected_keyword_argument")
     first = _one(cls, errors[0])
@@ -301,9 +308,8 @@ def _message(cls: type, errors: Sequence[Mapping[str, Any]]) -> str:
         path = first[0]
         _, union, _ = _walk(cls, _union_loc(cls, errors[0]["loc"]))
         accepted = type_text(union) if _is_union(_strip(union)) else type_text(tp)
-        return f"{path or 'top level'}: expected {accepted}, got {_got(value)}"
-    path, text = first
-    return f"{path or 'top level'}: {text}"
+        return path, f"expected {accepted}, got {_got(value)}"
+    return first
 
 
 def _union_loc(cls: type, loc: Sequence[Any]) -> tuple[Any, ...]:
