@@ -26,6 +26,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import Field
 
+from drake_jump.control.registry import SPECS
 from drake_jump.ocp.optimizer import (
     DEFAULT_MAX_EVALUATIONS,
     CmaesSettings,
@@ -378,15 +379,50 @@ DOCS_PATH = "docs/file_formats.md"
 """The generated documentation of the formats, relative to the repository."""
 
 
+def families_markdown(level: int = 2) -> str:
+    """The options of every registered stimulation family (its description,
+    :class:`~drake_jump.control.spec.FamilySpec`): the keys of a condition's
+    ``control: {optimise: {family: NAME, KEY: VALUE}}`` and the flags of ``simulate`` and
+    ``optimize --control NAME``."""
+    parts = [
+        f"{'#' * level} Stimulation families\n\n"
+        "The options of each family: in a study file the keys of `control: {optimise: "
+        "{family: NAME, KEY: VALUE}}` (an `optimise` option) or of a control mapping; on "
+        "the command line the flags of `drake-jump simulate` and `drake-jump optimize "
+        "--control NAME`. A `ramp-rate:R` manipulation sets the family's ramp option.\n\n"
+    ]
+    for name, spec in SPECS.items():
+        ramp = f" Its ramp option: `{spec.ramp_option}`." if spec.ramp_option else ""
+        parts.append(f"{'#' * (level + 1)} `{name}`\n\n{_first_line(spec.control)}{ramp}\n\n")
+        parts.append("| key (aliases) | flag | for | type | unit | meaning |\n")
+        parts.append("|---|---|---|---|---|---|\n")
+        for option in spec.options:
+            keys = ", ".join(f"`{k}`" for k in option.keys)
+            flags = ", ".join(f"`{f}`" for f in option.flags)
+            uses = " and ".join(option.commands)
+            text = option.describe().replace("|", "\\|")
+            parts.append(
+                f"| {keys} | {flags} | {uses} | {option.type.name} | {option.unit} | {text} |\n"
+            )
+        parts.append("\n")
+    return "".join(parts)
+
+
+def _first_line(cls: type) -> str:
+    return " ".join((cls.__doc__ or "").strip().split("\n\n")[0].split()).replace("``", "`")
+
+
 def formats_markdown() -> str:
-    """The documentation of the study and sweep formats, generated from the schema."""
+    """The documentation of the study and sweep formats, generated from the schema and
+    the families' descriptions."""
     return (
         "# Study and sweep files\n\n"
-        "Generated from `drake_jump/studies/schema.py` by "
+        "Generated from `drake_jump/studies/schema.py` and the families' descriptions by "
         "`python -m drake_jump.studies.schema > docs/file_formats.md`; do not edit by hand. "
         "Every key is checked when a file is read (unknown keys, types, ranges), before "
         "anything runs; a problem is one line naming the file and the key.\n\n"
         + schema_markdown(StudyFile, "Study files")
+        + families_markdown()
         + schema_markdown(SweepFile, "Sweep files")
     )
 
