@@ -134,7 +134,7 @@ class Point:
 
 @dataclass(frozen=True)
 class Sweep:
-    """A validated sweep study (module docstring)."""
+    """A validated sweep study (a file: see the package docstring)."""
 
     name: str
     parameters: ModelParameters = field(repr=False, compare=False)
