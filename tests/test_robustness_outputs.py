@@ -26,6 +26,7 @@ import drake_jump.cli.scale as cli_scale
 import drake_jump.cli.simulate as cli_simulate
 import drake_jump.studies.runner as runner
 import drake_jump.studies.sweep as sweep_module
+import drake_jump.studies.sweep.run as sweep_run
 from drake_jump.analysis.report import MANIFEST
 from drake_jump.cli import main
 from drake_jump.model.resources import model_directory
@@ -87,7 +88,7 @@ def no_work(monkeypatch, tmp_path):
         (cli_forceplate, "simulated_trial"),
         (cli_demo, "sweep"),
         (runner, "_Run"),
-        (sweep_module, "_compute"),
+        (sweep_run, "_compute"),
     ):
         monkeypatch.setattr(module, name, _work)
 

@@ -777,12 +777,12 @@ METRICS_NOTE = (
 
 def metrics_table(rows: Mapping[str, tuple[str, JumpMetrics]]) -> Table:
     """``forceplate``: one row per trial ``{name: (kind, metrics)}`` (kind: simulated or
-    measured), the columns of :data:`METRIC_COLUMNS` (named by their keys, the unit in
-    each name), numbers at full precision in its CSV."""
+    measured), the columns of :data:`METRIC_COLUMNS` (shown by their labels, the CSV
+    headed by their keys), numbers at full precision in its CSV."""
     columns = (
         Column("trial"),
         Column("kind"),
-        *(Column(key, format=spec.format) for key, _, spec in METRIC_COLUMNS),
+        *(Column(label, format=spec.format, key=key) for key, label, spec in METRIC_COLUMNS),
     )
     body = []
     for name, (kind, m) in rows.items():

@@ -38,18 +38,18 @@ WORK_FORMAT = ".1f"
 """Work (J) in Markdown and HTML."""
 
 ENERGY_COLUMNS: tuple[Column, ...] = (
-    Column("apex_height_m", format=".4f"),
-    Column("initial_cm_height_m", format=".4f"),
-    Column("rise_m", format=".4f"),
-    Column("takeoff_time_s", format=".4f"),
-    Column("effective_energy_gain_J", format=".1f"),
-    Column("cm_horizontal_kinetic_energy_J", format=".2f"),
-    Column("rotational_energy_J", format=".1f"),
-    Column("relative_motion_energy_J", format=".1f"),
-    Column("total_mtc_work_J", format=".1f"),
-    Column("efficacy_ratio", format=".4f"),
-    Column("energy_balance_residual_J", format=".2g"),
-    Column("energy_balance_residual_fraction", format=".2g"),
+    Column("apex height", "m", ".4f", key="apex_height_m"),
+    Column("initial CM height", "m", ".4f", key="initial_cm_height_m"),
+    Column("rise", "m", ".4f", key="rise_m"),
+    Column("take-off", "s", ".4f", key="takeoff_time_s"),
+    Column("effective energy gain", "J", ".1f", key="effective_energy_gain_J"),
+    Column("horizontal CM kinetic energy", "J", ".2f", key="cm_horizontal_kinetic_energy_J"),
+    Column("rotational energy", "J", ".1f", key="rotational_energy_J"),
+    Column("relative motion energy", "J", ".1f", key="relative_motion_energy_J"),
+    Column("total MTC work", "J", ".1f", key="total_mtc_work_J"),
+    Column("efficacy", None, ".4f", key="efficacy_ratio"),
+    Column("energy balance residual", "J", ".2g", key="energy_balance_residual_J"),
+    Column("energy balance residual fraction", None, ".2g", key="energy_balance_residual_fraction"),
 )
 """Columns of energy.csv / energy.md besides the condition: keys of
 :meth:`JumpAnalysis.takeoff_numbers <drake_jump.analysis.bookkeeping.JumpAnalysis.takeoff_numbers>`
@@ -117,7 +117,7 @@ def energy_table(analyses: Mapping[str, JumpAnalysis]) -> Table:
     rows = []
     for name, a in analyses.items():
         numbers = a.takeoff_numbers()
-        rows.append([name, *(numbers[c.name] for c in ENERGY_COLUMNS)])
+        rows.append([name, *(numbers[c.csv_header] for c in ENERGY_COLUMNS)])
     return Table(
         "energy",
         "Energies at take-off and efficacy (heights m, times s, energies J).",

@@ -93,16 +93,22 @@ def format_cell(value: Any, spec: str | Callable[[Any], str] | None) -> str:
 
 @dataclass(frozen=True)
 class Column:
-    """A column: its name, its unit (shown in the header, e.g. ``apex (m)``) and the
-    format of its numbers in Markdown and HTML (None: ``str``)."""
+    """A column: its name, its unit (shown in the header, e.g. ``apex (m)``), the format
+    of its numbers in Markdown and HTML (None: ``str``) and, where a program reads the
+    CSV by it, the CSV header (``key``, e.g. ``apex_height_m``; default the shown one)."""
 
     name: str
     unit: str | None = None
     format: str | Callable[[Any], str] | None = None
+    key: str | None = None
 
     @property
     def header(self) -> str:
         return f"{self.name} ({self.unit})" if self.unit else self.name
+
+    @property
+    def csv_header(self) -> str:
+        return self.key if self.key is not None else self.header
 
 
 @dataclass(frozen=True)
@@ -140,7 +146,7 @@ class Table:
         ]
 
     def csv(self) -> str:
-        return csv_table(self.header, self.rows)
+        return csv_table([c.csv_header for c in self.columns], self.rows)
 
     def markdown(self, title: bool = False) -> str:
         """The Markdown table (``title``: with its title above it), then its notes."""

@@ -59,7 +59,7 @@ from drake_jump.studies.sweep.definition import (
 from drake_jump.studies.sweep.folder import SECTIONS, Section, write_sweep_folder
 from drake_jump.studies.sweep.outcome import SweepOutcome
 from drake_jump.studies.sweep.plan import Plan, PointTask, plan, point_task
-from drake_jump.studies.sweep.run import _compute, check_folder, run_sweep
+from drake_jump.studies.sweep.run import check_folder, run_sweep
 from drake_jump.studies.sweep.store import (
     COLUMNS,
     LOCK_NAME,
@@ -90,7 +90,6 @@ __all__ = [
     "Store",
     "Sweep",
     "SweepOutcome",
-    "_compute",
     "builtin_sweep_path",
     "check_folder",
     "grid_data",

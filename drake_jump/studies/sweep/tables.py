@@ -96,16 +96,17 @@ def tornado_table(outcome: SweepOutcome) -> Table | None:
     factors = sorted({f for a in sweep.tornado for f in a.factors})
     columns = [
         Column("property"),
-        Column("re-optimised -10 %", "mm", MM),
-        Column("re-optimised +10 %", "mm", MM),
-        Column("reference's control -10 %", "mm", MM),
-        Column("reference's control +10 %", "mm", MM),
-        Column("slope, re-optimised", "mm per +10 %", MM),
+        Column("re-optimised -10 %", "mm", MM, key="reoptimised_mm_per_minus_10pct"),
+        Column("re-optimised +10 %", "mm", MM, key="reoptimised_mm_per_plus_10pct"),
+        Column("reference's control -10 %", "mm", MM, key="fixed_control_mm_per_minus_10pct"),
+        Column("reference's control +10 %", "mm", MM, key="fixed_control_mm_per_plus_10pct"),
+        Column("slope, re-optimised", "mm per +10 %", MM, key="reoptimised_slope_mm_per_10pct"),
     ]
     for f in factors:
+        x = number_text(f)
         columns += [
-            Column(f"x{number_text(f)}: re-optimised", "mm", MM),
-            Column(f"x{number_text(f)}: reference's control", "mm", MM),
+            Column(f"x{x}: re-optimised", "mm", MM, key=f"reoptimised_mm_at_{x}"),
+            Column(f"x{x}: reference's control", "mm", MM, key=f"fixed_mm_at_{x}"),
         ]
     rows = [
         [
@@ -183,8 +184,8 @@ def grid_table(grid: Grid, data: Mapping[str, Any]) -> Table:
         "times (— where the model has no static equilibrium or does not take off).",
         (
             *(Column(a.label, format=number_text) for a in axes),
-            Column("re-optimised", "mm", MM),
-            Column("reference's control", "mm", MM),
+            Column("re-optimised", "mm", MM, key="reoptimised_mm"),
+            Column("reference's control", "mm", MM, key="fixed_control_mm"),
         ),
         tuple(rows),
         notes,
