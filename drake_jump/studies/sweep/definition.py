@@ -34,8 +34,10 @@ from drake_jump.model.params import (
 )
 from drake_jump.model.resources import model_directory
 from drake_jump.ocp.optimizer import OptimizerSettings
-from drake_jump.studies.format import FAST_OPTIMIZER, optimizer_settings, study_header
+from drake_jump.studies.format import study_header
+from drake_jump.studies.schema import FAST_OPTIMIZER, SweepFile, optimizer_settings
 from drake_jump.util.errors import DrakeJumpError, InputError
+from drake_jump.util.schema import load_typed
 
 BUILTIN_SWEEPS: tuple[str, ...] = ("sensitivity", "vas-gas-fmax")
 """Sweeps shipped with the package (``sdf/study_NAME.yaml``), runnable by name."""
@@ -85,12 +87,6 @@ PROPERTIES: dict[str, Property] = {
     )
 }
 """Every property of a sweep by name (module docstring)."""
-
-_KEYS = ("name", "description", "model", "manipulations", "optimizer", "fast", "sweep")
-_SWEEP_KEYS = ("factors", "tornado", "grids")
-_BLOCK_KEYS = ("property", "properties", "muscles", "segments", "factors")
-_GRID_KEYS = ("name", "description", "axes")
-_AXIS_KEYS = ("property", "muscles", "segments", "factors", "label")
 
 
 @dataclass(frozen=True)
@@ -254,25 +250,16 @@ def sweep_from_dict(
         raise InputError(message) from None
 
 
-def _keys(mapping: Any, where: str, allowed: Sequence[str]) -> Mapping[str, Any]:
-    if not isinstance(mapping, Mapping):
-        raise InputError(f"{where}: expected a mapping, got {type(mapping).__name__}")
-    for key in mapping:
-        if key not in allowed:
-            raise InputError(f"{where}: unknown key {key!r} (allowed: {', '.join(allowed)})")
-    return mapping
-
-
 def _sweep(
     data: Any, base_dir: Path | None, default_name: str, max_points: int = DEFAULT_MAX_POINTS
 ) -> Sweep:
-    data = _keys(data, "top level", _KEYS)
+    load_typed(SweepFile, data)  # the shape: keys, types, ranges
     if "sweep" not in data:
         raise InputError("top level: missing key 'sweep'")
     name, description, model, parameters, common, optimizer, fast = study_header(
         data, base_dir, default_name
     )
-    section = _keys(data["sweep"], "sweep", _SWEEP_KEYS)
+    section = data["sweep"]
     default_factors = section.get("factors")
     if default_factors is not None:
         default_factors = _factors(default_factors, "sweep: factors")
@@ -382,7 +369,6 @@ def _targets(prop: Property, entry: Mapping[str, Any], where: str) -> list[str] 
 
 
 def _tornado_block(block: Any, where: str, default: tuple[float, ...] | None) -> list[Axis]:
-    block = _keys(block, where, _BLOCK_KEYS)
     if ("property" in block) == ("properties" in block):
         raise InputError(f"{where}: give property or properties")
     names = block.get("properties", [block.get("property")])
@@ -408,7 +394,6 @@ def _tornado_block(block: Any, where: str, default: tuple[float, ...] | None) ->
 
 
 def _grid(raw: Any, where: str) -> Grid:
-    raw = _keys(raw, where, _GRID_KEYS)
     name = raw.get("name")
     if not isinstance(name, str) or not name or not all(c.isalnum() or c in "_.+-" for c in name):
         raise InputError(f"{where}: name {name!r} must be letters, digits and _ . + -")
@@ -421,7 +406,6 @@ def _grid(raw: Any, where: str) -> Grid:
     axes = []
     for k, a in enumerate(axes_raw):
         w = f"{where}: axes[{k}]"
-        a = _keys(a, w, _AXIS_KEYS)
         prop = _property(a.get("property"), w)
         targets = _targets(prop, a, w)
         if "factors" not in a or not a["factors"]:
