@@ -10,7 +10,13 @@ from __future__ import annotations
 import argparse
 import sys
 
-from drake_jump.cli.common import EXIT_INTERRUPTED, add_json_argument
+from drake_jump.cli.common import (
+    EXIT_INTERRUPTED,
+    add_json_argument,
+    add_optimizer_options,
+    add_run_options,
+    optimizer_options,
+)
 from drake_jump.studies.format import BUILTIN_STUDIES
 from drake_jump.studies.runner import study_command
 from drake_jump.studies.sweep import BUILTIN_SWEEPS, DEFAULT_MAX_POINTS, is_sweep, sweep_command
@@ -46,30 +52,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--out", default=None, metavar="DIR", help="study folder to write (default: results/NAME)"
     )
-    p.add_argument(
-        "--workers",
-        type=int,
-        default=None,
-        metavar="N",
-        help="processes on this machine (default: all cores; 1 with --fast)",
-    )
-    p.add_argument(
-        "--scheduler",
-        default=None,
-        metavar="ADDRESS",
-        help="Dask scheduler (tcp://host:8786) instead of local processes",
-    )
-    p.add_argument(
-        "--seed", type=int, default=None, help="seed of every optimisation (default: the study's)"
-    )
-    p.add_argument(
-        "--max-evaluations",
-        "--budget",
-        type=int,
-        default=None,
-        metavar="N",
-        help="budget of jumps per optimisation (default: the study's)",
-    )
+    add_run_options(p, workers_default=None, workers_default_text="all cores; 1 with --fast")
     p.add_argument(
         "--fast",
         action="store_true",
@@ -77,7 +60,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--no-animation", action="store_true", help="skip the GIF animation")
     p.add_argument("--no-replay", action="store_true", help="skip the Meshcat 3-D replay")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument(
         "--max-points",
         type=int,
@@ -87,6 +69,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "printed before the first one)",
     )
     add_json_argument(p)
+    add_optimizer_options(p, default_note="default: the study file's")
     p.set_defaults(handler=run)
 
 
@@ -94,10 +77,10 @@ def run(args: argparse.Namespace) -> int:
     shared = {
         "workers": args.workers,
         "scheduler": args.scheduler,
-        "seed": args.seed,
-        "max_evaluations": args.max_evaluations,
+        "connect_timeout_s": args.connect_timeout,
+        "settings": optimizer_options(args),
         "fast": True if args.fast else None,
-        "progress": not args.no_progress,
+        "progress": args.progress,
         "json": args.json,
     }
     if is_sweep(args.study):

@@ -25,7 +25,12 @@ from drake_jump.control.base import DecisionVariables
 from drake_jump.model.params import parameters_from_dict
 from drake_jump.ocp.engines import make_evaluator
 from drake_jump.ocp.optimizer import OptimizerSettings, optimize
-from drake_jump.ocp.parallel import connect_dask, die_with_parent, require_workers
+from drake_jump.ocp.parallel import (
+    DEFAULT_CONNECT_TIMEOUT_S,
+    connect_dask,
+    die_with_parent,
+    require_workers,
+)
 from drake_jump.ocp.problem import DEFAULT as DEFAULT_LIMIT
 from drake_jump.ocp.problem import OptimalControlProblem
 from drake_jump.sim.model import Model
@@ -107,11 +112,14 @@ def warm_up(task: OptimisationTask, model: Model | None = None) -> None:
 
 
 @contextmanager
-def dask_client(scheduler: Any) -> Iterator[Any]:
-    """The Dask client of ``scheduler`` (an address: connected here and closed at the
-    end; a client: used as it is; None: None), with at least one worker (an unreachable
-    scheduler or one without workers is one line, not a hang)."""
-    client = connect_dask(scheduler) if isinstance(scheduler, str) else scheduler
+def dask_client(
+    scheduler: Any, connect_timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S
+) -> Iterator[Any]:
+    """The Dask client of ``scheduler`` (an address: connected here, given up after
+    ``connect_timeout_s``, and closed at the end; a client: used as it is; None: None),
+    with at least one worker (an unreachable scheduler or one without workers is one
+    line, not a hang)."""
+    client = connect_dask(scheduler, connect_timeout_s) if isinstance(scheduler, str) else scheduler
     try:
         if client is not None:
             require_workers(client)

@@ -16,6 +16,7 @@ from typing import Any, Protocol
 
 from drake_jump.analysis.figures import FIGURE_FORMATS
 from drake_jump.ocp.optimizer import OptimizerSettings
+from drake_jump.ocp.parallel import DEFAULT_CONNECT_TIMEOUT_S
 from drake_jump.studies.jobs import default_workers
 from drake_jump.studies.schema import with_options
 from drake_jump.util.errors import InputError
@@ -78,6 +79,8 @@ class StudyOptions:
     """Formats of every figure of the study folder (its report's and comparisons')."""
     command: str | None = None
     """The command line that ran the study (provenance); default ``sys.argv``."""
+    connect_timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S
+    """s: give up on an unreachable :attr:`scheduler` (an address) after this long."""
 
     @classmethod
     def fast(cls, **changes: Any) -> StudyOptions:
@@ -85,6 +88,46 @@ class StudyOptions:
         figures only (no SVG copies): for tests and fast notebooks."""
         fast = cls(fast_budget=True, animation=False, replay=False, formats=FAST_FORMATS)
         return replace(fast, **changes)
+
+    @classmethod
+    def for_command(
+        cls,
+        *,
+        workers: int | None = None,
+        scheduler: Any = None,
+        fast: bool | None = None,
+        seed: int | None = None,
+        max_evaluations: int | None = None,
+        settings: Mapping[str, Any] | None = None,
+        animation: bool = True,
+        replay: bool = True,
+        progress: bool = True,
+        command: str | None = None,
+        connect_timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S,
+    ) -> StudyOptions:
+        """The options of ``drake-jump study`` (a study or a sweep), one policy for both:
+        ``workers`` processes (default: all cores; in fast mode one, this process, since
+        its budgets are too small to repay starting a pool) or a Dask ``scheduler``, not
+        both; ``seed``, ``max_evaluations`` and ``settings`` (any optimiser setting by
+        its key) over the file's; ``fast`` (default :func:`fast_mode`): the file's fast
+        settings, no animation or 3-D replay, PNG figures only."""
+        if workers is not None and scheduler is not None:
+            raise InputError("give either --workers or --scheduler, not both")
+        fast = fast_mode() if fast is None else bool(fast)
+        return cls(
+            workers=workers if workers is not None else 1 if fast else default_workers(),
+            scheduler=scheduler,
+            seed=seed,
+            max_evaluations=max_evaluations,
+            settings=dict(settings or {}),
+            fast_budget=fast,
+            animation=animation and not fast,
+            replay=replay and not fast,
+            progress=progress,
+            formats=FAST_FORMATS if fast else FIGURE_FORMATS,
+            command=command,
+            connect_timeout_s=connect_timeout_s,
+        )
 
     def __post_init__(self) -> None:
         if isinstance(self.workers, bool) or not isinstance(self.workers, int) or self.workers < 1:

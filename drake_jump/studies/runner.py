@@ -37,7 +37,6 @@ from typing import Any, TextIO
 import numpy as np
 from tqdm import tqdm
 
-from drake_jump.analysis.figures import FIGURE_FORMATS
 from drake_jump.control.base import Control, DecisionVariables
 from drake_jump.control.registry import control_from_dict
 from drake_jump.control.switch_time import SwitchTimeControl
@@ -53,13 +52,12 @@ from drake_jump.studies.format import OPTIMISE, REUSE, Condition, Study, load_st
 from drake_jump.studies.jobs import (
     OptimisationTask,
     dask_client,
-    default_workers,
     executor,
     run_jobs,
     safe_optimise,
     warm_up,
 )
-from drake_jump.studies.options import FAST_FORMATS, StudyOptions, fast_mode
+from drake_jump.studies.options import StudyOptions, fast_mode
 from drake_jump.studies.outcome import ConditionOutcome, StudyOutcome, seed_runs
 from drake_jump.studies.tables import findings, summary_table, timing_change
 from drake_jump.util.errors import DrakeJumpError, EquilibriumError, InputError
@@ -298,7 +296,7 @@ def run_study(
         check_study_folder(out, study)
     interrupted = False
     # an unreachable scheduler fails here, before anything runs
-    with dask_client(options.scheduler) as client:
+    with dask_client(options.scheduler, options.connect_timeout_s) as client:
         run = _Run(study, options, client)
         try:
             run.build_models()
@@ -370,17 +368,9 @@ def study_command(
     study: str | Path | Study,
     out: str | Path | None = None,
     *,
-    workers: int | None = None,
-    scheduler: Any = None,
-    seed: int | None = None,
-    max_evaluations: int | None = None,
-    fast: bool | None = None,
-    animation: bool = True,
-    replay: bool = True,
-    progress: bool = True,
     json: str | Path | None = None,
-    command: str | None = None,
     stream: TextIO | None = None,
+    **run: Any,
 ) -> StudyOutcome:
     """``drake-jump study``: run a study (a built-in name, a file, or a Study) and write
     its folder ``out`` (default ``results/NAME``), then print its summary table, the
@@ -388,28 +378,13 @@ def study_command(
     conditions' summaries as JSON to ``json`` (a path, or ``-`` for stdout instead of
     the table).
 
-    ``workers`` processes (default: all cores; in fast mode one, this process, since its
-    budgets are too small to repay starting a pool's processes) or a Dask
-    ``scheduler``; ``seed`` and ``max_evaluations`` override the study's optimiser
-    settings; ``fast`` (default :func:`fast_mode`) uses the study's fast settings and
-    writes no animation or replay. InputError for bad options, before anything runs."""
-    if workers is not None and scheduler is not None:
-        raise InputError("give either --workers or --scheduler, not both")
+    ``run``: how it runs, the keywords of :meth:`StudyOptions.for_command` (the same
+    for a sweep: workers or a scheduler, fast mode, settings over the file's,
+    animation, replay, progress, the command line). InputError for bad options, before
+    anything runs."""
+    options = StudyOptions.for_command(**run)
     if not isinstance(study, Study):
         study = load_study(study)
-    fast = fast_mode() if fast is None else bool(fast)
-    options = StudyOptions(
-        workers=workers if workers is not None else 1 if fast else default_workers(),
-        scheduler=scheduler,
-        seed=seed,
-        max_evaluations=max_evaluations,
-        fast_budget=fast,
-        animation=animation and not fast,
-        replay=replay and not fast,
-        progress=progress,
-        formats=FAST_FORMATS if fast else FIGURE_FORMATS,
-        command=command,
-    )
     options.settings_for(study)  # bad settings fail here, before anything runs
     folder = Path(out) if out is not None else Path("results") / study.name
     if json is not None:

@@ -8,8 +8,7 @@ import sys
 from pathlib import Path
 from typing import Any, TextIO
 
-from drake_jump.studies.jobs import default_workers
-from drake_jump.studies.options import StudyOptions, fast_mode
+from drake_jump.studies.options import StudyOptions
 from drake_jump.studies.sweep.definition import DEFAULT_MAX_POINTS, Sweep, load_sweep
 from drake_jump.studies.sweep.outcome import SweepOutcome
 from drake_jump.studies.sweep.run import check_folder, run_sweep
@@ -23,25 +22,20 @@ def sweep_command(
     name_or_path: str | Path | Sweep,
     out: str | Path | None = None,
     *,
-    workers: int | None = None,
-    scheduler: Any = None,
-    seed: int | None = None,
-    max_evaluations: int | None = None,
-    fast: bool | None = None,
-    progress: bool = True,
     json: str | Path | None = None,
-    command: str | None = None,
     stream: TextIO | None = None,
     max_points: int = DEFAULT_MAX_POINTS,
+    **run: Any,
 ) -> SweepOutcome:
     """``drake-jump study SWEEP``: compute the missing points of a sweep into
     ``OUT/sweep.sqlite`` (default ``results/NAME``), write its tables and figures, print
-    the tornado's top rows and where the folder is. Options as for a study; a sweep of
-    more than ``max_points`` points is refused, and the count is announced on stderr."""
-    if workers is not None and scheduler is not None:
-        raise InputError("give either --workers or --scheduler, not both")
+    the tornado's top rows and where the folder is. ``run``: as for a study (the
+    keywords of :meth:`StudyOptions.for_command`; a sweep draws no animation); a sweep
+    of more than ``max_points`` points is refused, and the count is announced on
+    stderr."""
     if isinstance(max_points, bool) or not isinstance(max_points, int) or max_points < 1:
         raise InputError(f"--max-points: must be a whole number >= 1, got {max_points!r}")
+    options = StudyOptions.for_command(**run)
     sweep = (
         name_or_path
         if isinstance(name_or_path, Sweep)
@@ -52,18 +46,6 @@ def sweep_command(
             f"sweep {sweep.name!r}: {sweep.point_count} points, more than the {max_points} "
             f"allowed; give --max-points {sweep.point_count} to run them all"
         )
-    fast = fast_mode() if fast is None else bool(fast)
-    options = StudyOptions(
-        workers=workers if workers is not None else default_workers(),
-        scheduler=scheduler,
-        seed=seed,
-        max_evaluations=max_evaluations,
-        fast_budget=fast,
-        animation=False,
-        replay=False,
-        progress=progress,
-        command=command,
-    )
     options.settings_for(sweep)
     folder = Path(out) if out is not None else Path("results") / sweep.name
     if json is not None:

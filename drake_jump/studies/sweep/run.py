@@ -106,7 +106,8 @@ def _compute(the_plan: Plan, store: Store, options: StudyOptions, command: str) 
     missing = {k: pts for k, pts in missing.items() if pts}
     n_missing = sum(len(v) for v in missing.values())
     total = len(the_plan.points)
-    with dask_client(options.scheduler if missing else None) as client:
+    scheduler = options.scheduler if missing else None
+    with dask_client(scheduler, options.connect_timeout_s) as client:
         backend = (
             f"dask {client.scheduler.address}"
             if client is not None
