@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import inspect
+import io
 import json
 import math
 from collections.abc import Mapping, Sequence
@@ -39,8 +40,10 @@ from drake_jump.control.spec import (
     flag_of,
 )
 from drake_jump.model.numba_cache import jit
+from drake_jump.model.params import MUSCLE_NAMES
 from drake_jump.studies.families import optimisation
 from drake_jump.studies.format import load_study
+from drake_jump.studies.sweep import load_sweep, plan, sweep_command
 from drake_jump.util.checks import number, rate, rate_to_json
 from drake_jump.util.errors import InputError
 
@@ -349,6 +352,36 @@ def test_a_new_family_from_a_study_file(common_family, tmp_path):
     )
     with pytest.raises(InputError, match="unknown option 'nodes' of the common_switch family"):
         load_study(path)
+
+
+def test_a_new_family_in_a_sweep(common_family, tmp_path):
+    """A sweep optimises the family its ``control`` names at every point; its store and
+    folder hold each point's control and switch-on times, whatever the family."""
+    sweep = {
+        "name": "common-sweep",
+        "control": {"family": "common_switch", "upper_s": 0.15},
+        "optimizer": {"method": "nlopt", "max_evaluations": 6},
+        "sweep": {"tornado": [{"property": "fmax", "muscles": "VAS", "factors": [1.1]}]},
+    }
+    path = tmp_path / "common-sweep.yaml"
+    path.write_text(yaml.safe_dump(sweep))
+    loaded = load_sweep(path)
+    the_plan = plan(loaded, loaded.optimizer_settings())
+    variables = {type(t.optimisation.variables) for t in the_plan.tasks.values()}
+    assert variables == {CommonSwitchVariables}
+    outcome = sweep_command(
+        path, tmp_path / "out", workers=1, fast=False, progress=False, stream=io.StringIO()
+    )
+    assert [r["status"] for r in outcome.rows] == ["ok", "ok"]
+    for row in outcome.rows:
+        control = control_from_dict(json.loads(row["control"]))
+        assert isinstance(control, CommonSwitchControl) and 0.0 <= control.switch_time_s <= 0.15
+        # every MTC switches on at the family's one time
+        assert len({row[f"switch_{m}_s"] for m in MUSCLE_NAMES}) == 1
+    with pytest.raises(InputError, match="control: a sweep's points take no initial"):
+        load_sweep_dict = {**sweep, "control": {"family": "common_switch", "seeds": 2}}
+        path.write_text(yaml.safe_dump(load_sweep_dict))
+        load_sweep(path)
 
 
 def test_the_new_family_leaves_the_registry_with_its_test(common_family):

@@ -720,7 +720,7 @@ def _control(value: Any, where: str) -> ConditionControl:
     where = f"{where}: control"
     if isinstance(value, str):
         if value.strip() in ("optimise", "optimize"):
-            return _optimise(None, where)
+            return optimise_control(None, where)
         raise InputError(
             f"{where}: {value!r} is not a control (optimise, {{optimise: {{family: NAME}}}}, "
             "{reuse: CONDITION}, {switch_times: [6 numbers]} or a control mapping with 'family')"
@@ -740,10 +740,10 @@ def _control(value: Any, where: str) -> ConditionControl:
         return ConditionControl(REUSE, source=source)
     if "switch_times" in value:
         return ConditionControl(EXPLICIT, switch_times=_switch_times(value["switch_times"], where))
-    return _optimise(value.get("optimise", value.get("optimize")), f"{where}: optimise")
+    return optimise_control(value.get("optimise", value.get("optimize")), f"{where}: optimise")
 
 
-def _optimise(value: Any, where: str) -> ConditionControl:
+def optimise_control(value: Any, where: str) -> ConditionControl:
     """An OPTIMISE control: None (the switch-time family's defaults), a family name, or a
     mapping with ``family``, the family's options, ``minimum_cm_height``, ``initial``."""
     if value is None:

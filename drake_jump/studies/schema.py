@@ -369,6 +369,12 @@ class SweepFile:
         "revised", help="a parameter-set name or a parameter YAML file (relative to this file)"
     )
     manipulations: Manipulations = key(None, help=_MANIPULATIONS_HELP + ", of every point")
+    control: str | dict[str, Any] | None = key(
+        None,
+        help="the family optimised at every point and its options, as a condition's "
+        "`optimise` (a family's name, or a mapping of `family`, its options and "
+        "`minimum_cm_height`; default: the switch-time family's defaults)",
+    )
     optimizer: OptimizerEntry | None = key(None, help="settings of every optimisation")
     fast: OptimizerEntry | None = key(None, help="the settings in fast mode (`--fast`)")
 

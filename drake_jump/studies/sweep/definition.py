@@ -34,7 +34,7 @@ from drake_jump.model.params import (
 )
 from drake_jump.model.resources import model_directory
 from drake_jump.ocp.optimizer import OptimizerSettings
-from drake_jump.studies.format import study_header
+from drake_jump.studies.format import ConditionControl, optimise_control, study_header
 from drake_jump.studies.schema import FAST_OPTIMIZER, SweepFile, optimizer_settings
 from drake_jump.util.errors import DrakeJumpError, InputError
 from drake_jump.util.schema import load_typed
@@ -145,6 +145,9 @@ class Sweep:
     fast: dict[str, Any] = field(default_factory=dict)
     definition: dict[str, Any] = field(default_factory=dict, compare=False)
     """The ``sweep`` section as read (for the store's meta table)."""
+    control: ConditionControl = field(default_factory=lambda: optimise_control(None, "control"))
+    """The family optimised at every point, its options and depth limit (key
+    ``control``, as a condition's ``optimise``)."""
 
     def optimizer_settings(self, fast: bool = False) -> OptimizerSettings:
         """The settings of every optimisation (``fast``: the file's ``fast`` settings)."""
@@ -298,6 +301,7 @@ def _sweep(
         optimizer=optimizer,
         fast=fast,
         definition=json.loads(json.dumps(dict(section), default=str)),
+        control=_control(data.get("control")),
     )
     count = sweep.point_count
     if count > max_points:
@@ -315,6 +319,15 @@ def _sweep(
         except InputError as err:
             raise InputError(f"point {point.id!r}: {err}") from None
     return sweep
+
+
+def _control(value: Any) -> ConditionControl:
+    """The sweep's ``control``: what a condition's ``optimise`` gives, without a warm
+    start or seeds (every point is optimised once, from the family's initial values)."""
+    control = optimise_control(value, "control")
+    if control.initial is not None or control.seeds != 1:
+        raise InputError("control: a sweep's points take no initial and no seeds")
+    return control
 
 
 def _factors(value: Any, where: str) -> tuple[float, ...]:

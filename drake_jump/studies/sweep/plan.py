@@ -18,9 +18,9 @@ from dataclasses import dataclass
 from typing import Any
 
 from drake_jump.control.registry import control_from_dict
-from drake_jump.control.switch_time import SwitchTimeControl
 from drake_jump.model.manipulations import apply_manipulations
 from drake_jump.ocp.optimizer import OptimizerSettings
+from drake_jump.ocp.problem import DEFAULT as DEFAULT_LIMIT
 from drake_jump.sim.simulation import simulate
 from drake_jump.studies.families import optimisation
 from drake_jump.studies.jobs import OptimisationTask, optimise
@@ -60,14 +60,19 @@ def _digest(value: Any) -> str:
 
 
 def plan(sweep: Sweep, settings: OptimizerSettings) -> Plan:
-    """Every point's key and task: its manipulated parameter set, the switch-time
-    family's default variables and ``settings``."""
-    variables = optimisation(SwitchTimeControl).create({}, "sweep")
+    """Every point's key and task: its manipulated parameter set (with the heel contact
+    the family needs), the decision variables of the sweep's ``control`` (its family's
+    description: default the switch-time family's defaults) and ``settings``."""
+    control = sweep.control
+    family = control.family
+    variables = optimisation(family).create(control.options, "sweep: control")
     common = {
         "variables": variables.to_dict(),
         "settings": settings.describe() | {"max_evaluations": settings.max_evaluations},
         "version": __version__,
     }
+    if control.minimum_cm_height != DEFAULT_LIMIT:  # the default's keys are those they were
+        common["minimum_cm_height"] = control.minimum_cm_height
     keys: dict[str, str] = {}
     tasks: dict[str, dict[str, Any]] = {}
     invalid: dict[str, str] = {}
@@ -81,17 +86,21 @@ def plan(sweep: Sweep, settings: OptimizerSettings) -> Plan:
             keys[point.id] = key
             invalid[key] = str(err)
             continue
-        data = applied.parameters.to_dict()
-        key = _digest({"parameters": data, "source": applied.parameters.source, **common})
+        parameters = applied.parameters
+        if family.heel_contact:
+            parameters = parameters.with_heel_contact()
+        data = parameters.to_dict()
+        key = _digest({"parameters": data, "source": parameters.source, **common})
         keys[point.id] = key
         if key not in tasks:
             tasks[key] = PointTask(
                 OptimisationTask(
                     parameters=data,
-                    parameter_source=applied.parameters.source,
+                    parameter_source=parameters.source,
                     manipulations=tuple(applied.manipulations),
                     variables=variables,
                     settings=settings,
+                    minimum_cm_height=control.minimum_cm_height,
                 )
             )
     return Plan(sweep, settings, points, keys, tasks, invalid)
