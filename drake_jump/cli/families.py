@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from drake_jump.control.base import Control, DecisionVariables
-from drake_jump.control.registry import FAMILIES, SPECS, record_control, spec
+from drake_jump.control.registry import DEFAULT_FAMILY, FAMILIES, SPECS, record_control, spec
 from drake_jump.control.spec import OPTIMIZE, SIMULATE, FamilySpec, Option, flag_of
 from drake_jump.util.errors import InputError
 
@@ -173,9 +173,8 @@ def command_line(name_or_family: str | type[Control]) -> FamilyCommandLine:
 
 
 def default_family() -> str:
-    """The family of ``--control`` when it is not given: the first registered (the squat
-    jump's)."""
-    return next(iter(FAMILIES))
+    """The family of ``--control`` when it is not given: the squat jump's."""
+    return DEFAULT_FAMILY.family
 
 
 def add_control_argument(parser: argparse.ArgumentParser) -> None:

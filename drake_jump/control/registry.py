@@ -21,6 +21,10 @@ from drake_jump.util.errors import InputError
 SPECS: dict[str, FamilySpec] = {}
 """Every family's description, by its ``family`` name, in the order registered."""
 
+DEFAULT_FAMILY: type[Control] = SwitchTimeControl
+"""The squat jump's family: that of a plain ``optimise``, of ``--control`` when it is not
+given, and of a study condition's ``switch_times`` shorthand."""
+
 
 def register(spec: FamilySpec) -> FamilySpec:
     """Make ``spec``'s family known by its name (ValueError if the name is taken by

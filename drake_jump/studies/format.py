@@ -117,9 +117,8 @@ from pathlib import Path
 from typing import Any
 
 from drake_jump.control.base import Control
-from drake_jump.control.registry import control_from_dict, family
+from drake_jump.control.registry import DEFAULT_FAMILY, control_from_dict, family
 from drake_jump.control.spec import OPTIMIZE
-from drake_jump.control.switch_time import SwitchTimeControl
 from drake_jump.model.manipulations import (
     AppliedManipulations,
     ConditionSettings,
@@ -203,11 +202,11 @@ class ConditionControl:
         if self.kind == REUSE:
             return {"reuse": self.source}
         if self.kind == EXPLICIT:
-            if self.control is not None:
-                return self.control.to_dict()
-            return {"switch_times": list(self.switch_times)}
+            if self.switch_times is not None:  # the shorthand, as it was written
+                return {"switch_times": list(self.switch_times)}
+            return self.control.to_dict()
         out: dict[str, Any] = {}
-        if self.family is not SwitchTimeControl:
+        if self.family is not DEFAULT_FAMILY:
             out["family"] = self.family.family
         out.update(self.options)
         if self.minimum_cm_height != DEFAULT_LIMIT:
@@ -376,8 +375,6 @@ class Study:
         control = self.condition(name).control
         while control.kind == REUSE:
             control = self.condition(control.source).control
-        if control.kind == EXPLICIT and control.control is None:
-            return SwitchTimeControl
         return control.family
 
     def order(self) -> tuple[Condition, ...]:
@@ -638,7 +635,7 @@ def _study_from_dict(data, source, base_dir, default_name) -> Study:
             Condition(
                 name=cname,
                 manipulations=tuple(m.text for m in parsed),
-                control=_control(raw.get("control", OPTIMISE), where),
+                control=_explicit(_control(raw.get("control", OPTIMISE), where), ramp, where),
                 description=cdesc.strip(),
                 start_from=_start(raw.get("start"), where),
                 posture_given=any(m.kind == "posture" for m in parsed),
@@ -754,7 +751,7 @@ def optimise_control(value: Any, where: str) -> ConditionControl:
         raise InputError(f"{where}: expected a mapping (family, options), got {value!r}")
     options = {k: v for k, v in value.items() if k not in _OPTIMISE_KEYS}
     try:
-        fam = family(value.get("family", SwitchTimeControl.family))
+        fam = family(value.get("family", DEFAULT_FAMILY.family))
         entry = optimisation(fam)
     except InputError as err:
         raise InputError(f"{where}: {err}") from None
@@ -779,6 +776,19 @@ def optimise_control(value: Any, where: str) -> ConditionControl:
         initial=initial,
         seeds=seeds,
     )
+
+
+def _explicit(control: ConditionControl, ramp: list[float], where: str) -> ConditionControl:
+    """``control``, with the control of the ``switch_times`` shorthand made (of
+    :data:`DEFAULT_FAMILY`, at the rate of the condition's ``ramp-rate:``
+    manipulation), so that every explicit control is a Control of its family."""
+    if control.kind != EXPLICIT or control.control is not None:
+        return control
+    try:
+        made = DEFAULT_FAMILY.create(control.switch_times, ramp[0] if ramp else math.inf)
+    except InputError as err:
+        raise InputError(f"{where}: control: {err}") from None
+    return replace(control, control=made, family=DEFAULT_FAMILY)
 
 
 def _switch_times(value: Any, where: str) -> tuple[float, ...]:
@@ -811,8 +821,6 @@ def _check_needs(conditions: list[Condition]) -> None:
     def family_of(c: Condition) -> type[Control]:
         while c.control.kind == REUSE:
             c = by_name[c.control.source]
-        if c.control.kind == EXPLICIT and c.control.control is None:
-            return SwitchTimeControl
         return c.control.family
 
     for c in conditions:

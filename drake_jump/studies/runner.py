@@ -39,7 +39,6 @@ from tqdm import tqdm
 
 from drake_jump.control.base import Control, DecisionVariables
 from drake_jump.control.registry import control_from_dict
-from drake_jump.control.switch_time import SwitchTimeControl
 from drake_jump.model.manipulations import ConditionSettings
 from drake_jump.ocp.engines import make_evaluator
 from drake_jump.sim.model import Model
@@ -255,9 +254,7 @@ class _Run:
             return control_from_dict(self.found[condition.name]["control"], "optimum")
         if control.kind == REUSE:
             return self.outcomes[control.source].control
-        if control.control is not None:
-            return control.control
-        return SwitchTimeControl.create(control.switch_times, condition.ramp_rate)
+        return control.control  # explicit (the switch_times shorthand made at loading)
 
     def simulate(self, condition: Condition) -> None:
         outcome = self.outcomes[condition.name]
