@@ -564,7 +564,7 @@ def test_countermovement_study_options_are_checked_before_running(tmp_path, caps
     )
     assert "unrecognized arguments: --formats gif" in capsys.readouterr().err
     assert main(["countermovement", "study", "--out", str(tmp_path / "s"), "--budget", "0"]) == 2
-    assert "budget (max evaluations): must be >= 1" in capsys.readouterr().err
+    assert "--max-evaluations: must be >= 1" in capsys.readouterr().err
     (tmp_path / "other").mkdir()
     (tmp_path / "other" / "notes.txt").write_text("mine")
     assert main(["countermovement", "study", "--out", str(tmp_path / "other")]) == 2
@@ -572,8 +572,8 @@ def test_countermovement_study_options_are_checked_before_running(tmp_path, caps
     argv = ["--scheduler", "tcp://127.0.0.1:9", "--fast", "--out", str(tmp_path / "t")]
     assert main(["study", "countermovement", *argv]) == 2
     assert "cannot reach the Dask scheduler" in capsys.readouterr().err
-    assert main(["countermovement", "study", "--workers", "2", *argv]) == 2
-    assert "give either --workers or --scheduler, not both" in capsys.readouterr().err
+    assert status(["countermovement", "study", "--workers", "2", *argv]) == 2
+    assert "argument --scheduler: not allowed with argument --workers" in capsys.readouterr().err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["other"]
 
 

@@ -259,7 +259,12 @@ def check_04_strengthening(out: Executed) -> None:
         apex = drake_jump.simulate(drake_jump.Model(parameters), times).summary["apex_height_m"]
         assert float(rows[name]["apex (m)"]) == pytest.approx(apex, abs=5e-5 + 1e-9), name
     tables = [t for t in _all_tables(out) if t and "order" in t[0]]  # the first: relative
-    relative = {r["condition"]: [r[m] for m in MUSCLE_NAMES] for r in tables[0]}
+    # the rows of times relative to the first switch (not the rows of changes)
+    relative = {
+        r["condition"]: [r[f"{m} (ms)"] for m in MUSCLE_NAMES]
+        for r in tables[0]
+        if not r["times"].startswith("change")
+    }
     assert relative["stronger_not_reoptimised"] == relative["reference"]
 
 

@@ -4,11 +4,14 @@ one name per setting in files and on the command line."""
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 from pathlib import Path
 
 import pytest
 
+from drake_jump.cli.common import optimizer_options, optimizer_settings_of
+from drake_jump.cli.main import build_parser
 from drake_jump.model.params import read_yaml
 from drake_jump.model.resources import model_directory
 from drake_jump.ocp.optimizer import CmaesSettings, IpoptSettings, NloptSettings, OptimizerSettings
@@ -24,7 +27,7 @@ from drake_jump.studies.schema import (
     optimizer_settings,
 )
 from drake_jump.util.errors import InputError
-from drake_jump.util.schema import load_typed
+from drake_jump.util.schema import load_typed, option_flag
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -127,3 +130,31 @@ def test_study_options_change_any_setting_by_its_key():
         StudyOptions(settings={"popsize": 1}).settings_for(study)
     # the inverse of OptimizerEntry.settings
     assert optimizer_settings(entry_values(settings)) == settings
+
+
+def _subparser(name):
+    parser = build_parser()
+    action = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return action.choices[name]
+
+
+@pytest.mark.parametrize("command", ["optimize", "study"])
+def test_every_setting_of_a_file_is_a_flag_of_the_commands(command):
+    """A file's optimizer key and the flag are one name, both ways, in optimize and study;
+    and where a command runs has the same flags in both."""
+    flags = {s for a in _subparser(command)._actions for s in a.option_strings}
+    for f in dataclasses.fields(OptimizerEntry):
+        assert option_flag(f.name) in flags, f"{command} has no flag for {f.name}"
+    for flag in ("--workers", "--scheduler", "--connect-timeout", "--no-progress"):
+        assert flag in flags
+
+
+def test_a_flag_sets_the_setting_of_its_key():
+    parser = _subparser("optimize")
+    args = parser.parse_args(["--popsize", "12", "--ipopt-tol", "1e-4", "--tolfun", "0"])
+    given = optimizer_options(args)
+    assert given == {"popsize": 12, "ipopt_tol": 1e-4, "tolfun_m": 0.0}
+    settings = optimizer_settings_of(given)
+    assert settings.cmaes.stall_tol_m == CmaesSettings().stall_tol_m  # --tolfun: tolfun only
+    with pytest.raises(InputError, match=r"^--popsize: must be >= 2, got 1$"):
+        optimizer_settings_of({"popsize": 1})

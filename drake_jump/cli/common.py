@@ -346,17 +346,31 @@ def optimizer_options(args: argparse.Namespace) -> dict[str, Any]:
     return given_options(args, OptimizerEntry)
 
 
+COMMAND_LINE = "command line"
+"""What the optimiser settings given as flags are called in a message, before
+:func:`flag_named` names the flag instead."""
+
+
+def flag_named(err: InputError) -> InputError:
+    """``err`` with a bad optimiser setting of the command line (``command line: popsize:
+    must be >= 2``) named by its flag (``--popsize: must be >= 2``)."""
+    text = str(err)
+    head, sep, rest = text.partition(": ")
+    name, sep2, tail = rest.partition(":")
+    if head == COMMAND_LINE and sep and sep2:
+        if name in {f.name for f in dataclasses.fields(OptimizerEntry)}:
+            return InputError(f"{option_flag(name)}:{tail}")
+        return InputError(rest)
+    return err
+
+
 def optimizer_settings_of(options: dict[str, Any]) -> OptimizerSettings:
     """The OptimizerSettings of command-line ``options`` (the defaults for the others);
     InputError naming the flag of a bad value."""
     try:
-        return optimizer_settings(options, "")
+        return optimizer_settings(options, COMMAND_LINE)
     except InputError as err:
-        text = str(err)
-        name, sep, rest = text.partition(":")
-        if sep and name in {f.name for f in dataclasses.fields(OptimizerEntry)}:
-            text = f"{option_flag(name)}:{rest}"
-        raise InputError(text) from None
+        raise flag_named(err) from None
 
 
 def add_run_options(

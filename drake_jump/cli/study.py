@@ -11,15 +11,18 @@ import argparse
 import sys
 
 from drake_jump.cli.common import (
+    COMMAND_LINE,
     EXIT_INTERRUPTED,
     add_json_argument,
     add_optimizer_options,
     add_run_options,
+    flag_named,
     optimizer_options,
 )
 from drake_jump.studies.format import BUILTIN_STUDIES
 from drake_jump.studies.runner import study_command
 from drake_jump.studies.sweep import BUILTIN_SWEEPS, DEFAULT_MAX_POINTS, is_sweep, sweep_command
+from drake_jump.util.errors import InputError
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -79,20 +82,24 @@ def run(args: argparse.Namespace) -> int:
         "scheduler": args.scheduler,
         "connect_timeout_s": args.connect_timeout,
         "settings": optimizer_options(args),
+        "settings_where": COMMAND_LINE,
         "fast": True if args.fast else None,
         "progress": args.progress,
         "json": args.json,
     }
-    if is_sweep(args.study):
-        sweep_command(args.study, args.out, max_points=args.max_points, **shared)
-        return 0
-    outcome = study_command(
-        args.study,
-        args.out,
-        animation=not args.no_animation,
-        replay=not args.no_replay,
-        **shared,
-    )
+    try:
+        if is_sweep(args.study):
+            sweep_command(args.study, args.out, max_points=args.max_points, **shared)
+            return 0
+        outcome = study_command(
+            args.study,
+            args.out,
+            animation=not args.no_animation,
+            replay=not args.no_replay,
+            **shared,
+        )
+    except InputError as err:
+        raise flag_named(err) from None
     if outcome.interrupted:  # Ctrl-C or SIGTERM: the finished conditions are written
         print(
             f"drake-jump study: interrupted; the finished conditions written to {outcome.out_dir}",

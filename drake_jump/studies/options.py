@@ -81,6 +81,9 @@ class StudyOptions:
     """The command line that ran the study (provenance); default ``sys.argv``."""
     connect_timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S
     """s: give up on an unreachable :attr:`scheduler` (an address) after this long."""
+    settings_where: str = "options"
+    """What a bad value of :attr:`settings` is called in its message (``options: popsize:
+    must be >= 2``; the command line names the flags instead)."""
 
     @classmethod
     def fast(cls, **changes: Any) -> StudyOptions:
@@ -104,6 +107,7 @@ class StudyOptions:
         progress: bool = True,
         command: str | None = None,
         connect_timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S,
+        settings_where: str = "options",
     ) -> StudyOptions:
         """The options of ``drake-jump study`` (a study or a sweep), one policy for both:
         ``workers`` processes (default: all cores; in fast mode one, this process, since
@@ -127,6 +131,7 @@ class StudyOptions:
             formats=FAST_FORMATS if fast else FIGURE_FORMATS,
             command=command,
             connect_timeout_s=connect_timeout_s,
+            settings_where=settings_where,
         )
 
     def __post_init__(self) -> None:
@@ -143,7 +148,7 @@ class StudyOptions:
             changes["seed"] = self.seed
         if self.max_evaluations is not None:
             changes["max_evaluations"] = self.max_evaluations
-        return with_options(settings, changes, "options") if changes else settings
+        return with_options(settings, changes, self.settings_where) if changes else settings
 
 
 __all__ = ["FAST_ENV", "FAST_FORMATS", "HasOptimizerSettings", "StudyOptions", "fast_mode"]
