@@ -93,17 +93,6 @@ def add_json_argument(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def parse_rate(text: str) -> float:
-    """A dSTIM/dt (1/s): a number > 0 or inf."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number or inf, got {text!r}") from None
-    if math.isnan(value) or value <= 0:
-        raise argparse.ArgumentTypeError(f"must be > 0 or inf, got {text!r}")
-    return value
-
-
 MAX_TIME_LIMIT_S = 7 * 24 * 3600.0
 """Longest time limit of an option (s), a week: the clocks that wait for it overflow near
 1e10 s (Python's threading.TIMEOUT_MAX; time_t of a deadline)."""
@@ -122,36 +111,6 @@ def parse_seconds(text: str) -> float:
             f"must be at most {MAX_TIME_LIMIT_S:g} s (a week), got {text!r}"
         )
     return value
-
-
-def parse_rates(text: str) -> list[float]:
-    """Comma-separated dSTIM/dt values (1/s)."""
-    out = []
-    for part in text.split(","):
-        try:
-            out.append(parse_rate(part.strip()))
-        except argparse.ArgumentTypeError as err:
-            raise argparse.ArgumentTypeError(f"dSTIM/dt {part!r}: {err}") from None
-    return out
-
-
-def parse_times(text: str) -> list[float]:
-    """Six comma-separated times (s, SOL..HAM), each finite and >= 0."""
-    parts = [p.strip() for p in text.split(",")]
-    if len(parts) != len(MUSCLE_NAMES):
-        raise argparse.ArgumentTypeError(
-            f"expected 6 comma-separated times T_SOL,T_GAS,T_VAS,T_RF,T_GLU,T_HAM, got {len(parts)}"
-        )
-    values = []
-    for name, p in zip(MUSCLE_NAMES, parts, strict=True):
-        try:
-            v = float(p)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"time of {name}: {p!r} is not a number") from None
-        if not math.isfinite(v) or v < 0:
-            raise argparse.ArgumentTypeError(f"time of {name}: must be finite and >= 0, got {p}")
-        values.append(v)
-    return values
 
 
 def parse_interval(text: str) -> tuple[float, float]:
