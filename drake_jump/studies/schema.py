@@ -24,7 +24,7 @@ import sys
 from collections.abc import Mapping
 from typing import Annotated, Any, Literal
 
-from pydantic import Field
+from annotated_types import Ge, Gt, Len, Lt, MinLen
 
 from drake_jump.control.registry import SPECS
 from drake_jump.ocp.optimizer import (
@@ -37,9 +37,9 @@ from drake_jump.ocp.optimizer import (
 from drake_jump.util.errors import InputError
 from drake_jump.util.schema import key, load_typed, schema, schema_markdown
 
-Positive = Annotated[float, Field(gt=0)]
-NonNegative = Annotated[float, Field(ge=0)]
-Whole = Annotated[int, Field(ge=1)]
+Positive = Annotated[float, Gt(0)]
+NonNegative = Annotated[float, Ge(0)]
+Whole = Annotated[int, Ge(1)]
 
 _METHOD = Literal["cmaes", "nlopt", "cmaes+nlopt", "ipopt"]
 
@@ -57,11 +57,11 @@ class OptimizerEntry:
         "(the free-form family)",
         aliases=("--optimizer",),
     )
-    seed: Annotated[int, Field(ge=0, lt=2**32)] = key(0, help="seed of CMA-ES's random generator")
+    seed: Annotated[int, Ge(0), Lt(2**32)] = key(0, help="seed of CMA-ES's random generator")
     max_evaluations: Whole = key(
         DEFAULT_MAX_EVALUATIONS, help="budget of jumps per optimisation", aliases=("--budget",)
     )
-    popsize: Annotated[int, Field(ge=2)] = key(
+    popsize: Annotated[int, Ge(2)] = key(
         CmaesSettings.popsize, help="CMA-ES: candidates per generation"
     )
     sigma0: Positive = key(
@@ -270,7 +270,7 @@ class ComparisonEntry:
 class PublishedFigures:
     """Published figures of one condition."""
 
-    mtc_work_J: Annotated[list[float], Field(min_length=6, max_length=6)] = key(
+    mtc_work_J: Annotated[list[float], Len(6, 6)] = key(
         unit="J", help="MTC work of SOL, GAS, VAS, RF, GLU, HAM"
     )
     total_J: float = key(unit="J", help="total MTC work")
@@ -290,7 +290,7 @@ class StudyFile:
     """A study: a base model, its conditions (manipulations and a control each) and the
     comparisons to report. Run by ``drake-jump study FILE``."""
 
-    conditions: Annotated[list[ConditionEntry], Field(min_length=1)] = key(
+    conditions: Annotated[list[ConditionEntry], MinLen(1)] = key(
         help="the conditions, in the order of the study's tables"
     )
     name: str | None = key(None, help="the study's name (default: the file's name)")

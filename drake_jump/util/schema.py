@@ -18,7 +18,9 @@ description come:
   fields (``--max-evaluations`` for ``max_evaluations``), so that a setting has one name
   in a file and on the command line.
 
-Ranges are ``Annotated[int, Field(ge=1)]`` (``pydantic.Field``) in the annotation.
+Ranges are ``Annotated[int, Ge(1)]`` (``annotated_types``, which pydantic reads) in the
+annotation. pydantic itself is imported when a file is first checked, not with this
+module, so that a command that reads no file does not pay for it.
 """
 
 from __future__ import annotations
@@ -32,8 +34,6 @@ import types
 import typing
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any, Literal, Union, dataclass_transform, get_args, get_origin
-
-from pydantic import ConfigDict, TypeAdapter, ValidationError
 
 from drake_jump.util.errors import InputError
 
@@ -52,7 +52,7 @@ __all__ = [
 @dataclass_transform(frozen_default=True, field_specifiers=(dataclasses.field,))
 def schema[C](cls: type[C]) -> type[C]:
     """A frozen dataclass that is a schema: a key it does not name is an error."""
-    cls.__pydantic_config__ = ConfigDict(extra="forbid")  # type: ignore[attr-defined]
+    cls.__pydantic_config__ = {"extra": "forbid"}  # type: ignore[attr-defined]
     return dataclasses.dataclass(frozen=True)(cls)
 
 
@@ -111,7 +111,7 @@ def _constraints(tp: Any) -> dict[str, Any]:
     out: dict[str, Any] = {}
     while get_origin(tp) is typing.Annotated:
         for extra in get_args(tp)[1:]:
-            for item in getattr(extra, "metadata", ()):
+            for item in (extra, *getattr(extra, "metadata", ())):
                 for name in ("ge", "gt", "le", "lt", "min_length", "max_length"):
                     if getattr(item, name, None) is not None:
                         out[name] = getattr(item, name)
@@ -162,7 +162,9 @@ def type_text(tp: Any) -> str:
 
 
 @functools.cache
-def _adapter(cls: type) -> TypeAdapter:
+def _adapter(cls: type) -> Any:
+    from pydantic import TypeAdapter  # noqa: PLC0415 - on first use (module docstring)
+
     return TypeAdapter(cls)
 
 
@@ -176,6 +178,8 @@ def load_typed[T](cls: type[T], data: Any, where: str = "", top: str = "top leve
     """``data`` checked against the schema dataclass ``cls`` and built into it;
     InputError of one line (``where: key: key[2]: what is wrong``) otherwise; ``top``
     names the mapping itself (none for a mapping inside another, named by ``where``)."""
+    from pydantic import ValidationError  # noqa: PLC0415 - on first use (module docstring)
+
     try:
         return _adapter(cls).validate_json(_json(data), strict=True)
     except ValidationError as err:
