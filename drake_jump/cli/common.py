@@ -14,6 +14,7 @@ import sys
 from typing import Any, NoReturn
 
 from drake_jump.control.base import Control
+from drake_jump.control.spec import parse_interval
 from drake_jump.model.equilibrium import InitialState
 from drake_jump.model.manipulations import apply_manipulations, normalise_manipulations
 from drake_jump.model.params import (
@@ -113,17 +114,6 @@ def parse_seconds(text: str) -> float:
     return value
 
 
-def parse_interval(text: str) -> tuple[float, float]:
-    """``LO:HI`` (s) as two numbers."""
-    lo, sep, hi = text.partition(":")
-    try:
-        if not sep:
-            raise ValueError
-        return float(lo), float(hi)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected LO:HI in s, got {text!r}") from None
-
-
 def parse_bounds(items: list[str], name: str, example: str) -> dict[str, tuple[float, float]]:
     """``["GAS=0.05:0.3", ...]`` as ``{"GAS": (0.05, 0.3)}``, else InputError; ``name``
     and ``example`` say what goes left of ``=`` (``MUSCLE``, ``GAS=0.05:0.3``)."""
@@ -134,7 +124,7 @@ def parse_bounds(items: list[str], name: str, example: str) -> dict[str, tuple[f
             raise InputError(f"--bounds {item!r}: expected {name}=LO:HI, e.g. {example}")
         try:
             out[key] = parse_interval(rest)
-        except argparse.ArgumentTypeError:
+        except ValueError:
             raise InputError(f"--bounds {item!r}: LO and HI must be numbers (s)") from None
     return out
 

@@ -17,7 +17,8 @@ from drake_jump.analysis.forceplate import (
     write_trial,
 )
 from drake_jump.analysis.results import load_result
-from drake_jump.cli.common import add_json_argument, check_json_destination, parse_interval
+from drake_jump.cli.common import add_json_argument, check_json_destination
+from drake_jump.control.spec import parse_interval
 from drake_jump.model.scaling import BODY_MASS_RANGE_KG
 from drake_jump.util.errors import InputError
 from drake_jump.util.files import check_distinct, check_output_file, emit_json
@@ -83,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
     if args.quiet_phase is not None:
         try:
             quiet = parse_interval(args.quiet_phase)
-        except argparse.ArgumentTypeError as err:
+        except ValueError as err:
             raise InputError(f"--quiet-phase: {err}") from None
     if args.body_mass is not None:
         low, high = BODY_MASS_RANGE_KG

@@ -97,7 +97,8 @@ def _times(text: str) -> list[float]:
     return values
 
 
-def _interval(text: str) -> tuple[float, float]:
+def parse_interval(text: str) -> tuple[float, float]:
+    """``LO:HI`` (s) as two numbers; ValueError with a one-line reason."""
     lo, sep, hi = text.partition(":")
     try:
         if not sep:
@@ -152,7 +153,7 @@ def _bounds(text: str) -> dict[str, tuple[float, float]]:
         key, sep, rest = item.partition("=")
         if not sep:
             raise ValueError(f"expected NAME=LO:HI, got {item!r}")
-        out[key.strip()] = _interval(rest)
+        out[key.strip()] = parse_interval(rest)
     return out
 
 
@@ -172,7 +173,7 @@ class ValueType:
 NUMBER = ValueType("number", _number, "X")
 RATE = ValueType("rate (a number > 0 or inf)", _rate, "R|inf")
 TIMES = ValueType("six times, SOL..HAM", _times, "T_SOL,T_GAS,T_VAS,T_RF,T_GLU,T_HAM")
-INTERVAL = ValueType("interval", _interval, "LO:HI")
+INTERVAL = ValueType("interval", parse_interval, "LO:HI")
 COUNT = ValueType("whole number >= 1", _count, "N")
 NUMBERS = ValueType("list of numbers", _numbers, "X1,...,XN")
 LEVELS = ValueType("levels (one list, or six separated by /)", _levels, "L1,...,LN")

@@ -126,7 +126,6 @@ from drake_jump.model.manipulations import (
 )
 from drake_jump.model.params import (
     BUILTIN_SETS,
-    MUSCLE_NAMES,
     ModelParameters,
     load_parameters,
     read_yaml,
@@ -235,54 +234,27 @@ def _name(value: Any, where: str) -> str:
     return value
 
 
-def _string_list(value: Any, where: str) -> list[str]:
-    if value is None:
-        return []
-    if isinstance(value, str) or not isinstance(value, list):
-        raise InputError(f"{where}: expected a list of manipulation strings, got {value!r}")
-    return value
-
-
-def _flag(value: Any, where: str) -> bool:
-    if not isinstance(value, bool):
-        raise InputError(f"{where}: expected true or false, got {value!r}")
-    return value
-
-
-def _settings_mapping(value: Any, key: str) -> dict[str, Any]:
-    """The ``optimizer`` or ``fast`` entry as a mapping (empty when absent)."""
-    if value is None:
-        return {}
-    if not isinstance(value, Mapping):
-        raise InputError(
-            f"{key}: expected a mapping of optimiser settings (e.g. max_evaluations: 400), "
-            f"got {type(value).__name__} {value!r}"
-        )
-    return dict(value)
-
-
 def study_header(
     data: Mapping[str, Any], base_dir: Path | None, default_name: str
 ) -> tuple[str, str, str, ModelParameters, list[str], dict[str, Any], dict[str, Any]]:
-    """The entries a study file and a sweep file share, checked: ``name``,
-    ``description``, ``model`` and its parameter set, the common ``manipulations`` (as
-    texts), and the ``optimizer`` and ``fast`` settings mappings. InputError if bad."""
+    """The entries a study file and a sweep file share (their types already checked by
+    the schema), checked for what they mean: ``name``, ``description``, ``model`` and its
+    parameter set, the common ``manipulations`` (as texts), and the ``optimizer`` and
+    ``fast`` settings mappings. InputError if bad."""
     name = _name(data.get("name", default_name), "top level")
-    description = data.get("description", "") or ""
-    if not isinstance(description, str):
-        raise InputError("description: expected a string")
+    description = data.get("description") or ""
     model = data.get("model", "revised")
-    if not isinstance(model, str) or not model:
+    if not model:
         raise InputError(f"model: expected a parameter-set name or a YAML path, got {model!r}")
     parameters = _load_model(model, base_dir)
-    common = _string_list(data.get("manipulations"), "manipulations")
+    common = data.get("manipulations") or []
     try:
         common = [m.text for m in check_manipulations(parameters, common)]
     except InputError as err:
         raise InputError(f"manipulations: {err}") from None
-    optimizer = _settings_mapping(data.get("optimizer"), "optimizer")
+    optimizer = dict(data.get("optimizer") or {})
     optimizer_settings(optimizer, "optimizer")
-    fast = _settings_mapping(data.get("fast"), "fast")
+    fast = dict(data.get("fast") or {})
     optimizer_settings(fast, "fast")
     return name, description, model, parameters, common, optimizer, fast
 
@@ -297,7 +269,7 @@ def _study_from_dict(data, source, base_dir, default_name) -> Study:
     name, description, model, parameters, common, optimizer, fast = study_header(
         data, base_dir, default_name or "study"
     )
-    heel_contact = _flag(data.get("heel_contact", False), "heel_contact")
+    heel_contact = data.get("heel_contact", False)
 
     raw_conditions = data["conditions"]
     conditions: list[Condition] = []
@@ -307,14 +279,12 @@ def _study_from_dict(data, source, base_dir, default_name) -> Study:
         where = f"condition {cname!r}"
         if cname in (c.name for c in conditions):
             raise InputError(f"{where}: a second condition of that name")
-        own = _string_list(raw.get("manipulations"), f"{where}: manipulations")
+        own = raw.get("manipulations") or []
         try:
             parsed = check_manipulations(parameters, [*common, *own])
         except InputError as err:
             raise InputError(f"{where}: {err}") from None
-        cdesc = raw.get("description", "") or ""
-        if not isinstance(cdesc, str):
-            raise InputError(f"{where}: description: expected a string")
+        cdesc = raw.get("description") or ""
         ramp = [getattr(m, "rate", math.inf) for m in parsed if m.kind == "ramp-rate"]
         conditions.append(
             Condition(
@@ -350,21 +320,13 @@ def _study_from_dict(data, source, base_dir, default_name) -> Study:
 def _published(value: Any, names: list[str]) -> dict[str, Any]:
     if value is None:
         return {}
-    if not isinstance(value["source"], str):
-        raise InputError("published.source: expected a citation string")
-    conditions = value["conditions"]
-    if not isinstance(conditions, Mapping):
-        raise InputError("published.conditions: expected a mapping of condition names")
     out: dict[str, Any] = {}
-    for cname, figures in conditions.items():
+    for cname, figures in value["conditions"].items():
         where = f"published.conditions.{cname}"
         if cname not in names:
             raise InputError(f"{where}: no condition of that name")
-        work = figures["mtc_work_J"]
-        if not isinstance(work, list) or len(work) != len(MUSCLE_NAMES):
-            raise InputError(f"{where}.mtc_work_J: expected 6 numbers (J, SOL..HAM)")
         entry = {
-            "mtc_work_J": [number(w, f"{where}.mtc_work_J") for w in work],
+            "mtc_work_J": [number(w, f"{where}.mtc_work_J") for w in figures["mtc_work_J"]],
             "total_J": number(figures["total_J"], f"{where}.total_J"),
         }
         if "efficacy_ratio" in figures:
@@ -388,14 +350,7 @@ def _load_model(model: str, base_dir: Path | None) -> ModelParameters:
 
 
 def _start(value: Any, where: str) -> str | None:
-    if value is None:
-        return None
-    source = value["lowest_posture_of"]
-    if not isinstance(source, str):
-        raise InputError(
-            f"{where}: start: lowest_posture_of needs a condition name, got {source!r}"
-        )
-    return source
+    return None if value is None else value["lowest_posture_of"]
 
 
 def _control(value: Any, where: str) -> ConditionControl:
@@ -573,8 +528,6 @@ def _comparisons(value: Any, names: list[str]) -> tuple[Comparison, ...]:
         if len(names) < 2:
             return ()
         return (_group(tuple(names), names[0]),)
-    if not isinstance(value, list):
-        raise InputError("comparisons: expected a list of comparisons (lists of condition names)")
     if value and all(isinstance(v, str) for v in value):
         value = [value]  # a single list of names: one comparison
     out: list[Comparison] = []
@@ -608,7 +561,7 @@ def _comparison(entry: Any, where: str, names: list[str]) -> Comparison:
         if "baseline" in entry:
             raise InputError(f"{where}: baseline belongs to each pair")
         raw = entry["pairs"]
-        if not isinstance(raw, list) or not raw:
+        if not raw:
             raise InputError(f"{where}: pairs: expected a non-empty list of pairs")
         pairs = []
         for k, p in enumerate(raw):
@@ -649,8 +602,6 @@ def _comparison(entry: Any, where: str, names: list[str]) -> Comparison:
     keys = entry.get("keys")
     if keys is None:
         keys = DEFAULT_KEYS if name is not None else ()
-    if isinstance(keys, str) or not isinstance(keys, list | tuple):
-        raise InputError(f"{where}: keys: expected a list of summary keys, got {keys!r}")
     for key in keys:
         if key not in COMPARABLE:
             raise InputError(
@@ -659,16 +610,11 @@ def _comparison(entry: Any, where: str, names: list[str]) -> Comparison:
     if keys and name is None:
         raise InputError(f"{where}: a comparison with keys needs a name (it names its files)")
     description = entry.get("description", "") or ""
-    if not isinstance(description, str):
-        raise InputError(f"{where}: description: expected a string")
     axis = entry.get("axis")
     if axis is not None:
-        if not isinstance(axis, str):
-            raise InputError(f"{where}: axis: expected a label (a string), got {axis!r}")
         if any(p.x is None for p in comparison.pairs):
             raise InputError(f"{where}: axis: every pair needs its x")
-    explain = _flag(entry.get("explain", False), f"{where}: explain")
-    report = _flag(entry.get("report", False), f"{where}: report")
+    explain, report = entry.get("explain", False), entry.get("report", False)
     if (explain or report) and name is None:
         raise InputError(f"{where}: explain and report need a name for the comparison")
     return replace(

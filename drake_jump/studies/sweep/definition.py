@@ -257,8 +257,6 @@ def _sweep(
     data: Any, base_dir: Path | None, default_name: str, max_points: int = DEFAULT_MAX_POINTS
 ) -> Sweep:
     load_typed(SweepFile, data)  # the shape: keys, types, ranges
-    if "sweep" not in data:
-        raise InputError("top level: missing key 'sweep'")
     name, description, model, parameters, common, optimizer, fast = study_header(
         data, base_dir, default_name
     )
@@ -270,14 +268,10 @@ def _sweep(
     blocks = section.get("tornado") or []
     if isinstance(blocks, Mapping):
         blocks = [blocks]
-    if not isinstance(blocks, list):
-        raise InputError("sweep: tornado: expected a list of blocks (property, muscles, factors)")
     for i, block in enumerate(blocks):
         tornado += _tornado_block(block, f"sweep: tornado[{i}]", default_factors)
     grids: list[Grid] = []
     raw_grids = section.get("grids") or []
-    if not isinstance(raw_grids, list):
-        raise InputError("sweep: grids: expected a list of grids (name, axes)")
     for i, raw in enumerate(raw_grids):
         grids.append(_grid(raw, f"sweep: grids[{i}]"))
     if not tornado and not grids:
@@ -331,13 +325,13 @@ def _control(value: Any) -> ConditionControl:
 
 
 def _factors(value: Any, where: str) -> tuple[float, ...]:
-    if isinstance(value, (int, float)) and not isinstance(value, bool):
+    if not isinstance(value, list):  # one number (the schema checked the types)
         value = [value]
-    if not isinstance(value, list) or not value:
+    if not value:
         raise InputError(f"{where}: expected a non-empty list of factors, got {value!r}")
     out = []
     for v in value:
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        if not math.isfinite(v):
             raise InputError(f"{where}: {v!r} is not a finite number")
         if v <= 0:
             raise InputError(f"{where}: a factor must be > 0, got {v!r}")
