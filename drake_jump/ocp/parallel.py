@@ -399,22 +399,27 @@ def dask_results(client, futures: Sequence[Any], timeout_s: float) -> list[Any]:
     cancels the futures), or once the scheduler has had no workers for ``timeout_s`` (a
     task whose only worker was killed waits for another one for ever), or when its
     workers kept dying while running a task. Every wait is bounded: the scheduler is
-    asked every :data:`DASK_POLL_S` seconds, each question at most ``timeout_s``."""
-    from distributed import KilledWorker
+    asked every :data:`DASK_POLL_S` seconds, each question at most ``timeout_s``, and a
+    finished task's result is fetched within ``timeout_s``. A task's own error is raised
+    as it is.
+
+    Waiting for a task to finish and fetching its result are two steps: a result's
+    fetch that began near the end of a short wait and were cut by it would read as a
+    timeout of a finished task."""
+    from distributed import KilledWorker, wait
 
     address = getattr(client.scheduler, "address", None) or "?"
     where = f"the Dask scheduler {address}"
     no_workers_since: float | None = None
     results = []
-    try:
-        for future in futures:
+    for future in futures:
+        try:
             while True:
                 try:
-                    results.append(future.result(timeout=DASK_POLL_S))
+                    wait([future], timeout=DASK_POLL_S)
                     break
                 except TimeoutError:
-                    if future.done():  # a task's own TimeoutError
-                        raise
+                    pass
                 if client.status not in ("running", "connecting"):
                     raise ClusterLost(f"lost the connection to {where}")
                 try:
@@ -428,13 +433,19 @@ def dask_results(client, futures: Sequence[Any], timeout_s: float) -> list[Any]:
                     no_workers_since = now
                 elif now - no_workers_since >= timeout_s:
                     raise ClusterLost(f"{where} has had no workers for {timeout_s:g} s")
-        return results
-    except CancelledError:  # distributed's FutureCancelledError: the scheduler is gone
-        raise ClusterLost(f"lost the connection to {where}") from None
-    except KilledWorker as err:
-        raise ClusterLost(f"workers of {where} died while running a task ({err})") from None
-    except (OSError, TimeoutError) as err:  # the comm closed under a result's transfer
-        raise ClusterLost(f"lost the connection to {where} ({type(err).__name__})") from None
+            failed = future.status == "error"
+            if not failed:
+                results.append(future.result(timeout=timeout_s))
+        except CancelledError:  # distributed's FutureCancelledError: the scheduler is gone
+            raise ClusterLost(f"lost the connection to {where}") from None
+        except (OSError, TimeoutError) as err:  # the comm closed under a result's transfer
+            raise ClusterLost(f"lost the connection to {where} ({type(err).__name__})") from None
+        if failed:  # the task's own error, raised here without a fetch
+            try:
+                future.result()
+            except KilledWorker as err:
+                raise ClusterLost(f"workers of {where} died while running a task ({err})") from None
+    return results
 
 
 @contextmanager
