@@ -2,7 +2,8 @@
 a force-plate file, and the two side by side.
 
 A *trial* is the vertical ground reaction force against time (:class:`ForcePlateTrial`),
-read from a CSV or a text export of a C3D file (:func:`read_trial`) or made from a
+read from a CSV, a text export of a C3D file or a C3D file itself (:func:`read_trial`;
+:mod:`drake_jump.analysis.c3d`) or made from a
 simulated jump (:func:`simulated_trial`). :func:`analyse_trial` computes the standard
 squat-jump metrics by the impulse-momentum method (e.g. Owen et al. 2014, J Strength
 Cond Res 28:1552-1558; Linthorne 2001, Am J Phys 69:1198-1204), implemented here with
@@ -273,8 +274,13 @@ def read_text(path: str | Path, what: str = "force-plate file") -> str:
 
 
 def read_trial(path: str | Path) -> ForcePlateTrial:
-    """Read a trial file (:func:`parse_trial`); one-line InputError if it is missing,
-    unreadable or malformed."""
+    """Read a trial file: a C3D file's force platforms (``.c3d``,
+    :func:`drake_jump.analysis.c3d.read_c3d`) or a CSV (:func:`parse_trial`); one-line
+    InputError if it is missing, unreadable or malformed."""
+    if Path(path).suffix.lower() == ".c3d":
+        from drake_jump.analysis.c3d import read_c3d_trial
+
+        return read_c3d_trial(path)
     return parse_trial(read_text(path), str(path))
 
 
@@ -326,7 +332,12 @@ def parse_joint_angles(text: str, source: str = "joint angles") -> JointAngleTri
 
 
 def read_joint_angles(path: str | Path) -> JointAngleTrial:
-    """Read a joint-angle file (:func:`parse_joint_angles`)."""
+    """Read a joint-angle file (:func:`parse_joint_angles`), or the angles from a C3D
+    file's markers (``.c3d``, :func:`drake_jump.analysis.c3d.read_c3d_angles`)."""
+    if Path(path).suffix.lower() == ".c3d":
+        from drake_jump.analysis.c3d import read_c3d_angles
+
+        return read_c3d_angles(path)
     return parse_joint_angles(read_text(path, "joint-angle file"), str(path))
 
 

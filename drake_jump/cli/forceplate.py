@@ -33,16 +33,20 @@ def register(sub: argparse._SubParsersAction) -> None:
         "forceplate",
         help="jump metrics of a force-plate trial, or write a simulated jump as a trial",
         description=(
-            "Read a measured trial (CSV or a C3D file's text export: a time column and one "
+            "Read a measured trial (a C3D file: its force platforms, summed, and kept per "
+            "plate; or a CSV or a C3D file's text export: a time column and one "
             "or more vertical force columns, N), take body weight from quiet standing, "
             "detect the onset, take-off and landing, and print the standard metrics (jump "
             "height by impulse-momentum and by flight time, take-off velocity, peak force, "
             "time to take-off, peak power, net impulse). With --export, FILE is a result "
             "file (simulate/optimize --json) and its jump is written as a force-plate "
-            "trial instead. Method: drake_jump/analysis/forceplate.py."
+            "trial instead (OUT.c3d: a C3D file with the model's joints as markers). "
+            "Method: drake_jump/analysis/forceplate.py, docs/measured_data.md."
         ),
     )
-    p.add_argument("file", metavar="FILE", help="trial (CSV/text), or a result JSON with --export")
+    p.add_argument(
+        "file", metavar="FILE", help="trial (.c3d, CSV/text), or a result JSON with --export"
+    )
     p.add_argument(
         "--body-mass", type=float, default=None, metavar="KG", help="default: body weight / g"
     )
@@ -62,7 +66,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     add_json_argument(p)
     p.add_argument(
-        "--export", default=None, metavar="OUT.csv", help="write the result's jump as a trial"
+        "--export",
+        default=None,
+        metavar="OUT.csv|OUT.c3d",
+        help="write the result's jump as a trial (CSV, or C3D with markers)",
     )
     p.add_argument("--rate", type=float, default=1000.0, metavar="HZ", help="sampling rate (1000)")
     p.add_argument("--both-legs", action="store_true", help="two plates (left, right), half each")
@@ -152,7 +159,18 @@ def export(args: argparse.Namespace) -> int:
         + f"\nbody mass {simulated.body_mass_kg:.4f} kg; CM rise from take-off to apex "
         f"{simulated.rise_after_takeoff_m:.5f} m"
     )
-    write_trial(simulated.trial, out, comment)
+    if out.suffix.lower() == ".c3d":
+        from drake_jump.analysis.c3d import simulated_c3d_bytes
+        from drake_jump.util.files import atomic_write_bytes
+
+        options = {"quiet_s": args.quiet, "landing": not args.no_landing}
+        options |= {"both_legs": args.both_legs, "noise_n": args.noise, "seed": args.seed}
+        if args.rate % 5:
+            raise InputError(f"--rate: a C3D export needs a multiple of 5 Hz, got {args.rate:g}")
+        data = simulated_c3d_bytes(loaded.result, None, args.rate, args.rate / 5, **options)
+        atomic_write_bytes(out, data)
+    else:
+        write_trial(simulated.trial, out, comment)
     print(
         f"{out}: {simulated.trial.time.size} samples at {args.rate:g} Hz "
         f"(take-off at {simulated.takeoff_time_s:.4f} s, rise after take-off "

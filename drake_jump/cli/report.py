@@ -6,6 +6,7 @@ import argparse
 import math
 from pathlib import Path
 
+from drake_jump.analysis.c3d import read_c3d
 from drake_jump.analysis.figures import MIN_STICK_INTERVAL
 from drake_jump.analysis.forceplate import (
     JointAngleTrial,
@@ -25,7 +26,7 @@ from drake_jump.util.files import (
     write_folder_or_recover,
 )
 
-TRIAL_SUFFIXES = (".csv", ".txt", ".tsv")
+TRIAL_SUFFIXES = (".csv", ".txt", ".tsv", ".c3d")
 """File endings of force-plate trials among the report's arguments."""
 
 
@@ -47,9 +48,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         nargs="+",
         metavar="[NAME=]RESULT.json",
         help="result files; the condition's name is NAME or else the file's stem; a "
-        "force-plate trial (NAME=FILE.csv, .txt or .tsv: time and vertical force) is shown "
-        "beside the simulated jumps (GRF aligned at take-off, both sets of metrics); one "
-        "with columns time, ankle, knee, hip (deg) is overlaid on the joint angles",
+        "force-plate trial (NAME=FILE.c3d, or .csv, .txt, .tsv: time and vertical force) is "
+        "shown beside the simulated jumps (GRF aligned at take-off, both sets of metrics); one "
+        "with columns time, ankle, knee, hip (deg), or a C3D file with the minimal marker set "
+        "(docs/measured_data.md), is overlaid on the joint angles",
     )
     p.add_argument("--out", required=True, metavar="DIR", help="report folder to write")
     p.add_argument("--title", default="drake_jump report", help="title of the index page")
@@ -107,7 +109,12 @@ def run(args: argparse.Namespace) -> int:
     check_distinct([("--out", out)], inputs)
     measured = {}
     for name, path in names:
-        if Path(path).suffix.lower() in TRIAL_SUFFIXES:
+        if Path(path).suffix.lower() == ".c3d":
+            c3d = read_c3d(path)
+            measured[name] = analyse_trial(c3d.force)
+            if c3d.angles is not None:
+                measured[f"{name} angles"] = c3d.angles
+        elif Path(path).suffix.lower() in TRIAL_SUFFIXES:
             text = read_text(path)
             measured[name] = (
                 parse_joint_angles(text, path)
