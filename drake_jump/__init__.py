@@ -27,6 +27,7 @@ _EXPORTS = {
     "DrakeJumpError": "drake_jump.util.errors",
     "EquilibriumError": "drake_jump.util.errors",
     "InputError": "drake_jump.util.errors",
+    "explore": "drake_jump.explorer",
     "NoTakeoffError": "drake_jump.util.errors",
     "ParameterError": "drake_jump.util.errors",
     "__version__": "drake_jump.util.version",
@@ -40,6 +41,7 @@ if TYPE_CHECKING:  # the same names for type checkers and editors, which do not 
     from drake_jump.control.base import Control
     from drake_jump.control.countermovement import CountermovementControl
     from drake_jump.control.switch_time import SwitchTimeControl
+    from drake_jump.explorer import explore
     from drake_jump.model.equilibrium import InitialState
     from drake_jump.model.params import MUSCLE_NAMES, ModelParameters, load_parameters
     from drake_jump.sim.model import Model, load_countermovement_model, load_model
@@ -54,8 +56,8 @@ if TYPE_CHECKING:  # the same names for type checkers and editors, which do not 
     from drake_jump.util.version import __version__
 
 _SUBPACKAGES = (
-    "analysis", "cli", "control", "demo", "export", "fast", "model", "ocp", "sim", "studies",
-    "util",
+    "analysis", "cli", "control", "demo", "explorer", "export", "fast", "model", "ocp", "sim",
+    "studies", "util",
 )  # fmt: skip
 
 
@@ -88,6 +90,7 @@ __all__ = [
     "SimulationResult",
     "SwitchTimeControl",
     "__version__",
+    "explore",
     "load_countermovement_model",
     "load_model",
     "load_parameters",

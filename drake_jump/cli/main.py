@@ -42,6 +42,7 @@ COMMANDS: dict[str, str] = {
     "scale": "drake_jump.cli.scale",
     "forceplate": "drake_jump.cli.forceplate",
     "cache": "drake_jump.cli.cache",
+    "explore": "drake_jump.cli.explore",
 }
 """Each sub-command's name and the module that registers it, in the order of --help."""
 
