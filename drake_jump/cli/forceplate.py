@@ -6,6 +6,7 @@ import argparse
 import math
 from pathlib import Path
 
+from drake_jump.analysis.cmj_metrics import PHASE_COLUMNS, countermovement_metrics
 from drake_jump.analysis.forceplate import (
     FLIGHT_THRESHOLD_N,
     MAX_SAMPLE_RATE_HZ,
@@ -64,6 +65,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         help=f"flight threshold, N (default the larger of {FLIGHT_THRESHOLD_N:g} N and 5 SD "
         "of the force in quiet standing)",
     )
+    p.add_argument(
+        "--jump",
+        choices=("sj", "cmj"),
+        default=None,
+        help="the kind of jump: squat (sj) or countermovement (cmj); default detected from "
+        "the CM velocity (a countermovement reaches below -0.1 m/s)",
+    )
     add_json_argument(p)
     p.add_argument(
         "--export",
@@ -101,10 +109,17 @@ def run(args: argparse.Namespace) -> int:
                 f"heaviest athletes), got {args.body_mass:g}"
             )
     analysis = analyse_trial(read_trial(args.file), args.body_mass, quiet, args.threshold)
+    phases = countermovement_metrics(analysis, args.jump)
     m = analysis.metrics.to_dict()
     if args.json is not None:
         emit_json(
-            {**m, "file": str(args.file), "provenance": provenance("measured trial")},
+            {
+                **m,
+                "jump": phases.kind,
+                "phases": phases.to_dict(),
+                "file": str(args.file),
+                "provenance": provenance("measured trial"),
+            },
             args.json,
         )
     if args.json == "-":  # standard output is the JSON alone
@@ -120,6 +135,14 @@ def run(args: argparse.Namespace) -> int:
     for key, label, spec in METRIC_COLUMNS:
         value = m[key]
         print(f"  {label:28s} " + ("-" if value is None else spec.format(value)))
+    kind = "countermovement jump" if phases.kind == "cmj" else "squat jump"
+    how = "given" if args.jump else "detected"
+    print(f"{kind} ({how}); phases by the CM velocity (docs/measured_data.md):")
+    values = phases.to_dict()
+    for key, label, spec in PHASE_COLUMNS:
+        value = values[key]
+        if value is not None:
+            print(f"  {label:28s} " + spec.format(value))
     return 0
 
 
