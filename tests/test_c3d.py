@@ -4,6 +4,7 @@ tests (ezc3d writes C3D)."""
 
 from __future__ import annotations
 
+import json
 import math
 import re
 
@@ -28,6 +29,8 @@ from drake_jump.analysis.forceplate import (
 from drake_jump.analysis.results import save_result
 from drake_jump.cli.main import main
 from drake_jump.util.errors import InputError
+
+from .test_forceplate import ACCURACY
 
 FLOAT32 = 1e-6
 """Relative tolerance of a value stored in a float C3D file (float32, 6e-8, times the
@@ -170,6 +173,17 @@ def test_forceplate_and_report_read_c3d(tmp_path, jump, model, capsys):
     argv = ["report", str(result), f"athlete={path}", "--out", str(report), *options]
     assert main(argv) == 0
     assert (report / "forceplate.png").is_file() and (report / "joint_angles.png").is_file()
+    assert (report / "phases.csv").is_file()
+    phases = json.loads((report / "report.json").read_text())["phases"]
+    assert {n: (row["kind"], row["jump"]) for n, row in phases.items()} == {
+        "jump": ("simulated", "sj"),
+        "athlete": ("measured", "sj"),
+    }
+    # metric for metric: the measured trial is the simulated one with 2 N of noise; the
+    # impulse heights within the ACCURACY bound of tests/test_forceplate.py for 4 N
+    bound = ACCURACY[1000, 4, 1][1] * 1e-3
+    sim, measured = phases["jump"], phases["athlete"]
+    assert abs(sim["jump_height_impulse_m"] - measured["jump_height_impulse_m"]) < bound
     # the export to C3D reads back
     exported = tmp_path / "export.c3d"
     assert main(["forceplate", str(result), "--export", str(exported)]) == 0
@@ -266,3 +280,31 @@ def test_subject_prefix_left_side_and_heel(tmp_path, jump, model):
     read = read_c3d(renamed)
     assert read.markers["ankle"] == "Ann:LHEE" and read.markers["knee"] == "Ann:L_KNEE"
     np.testing.assert_allclose(read.angles.angles_deg, read_c3d(path).angles.angles_deg)
+
+
+def test_report_lines_up_a_simulated_and_a_measured_countermovement_jump(tmp_path, capsys):
+    """``report cmj.json athlete=trial.c3d``: both get the phase metrics, metric for
+    metric, from their own GRF."""
+    from drake_jump import load_countermovement_model, simulate
+    from drake_jump.control.countermovement import CountermovementVariables
+    from drake_jump.ocp.problem import OptimalControlProblem
+
+    model = load_countermovement_model("revised")
+    problem = OptimalControlProblem.create(model, CountermovementVariables.create())
+    jump = simulate(model, problem.control(problem.variables.initial), problem.initial_state)
+    result = save_result(jump, tmp_path / "cmj.json")
+    trial = tmp_path / "trial.c3d"
+    trial.write_bytes(simulated_c3d_bytes(jump, model, both_legs=True, noise_n=4.0, seed=1))
+    report = tmp_path / "report"
+    options = ["--no-animation", "--no-replay", "--formats", "png", "--figures", "work"]
+    assert main(["report", str(result), f"athlete={trial}", "--out", str(report), *options]) == 0
+    phases = json.loads((report / "report.json").read_text())["phases"]
+    sim, measured = phases["cmj"], phases["athlete"]
+    assert sim["jump"] == measured["jump"] == "cmj"
+    assert sim["kind"] == "simulated" and measured["kind"] == "measured"
+    # the bounds of the (1000 Hz, 4 N, 2 plates) row of tests/test_cmj_metrics.py, doubled
+    # (both sides have their own error)
+    assert abs(sim["countermovement_depth_m"] - measured["countermovement_depth_m"]) < 4e-3
+    assert abs(sim["propulsive_impulse_ns"] - measured["propulsive_impulse_ns"]) < 1.4
+    index = (report / "index.md").read_text()
+    assert "Jump phases, simulated and measured" in index and "braking impulse" in index

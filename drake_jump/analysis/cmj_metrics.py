@@ -46,6 +46,7 @@ Metrics (:class:`CountermovementMetrics`; impulses net of body weight, integral 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -55,9 +56,12 @@ from drake_jump.analysis.forceplate import (
     ForcePlateTrial,
     TrialAnalysis,
     analyse_trial,
+    simulated_trial,
 )
 from drake_jump.model.skeleton import GRAVITY
+from drake_jump.sim.result import SimulationResult
 from drake_jump.util.errors import InputError
+from drake_jump.util.tables import Column, Table
 
 CMJ_MIN_VELOCITY = -0.1
 """m/s: a trial whose peak negative CM velocity is below this is a countermovement jump
@@ -344,3 +348,43 @@ def _asymmetry(
         left, right = nets
         out.append(100.0 * (left - right) / (left + right) if left + right else 0.0)
     return (out[0] if cmj else None), out[1]
+
+
+# ----------------------------------------------------------------------------- tables
+
+
+def simulated_phases(result: SimulationResult, rate_hz: float = 1000.0) -> CountermovementMetrics:
+    """The phase metrics of a simulated jump (squat or countermovement) from its own
+    vertical GRF, by the force-plate method on its trial
+    (:func:`~drake_jump.analysis.forceplate.simulated_trial`: 1 s of quiet standing at
+    M g, the push-off, flight, a landing; no noise)."""
+    return countermovement_metrics(simulated_trial(result, rate_hz=rate_hz).trial)
+
+
+def phases_table(rows: Mapping[str, tuple[str, CountermovementMetrics]]) -> Table:
+    """``phases``: one row per trial ``{name: (simulated or measured, metrics)}``, the
+    kind of jump and the columns of :data:`PHASE_COLUMNS` (a squat jump has no
+    unweighting or braking: "-")."""
+    columns = (
+        Column("trial"),
+        Column("kind"),
+        Column("jump"),
+        *(Column(label, format=spec.format, key=key) for key, label, spec in PHASE_COLUMNS),
+    )
+    body = []
+    for name, (kind, m) in rows.items():
+        values = m.to_dict()
+        body.append([name, kind, m.kind, *(values[key] for key, _, _ in PHASE_COLUMNS)])
+
+    return Table(
+        "phases",
+        "Jump phases by the CM velocity, simulated and measured by one method "
+        "(drake_jump.analysis.cmj_metrics; docs/measured_data.md): unweighting to the "
+        "peak negative velocity, braking to zero velocity, propulsion to take-off.",
+        columns,
+        body,
+        notes=(
+            "Impulses are net of body weight; asymmetry 100 (L - R) / (L + R) with two "
+            "plates; modified RSI = height by impulse / time to take-off.",
+        ),
+    )

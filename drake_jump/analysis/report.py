@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 from drake_jump.analysis.bookkeeping import JumpAnalysis, analyse, model_for
+from drake_jump.analysis.cmj_metrics import countermovement_metrics, phases_table, simulated_phases
 from drake_jump.analysis.drawing import DRAWING_COST, Drawing, drawn, forked
 from drake_jump.analysis.figures import (
     FIGURE_FORMATS,
@@ -102,6 +103,7 @@ REPORT_FILES: tuple[str, ...] = (
 
 FORCEPLATE_FILES: tuple[str, ...] = (
     *(f"forceplate.{kind}" for kind in TABLE_FORMATS),
+    *(f"phases.{kind}" for kind in TABLE_FORMATS),
     *(f"forceplate.{fmt}" for fmt in FIGURE_FORMATS),
 )
 """Files a report has besides :data:`REPORT_FILES` when measured trials are given."""
@@ -290,11 +292,20 @@ def _write_rest(folder: Path, drawn_files: Sequence[str], contents: _Contents) -
     manifest = _manifest(runs, c.loaded, c.analyses, replays, c.title)
     manifest["figures"] = [stem for stem in FIGURES if stem in c.chosen]
     tables = [builder(c.analyses) for builder in TABLE_BUILDERS]
-    measured_table = None
+    measured_table = phase_table = None
     if c.trials:
         metrics = {name: ("simulated", simulated_metrics(r)) for name, r in runs.items()}
         metrics.update({name: ("measured", a.metrics) for name, a in c.trials.items()})
         measured_table = metrics_table(metrics)
+        phases = {name: ("simulated", simulated_phases(r)) for name, r in runs.items()}
+        phases.update(
+            {name: ("measured", countermovement_metrics(a)) for name, a in c.trials.items()}
+        )
+        phase_table = phases_table(phases)
+        manifest["phases"] = {
+            name: {**m.to_dict(), "kind": kind, "jump": m.kind}
+            for name, (kind, m) in phases.items()
+        }
         figure = forceplate_figure(runs, c.trials)
         files += [p.name for p in save_figure(figure, folder / "forceplate", formats)]
         manifest["forceplate"] = {
@@ -308,7 +319,7 @@ def _write_rest(folder: Path, drawn_files: Sequence[str], contents: _Contents) -
     if c.angles:
         figure = joint_angle_figure(runs, c.angles)
         files += [p.name for p in save_figure(figure, folder / "joint_angles", formats)]
-    page = index_page(manifest, tables, c, replays, measured_table)
+    page = index_page(manifest, tables, c, replays, measured_table, phase_table)
     files += page.write(folder, table_formats=TABLE_FORMATS)
     manifest["files"] = sorted([*drawn_files, *files, MANIFEST])
     (folder / MANIFEST).write_text(json_text(manifest), encoding="utf-8")
@@ -382,6 +393,7 @@ def index_page(
     contents: _Contents,
     replays: Mapping[str, str],
     measured: Table | None = None,
+    phases: Table | None = None,
 ) -> Page:
     """The index page of a report: built from what it holds (its manifest, ``tables``,
     figures, animation, ``replays`` and the table of ``measured`` trials), never from
@@ -428,6 +440,10 @@ def index_page(
         page.paragraph(f"({_links('forceplate', c.formats)})")
         page.table(measured)
         page.paragraph(f"As CSV: [{measured.name}.csv]({measured.name}.csv).")
+        if phases is not None:
+            page.heading("Jump phases, simulated and measured", 3)
+            page.table(phases)
+            page.paragraph(f"As CSV: [{phases.name}.csv]({phases.name}.csv).")
     if c.angles:
         page.heading("Measured joint angles beside simulated")
         page.paragraph(", ".join(f"{n}: {a.source}" for n, (a, _) in c.angles.items()))
