@@ -13,6 +13,7 @@ from pathlib import Path
 
 import pytest
 
+import drake_jump.cli.fit as cli_fit
 import drake_jump.cli.optimize as cli_optimize
 import drake_jump.cli.report as cli_report
 import drake_jump.cli.simulate as cli_simulate
@@ -97,6 +98,7 @@ def no_work(monkeypatch, tmp_path):
     monkeypatch.setattr(cli_simulate, "jump_model", work)
     monkeypatch.setattr(cli_report, "load_result", work)
     monkeypatch.setattr(runner, "_Run", work)
+    monkeypatch.setattr(cli_fit, "fit_athlete", work)
 
 
 # ----------------------------------------------------------------------------- item 2
@@ -155,6 +157,7 @@ FILE_COMMANDS = {
     "countermovement simulate --json": ["countermovement", "simulate", "--json", "{}"],
     "study --json": ["study", "countermovement", "--fast", "--out", "OUT", "--json", "{}"],
     "countermovement study --json": ["countermovement", "study", "--fast", "--json", "{}"],
+    "fit --json": ["fit", "t.csv", "--out", "OUT", "--json", "{}"],
 }
 FOLDER_COMMANDS = {
     "report --out": ["report", "r.json", "--out", "{}"],

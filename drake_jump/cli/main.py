@@ -41,6 +41,7 @@ COMMANDS: dict[str, str] = {
     "export": "drake_jump.cli.export",
     "scale": "drake_jump.cli.scale",
     "forceplate": "drake_jump.cli.forceplate",
+    "fit": "drake_jump.cli.fit",
     "cache": "drake_jump.cli.cache",
     "explore": "drake_jump.cli.explore",
 }
