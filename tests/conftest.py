@@ -120,3 +120,19 @@ def wait_for_generations(proc: subprocess.Popen, checkpoint: Path, generations: 
             except Exception:  # replaced while being read: try again
                 pass
         time.sleep(0.005)
+
+
+def scheduler_address(file: Path, scheduler: subprocess.Popen, log: Path, timeout_s: float) -> str:
+    """The address a ``dask scheduler --scheduler-file file`` (still running) writes: the
+    file appears before its text is written, so it is read until it parses; fails with
+    the scheduler's ``log`` when it ends first, or after ``timeout_s``."""
+    import json
+
+    deadline = time.monotonic() + timeout_s
+    while True:
+        assert scheduler.poll() is None, log.read_text()
+        assert time.monotonic() < deadline, f"no scheduler within {timeout_s:g} s"
+        try:
+            return json.loads(file.read_text())["address"]
+        except (OSError, ValueError, KeyError):
+            time.sleep(0.05)

@@ -21,6 +21,8 @@ import yaml
 
 from drake_jump.ocp.checkpoint import read_checkpoint
 
+from .conftest import scheduler_address
+
 BIN = Path(sys.executable).parent
 SCRIPT = str(BIN / "drake-jump")
 DASK = str(BIN / "dask")
@@ -61,12 +63,7 @@ def cluster(tmp_path):
             log,
         )  # fmt: skip
         procs.append(scheduler)
-        deadline = time.monotonic() + 60
-        while not file.is_file():
-            assert scheduler.poll() is None, (tmp_path / "dask.log").read_text()
-            assert time.monotonic() < deadline, "no scheduler within 60 s"
-            time.sleep(0.05)
-        address = json.loads(file.read_text())["address"]
+        address = scheduler_address(file, scheduler, tmp_path / "dask.log", 60)
         started = [
             _spawn(
                 [

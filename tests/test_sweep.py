@@ -45,6 +45,8 @@ from drake_jump.studies.sweep import folder as sweep_folder
 from drake_jump.util.errors import InputError
 from drake_jump.util.tables import Column, Table
 
+from .conftest import scheduler_address
+
 VENV = Path(sys.executable).parent
 CLI = str(VENV / "drake-jump")
 DASK = str(VENV / "dask")
@@ -445,10 +447,7 @@ def test_real_dask_cluster_survives_a_sigkilled_worker(tiny, tmp_path):
                 log,
             )
         )
-        end = time.monotonic() + 30
-        while not scheduler_file.is_file() and time.monotonic() < end:
-            time.sleep(0.1)
-        address = json.loads(scheduler_file.read_text())["address"]
+        address = scheduler_address(scheduler_file, procs[0], tmp_path / "dask.log", 30)
         workers = [
             _start(
                 [

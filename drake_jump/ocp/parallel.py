@@ -406,20 +406,17 @@ def dask_results(client, futures: Sequence[Any], timeout_s: float) -> list[Any]:
     Waiting for a task to finish and fetching its result are two steps: a result's
     fetch that began near the end of a short wait and were cut by it would read as a
     timeout of a finished task."""
-    from distributed import KilledWorker, wait
+    from distributed import KilledWorker
 
     address = getattr(client.scheduler, "address", None) or "?"
     where = f"the Dask scheduler {address}"
     no_workers_since: float | None = None
     results = []
     for future in futures:
+        finished = threading.Event()  # set by the client's thread as the task ends
+        future.add_done_callback(lambda _, finished=finished: finished.set())
         try:
-            while True:
-                try:
-                    wait([future], timeout=DASK_POLL_S)
-                    break
-                except TimeoutError:
-                    pass
+            while not finished.wait(DASK_POLL_S):
                 if client.status not in ("running", "connecting"):
                     raise ClusterLost(f"lost the connection to {where}")
                 try:
