@@ -127,8 +127,12 @@ class CompiledEvaluator:
             peak_pe_force=np.zeros(1),
         )
 
-    def takeoff(self, control: Control, initial_state: InitialState) -> CompiledTakeoff:
-        """Integrate to take-off and return the state there."""
+    def takeoff(
+        self, control: Control, initial_state: InitialState, trace: core.StepTrace | None = None
+    ) -> CompiledTakeoff:
+        """Integrate to take-off and return the state there; ``trace``
+        (:class:`~drake_jump.fast.integrator.StepTrace`) receives the accepted steps when
+        it has rows for them."""
         max_time = control.max_time_s if self.max_time is None else self.max_time
         args = self.args(control, initial_state)
         compiled = self.compiled(control.kernel)
@@ -141,6 +145,7 @@ class CompiledEvaluator:
             self.atol,
             STATE_SCALE,
             self.max_evaluations,
+            core.StepTrace.empty() if trace is None else trace,
         )
         z, vz = self._cm_height_velocity(compiled.skeleton_terms, y)
         took_off = code == core.TOOK_OFF

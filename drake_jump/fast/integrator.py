@@ -92,6 +92,40 @@ class RhsArgs(NamedTuple):
     by the integrator, :func:`drake_jump.model.physics.largest_pe_force`)."""
 
 
+class StepTrace(NamedTuple):
+    """The accepted steps of one compiled jump (:func:`integrate`'s ``trace``), for a
+    replay on the same steps (:mod:`drake_jump.fast.gradient`); rows ``0 .. count[0]-1``,
+    the last one the step that ends at take-off."""
+
+    t: np.ndarray
+    """(rows,) s: each step's start."""
+    h: np.ndarray
+    """(rows,) s: each step's size."""
+    starts: np.ndarray
+    """(rows,) bool: whether the step starts a smooth segment of STIM."""
+    lowest_cm: np.ndarray
+    """(rows,) m: the lowest CM height of the steps before it."""
+    peak_pe_force: np.ndarray
+    """(rows,) N: the largest PE force of the steps before it."""
+    y: np.ndarray
+    """(rows, 33) the state at each step's start."""
+    count: np.ndarray
+    """(1,) int: the number of steps (more than the rows: too many to keep)."""
+
+    @classmethod
+    def empty(cls, rows: int = 0, n: int = 33) -> StepTrace:
+        """A trace of ``rows`` rows (zero: none is kept)."""
+        return cls(
+            np.zeros(rows),
+            np.zeros(rows),
+            np.zeros(rows, dtype=np.bool_),
+            np.zeros(rows),
+            np.zeros(rows),
+            np.zeros((rows, n)),
+            np.zeros(1, dtype=np.int64),
+        )
+
+
 # Integration outcome codes.
 TOOK_OFF, TIME_LIMIT, STEP_FAILURE, WORK_LIMIT = 0, 1, 2, 3
 

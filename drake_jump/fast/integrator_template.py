@@ -36,6 +36,7 @@ from drake_jump.fast.integrator import (
     WHEEL,
     WORK_LIMIT,
     Q,
+    RhsArgs,
     V,
     _muscles_and_dynamics,
     track_extremes,
@@ -134,10 +135,30 @@ def dopri_step(t, y, k1, h, args, y_new, err, k):
 
 
 @jit
-def integrate(y0, args, breakpoints, max_time, rtol, atol, scale, max_evaluations):
+def _record(trace, count, t, h, y, starts, args):
+    """Write an accepted step (start ``t``, size ``h``, state ``y`` at its start, whether
+    it starts a smooth segment, the extremes so far) as row ``count`` of ``trace``."""
+    if count >= trace.t.shape[0]:
+        return count + 1  # more steps than rows: counted, not written (the trace is void)
+    trace.t[count] = t
+    trace.h[count] = h
+    trace.starts[count] = starts
+    trace.lowest_cm[count] = args.lowest_cm[0]
+    trace.peak_pe_force[count] = args.peak_pe_force[0]
+    for i in range(y.shape[0]):
+        trace.y[count, i] = y[i]
+    return count + 1
+
+
+@jit
+def integrate(y0, args, breakpoints, max_time, rtol, atol, scale, max_evaluations, trace):
     """Dormand-Prince with error control from t = 0 until the vertical ground force
     returned by ``rhs(t, y, args, dydt)`` falls to zero (located within the step by the
     Illinois method), or until ``max_time``.
+
+    ``trace`` (:class:`~drake_jump.fast.integrator.StepTrace`) receives the accepted
+    steps, the last one the step to take-off, when it has rows for them (zero rows: none
+    is kept); ``trace.count[0]`` is then the number of steps.
 
     ``breakpoints`` (sorted) are the times where STIM is not smooth: steps end exactly
     there, and ``segment(t, parameters, phase)`` updates the phase in ``args`` for the
@@ -159,6 +180,7 @@ def integrate(y0, args, breakpoints, max_time, rtol, atol, scale, max_evaluation
     evals = 1
     h = 1e-4
     ib = 0
+    trace.count[0] = 0
     nb = breakpoints.shape[0]
     while True:
         # the segment [t, t_end]: STIM is smooth within it
@@ -171,6 +193,7 @@ def integrate(y0, args, breakpoints, max_time, rtol, atol, scale, max_evaluation
         # the derivative at the segment's start, with its STIM
         fz = rhs(t, y, args, k1)
         evals += 1
+        first = True
         while t < t_end:
             last = False
             if t + h >= t_end:
@@ -207,7 +230,11 @@ def integrate(y0, args, breakpoints, max_time, rtol, atol, scale, max_evaluation
                             break
                     fz_hi = dopri_step(t, y, k1, hi, args, y_new, err, k)
                     evals += 6
+                    trace.count[0] = _record(trace, trace.count[0], t, hi, y, first, args)
                     return TOOK_OFF, t + hi, y_new.copy(), fz_hi, evals
+                if trace.t.shape[0] > 0:
+                    trace.count[0] = _record(trace, trace.count[0], t, h, y, first, args)
+                first = False
                 t = t_end if last else t + h
                 for i in range(n):
                     y[i] = y_new[i]
@@ -225,3 +252,75 @@ def integrate(y0, args, breakpoints, max_time, rtol, atol, scale, max_evaluation
                 return WORK_LIMIT, t, y, fz, evals
         if t >= max_time:
             return TIME_LIMIT, t, y, fz, evals
+
+
+@jit
+def replay(trace, start, t0, h, stim_parameters, args):
+    """The state after the recorded steps ``start`` .. ``trace.count[0] - 1`` of
+    ``trace``, started from the recorded state of step ``start``, with the steps' starts
+    ``t0`` and sizes ``h`` (each (n_steps,); the recorded ones, or those of a perturbed
+    control) and the kernel parameters ``stim_parameters``; no error control, no event
+    location: the same arithmetic as the recorded run where nothing differs. A step that
+    starts a segment sets the kernel's phase and evaluates its first stage afresh, as
+    :func:`integrate` does; ``args.lowest_cm`` and ``args.peak_pe_force`` start from the
+    recorded extremes at ``start`` and are tracked over the replayed steps."""
+    n = trace.y.shape[1]
+    y = np.empty(n)
+    for i in range(n):
+        y[i] = trace.y[start, i]
+    args.lowest_cm[0] = trace.lowest_cm[start]
+    args.peak_pe_force[0] = trace.peak_pe_force[start]
+    k1 = np.empty(n)
+    k = np.empty((7, n))
+    y_new = np.empty(n)
+    err = np.empty(n)
+    own = RhsArgs(
+        stim_parameters,
+        args.phase,
+        args.table,
+        args.const,
+        args.mass,
+        args.gravity,
+        args.heel_point,
+        args.heel_stiffness,
+        args.heel_dissipation,
+        args.heel_on,
+        args.cm_height,
+        args.lowest_cm,
+        args.peak_pe_force,
+    )
+    for j in range(start, trace.count[0]):
+        if j == start or trace.starts[j]:
+            segment(t0[j], stim_parameters, own.phase)
+            rhs(t0[j], y, own, k1)
+        dopri_step(t0[j], y, k1, h[j], own, y_new, err, k)
+        for i in range(n):
+            y[i] = y_new[i]
+            k1[i] = k[6, i]
+        if j < trace.count[0] - 1:  # the last step ends at take-off: not an accepted step
+            track_extremes(y, own)
+    return y
+
+
+@jit
+def first_change(trace, t0, h, parameters, changed):
+    """The first recorded step whose start, size or STIM at any stage differs between
+    the recorded run (its own parameters ``parameters``) and a perturbed one (steps
+    ``t0``, ``h``, parameters ``changed``); ``trace.count[0]`` when none does."""
+    phase_a = np.zeros(N_MUSCLES)
+    phase_b = np.zeros(N_MUSCLES)
+    out_a = np.empty(N_MUSCLES)
+    out_b = np.empty(N_MUSCLES)
+    for j in range(trace.count[0]):
+        if t0[j] != trace.t[j] or h[j] != trace.h[j]:
+            return j
+        if j == 0 or trace.starts[j]:
+            segment(trace.t[j], parameters, phase_a)
+            segment(t0[j], changed, phase_b)
+        for s in range(7):
+            stimulation(trace.t[j] + _C[s] * trace.h[j], parameters, phase_a, out_a)
+            stimulation(t0[j] + _C[s] * h[j], changed, phase_b, out_b)
+            for i in range(N_MUSCLES):
+                if out_a[i] != out_b[i]:
+                    return j
+    return trace.count[0]

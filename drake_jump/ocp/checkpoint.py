@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from drake_jump.model.equilibrium import InitialState
+from drake_jump.ocp.backends.gradient import GradientRecord
 from drake_jump.ocp.backends.ipopt import IpoptRecord
 from drake_jump.ocp.backends.nlopt import NloptRecord
 from drake_jump.ocp.parallel import STATE_KEYS
@@ -50,7 +51,7 @@ CHECKPOINT_VERSION = 2
 """2: the run's state is a :class:`RunState` (1 held a mapping)."""
 EQUILIBRIUM_AGREEMENT = 1e-6
 """Relative: a checkpoint's solved equilibrium and this process's must agree this well."""
-_REPLAY_RECORDS = {"nlopt": NloptRecord, "ipopt": IpoptRecord}
+_REPLAY_RECORDS = {"nlopt": NloptRecord, "ipopt": IpoptRecord, "gradient": GradientRecord}
 """The :class:`RunState` fields of the replayed back ends' records, and their types."""
 
 

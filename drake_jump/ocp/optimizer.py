@@ -41,6 +41,7 @@ from tqdm import tqdm
 from drake_jump.ocp.backends import BACKENDS, METHODS, Backend, Phase
 from drake_jump.ocp.backends.base import FAILED_APEX_M, cost
 from drake_jump.ocp.backends.cmaes import CmaesSettings
+from drake_jump.ocp.backends.gradient import GradientSettings
 from drake_jump.ocp.backends.ipopt import IpoptSettings
 from drake_jump.ocp.backends.nlopt import NloptSettings
 from drake_jump.ocp.checkpoint import (
@@ -74,6 +75,7 @@ __all__ = [
     "METHODS",
     "CheckpointError",
     "CmaesSettings",
+    "GradientSettings",
     "IpoptSettings",
     "NloptSettings",
     "OptimizationResult",

@@ -75,6 +75,7 @@ _CLASSES = {
     "drake_jump.ocp.backends.cmaes": ("Randn",),
     "drake_jump.ocp.backends.nlopt": ("NloptRecord",),
     "drake_jump.ocp.backends.ipopt": ("IpoptRecord",),
+    "drake_jump.ocp.backends.gradient": ("GradientRecord",),
 }
 """Plain Python classes. An object of one is made by ``cls.__new__(cls)`` and its
 ``__dict__`` is filled; the class is never called (its ``__init__`` never runs: pycma's

@@ -10,6 +10,7 @@ from typing import Any
 from drake_jump.ocp.backends import BACKENDS, METHODS, PIPELINES
 from drake_jump.ocp.backends.base import whole
 from drake_jump.ocp.backends.cmaes import CmaesSettings
+from drake_jump.ocp.backends.gradient import GradientSettings
 from drake_jump.ocp.backends.ipopt import IpoptSettings
 from drake_jump.ocp.backends.nlopt import NloptSettings
 from drake_jump.util.errors import InputError
@@ -21,6 +22,7 @@ __all__ = [
     "DEFAULT_MAX_EVALUATIONS",
     "METHODS",
     "CmaesSettings",
+    "GradientSettings",
     "IpoptSettings",
     "NloptSettings",
     "OptimizerSettings",
@@ -42,6 +44,8 @@ class OptimizerSettings:
     ipopt: IpoptSettings = field(default_factory=IpoptSettings)
     """Used by ``ipopt`` only (and only then part of :meth:`describe`, so the
     fingerprints of the other back ends' runs are those they always had)."""
+    gradient: GradientSettings = field(default_factory=GradientSettings)
+    """Used by ``gradient`` and ``cmaes+gradient`` only (and only then described)."""
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:

@@ -22,6 +22,7 @@ class Phase(StrEnum):
     CMAES = "cmaes"
     NLOPT = "nlopt"
     IPOPT = "ipopt"
+    GRADIENT = "gradient"
     DONE = "done"
 
 
@@ -58,3 +59,7 @@ class RunState:
     """The IPOPT back end's record, an :class:`~drake_jump.ocp.backends.ipopt.IpoptRecord`
     (None before its phase; a class attribute too, so a state unpickled from an older
     checkpoint, whose ``__dict__`` lacks it, reads None)."""
+    gradient: Any = None
+    """The gradient back end's record, a
+    :class:`~drake_jump.ocp.backends.gradient.GradientRecord` (None before its phase; a
+    class attribute too, for states of older checkpoints)."""

@@ -30,6 +30,7 @@ from drake_jump.control.registry import SPECS
 from drake_jump.ocp.optimizer import (
     DEFAULT_MAX_EVALUATIONS,
     CmaesSettings,
+    GradientSettings,
     IpoptSettings,
     NloptSettings,
     OptimizerSettings,
@@ -41,7 +42,7 @@ Positive = Annotated[float, Gt(0)]
 NonNegative = Annotated[float, Ge(0)]
 Whole = Annotated[int, Ge(1)]
 
-_METHOD = Literal["cmaes", "nlopt", "cmaes+nlopt", "ipopt"]
+_METHOD = Literal["cmaes", "nlopt", "cmaes+nlopt", "ipopt", "gradient", "cmaes+gradient"]
 
 
 @schema
@@ -53,8 +54,9 @@ class OptimizerEntry:
 
     method: _METHOD = key(
         "cmaes",
-        help="back end: CMA-ES, Drake's NLopt, CMA-ES polished by NLopt, or Drake's IPOPT "
-        "(the free-form family)",
+        help="back end: CMA-ES, Drake's NLopt, CMA-ES polished by NLopt, Drake's IPOPT "
+        "(the free-form family), the jump's gradient (SNOPT, IPOPT or L-BFGS), or CMA-ES "
+        "polished by the gradient",
         aliases=("--optimizer",),
     )
     seed: Annotated[int, Ge(0), Lt(2**32)] = key(0, help="seed of CMA-ES's random generator")
@@ -118,16 +120,25 @@ class OptimizerEntry:
     ipopt_mu_init: Positive = key(
         IpoptSettings.mu_init, help="IPOPT: initial barrier parameter (its mu_init)"
     )
+    gradient_solver: Literal["snopt", "ipopt", "lbfgs"] = key(
+        GradientSettings.solver, help="gradient back end: the solver given the jump's gradient"
+    )
+    gradient_tol: Positive = key(
+        GradientSettings.tol, help="gradient back end: optimality tolerance (mm, scaled)"
+    )
+    gradient_max_iterations: Whole = key(
+        GradientSettings.max_iterations, help="gradient back end: most (major) iterations"
+    )
 
     def settings(self) -> OptimizerSettings:
         """The :class:`~drake_jump.ocp.optimizer.OptimizerSettings` of these keys
         (InputError for a value the back end refuses, e.g. an unknown NLopt algorithm)."""
         values = dataclasses.asdict(self)
-        groups: dict[str, dict[str, Any]] = {"cmaes": {}, "nlopt": {}, "ipopt": {}}
+        groups: dict[str, dict[str, Any]] = {"cmaes": {}, "nlopt": {}, "ipopt": {}, "gradient": {}}
         top: dict[str, Any] = {}
         for name, value in values.items():
             backend, _, rest = name.partition("_")
-            if backend in ("nlopt", "ipopt"):
+            if backend in ("nlopt", "ipopt", "gradient"):
                 groups[backend][rest] = value
             elif name in ("method", "seed", "max_evaluations"):
                 top[name] = value
@@ -138,6 +149,7 @@ class OptimizerEntry:
             cmaes=CmaesSettings(**groups["cmaes"]),
             nlopt=NloptSettings(**groups["nlopt"]),
             ipopt=IpoptSettings(**groups["ipopt"]),
+            gradient=GradientSettings(**groups["gradient"]),
         )
 
 
@@ -150,7 +162,7 @@ def entry_values(settings: OptimizerSettings) -> dict[str, Any]:
         "max_evaluations": settings.max_evaluations,
         **dataclasses.asdict(settings.cmaes),
     }
-    for backend in ("nlopt", "ipopt"):
+    for backend in ("nlopt", "ipopt", "gradient"):
         out |= {
             f"{backend}_{k}": v for k, v in dataclasses.asdict(getattr(settings, backend)).items()
         }
