@@ -38,7 +38,7 @@ SETTINGS = [
 
 def test_registry_is_complete():
     assert set(BACKENDS) == set(Phase) - {Phase.DONE}
-    assert METHODS == ("cmaes", "nlopt", "cmaes+nlopt", "ipopt")
+    assert METHODS == ("cmaes", "nlopt", "cmaes+nlopt", "ipopt", "gradient", "cmaes+gradient")
     state_fields = {f.name for f in dataclasses.fields(RunState)}
     settings_fields = {f.name: f for f in dataclasses.fields(OptimizerSettings)}
     for phase, backend in BACKENDS.items():

@@ -14,7 +14,13 @@ from drake_jump.cli.common import optimizer_options, optimizer_settings_of
 from drake_jump.cli.main import build_parser
 from drake_jump.model.params import read_yaml
 from drake_jump.model.resources import model_directory
-from drake_jump.ocp.optimizer import CmaesSettings, IpoptSettings, NloptSettings, OptimizerSettings
+from drake_jump.ocp.optimizer import (
+    CmaesSettings,
+    GradientSettings,
+    IpoptSettings,
+    NloptSettings,
+    OptimizerSettings,
+)
 from drake_jump.studies.format import builtin_study
 from drake_jump.studies.options import StudyOptions
 from drake_jump.studies.schema import (
@@ -100,13 +106,17 @@ def test_every_back_end_setting_has_one_key_and_the_same_default():
     """Every field of every back end's settings is a key of OptimizerEntry (CMA-ES's by
     its own name, the others' prefixed by the back end), with the back end's default."""
     keys = {f.name for f in dataclasses.fields(OptimizerEntry)}
-    for prefix, cls in (("", CmaesSettings), ("nlopt_", NloptSettings), ("ipopt_", IpoptSettings)):
+    backends = (
+        ("", CmaesSettings),
+        ("nlopt_", NloptSettings),
+        ("ipopt_", IpoptSettings),
+        ("gradient_", GradientSettings),
+    )
+    for prefix, cls in backends:
         for f in dataclasses.fields(cls):
             assert prefix + f.name in keys, f"{cls.__name__}.{f.name} cannot be set from a file"
     assert OptimizerEntry().settings() == OptimizerSettings()
-    assert len(keys) == 3 + sum(
-        len(dataclasses.fields(c)) for c in (CmaesSettings, NloptSettings, IpoptSettings)
-    )
+    assert len(keys) == 3 + sum(len(dataclasses.fields(c)) for _, c in backends)
 
 
 def test_settings_of_every_back_end_from_a_mapping():

@@ -28,7 +28,9 @@ from pydrake.solvers import (
     SolverOptions,
 )
 
+from drake_jump.fast.gradient import GradientEvaluator
 from drake_jump.ocp.backends.base import Backend, ReplayRecord, RunContext, final_entry, whole
+from drake_jump.ocp.engines import make_evaluator
 from drake_jump.ocp.state import Phase
 from drake_jump.util.checks import number
 from drake_jump.util.errors import InputError
@@ -80,9 +82,6 @@ def _gradient_evaluator(problem):
             f"the gradient back end needs the compiled engine (its sensitivities): "
             f"engine {problem.engine} has none; use --engine compiled or another optimizer"
         )
-    from drake_jump.fast.gradient import GradientEvaluator
-    from drake_jump.ocp.engines import make_evaluator
-
     return GradientEvaluator(make_evaluator(problem.model, "compiled"))
 
 
