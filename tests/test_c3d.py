@@ -13,13 +13,9 @@ import numpy as np
 import pytest
 
 import drake_jump
-from drake_jump.analysis.c3d import (
-    c3d_bytes,
-    marker_angles,
-    read_c3d,
-    read_c3d_angles,
-    simulated_c3d_bytes,
-)
+from drake_jump import load_countermovement_model, simulate
+from drake_jump.analysis.c3d import c3d_bytes, marker_angles, read_c3d, read_c3d_angles
+from drake_jump.analysis.c3d_export import simulated_c3d_bytes
 from drake_jump.analysis.forceplate import (
     analyse_trial,
     read_joint_angles,
@@ -28,6 +24,8 @@ from drake_jump.analysis.forceplate import (
 )
 from drake_jump.analysis.results import save_result
 from drake_jump.cli.main import main
+from drake_jump.control.countermovement import CountermovementVariables
+from drake_jump.ocp.problem import OptimalControlProblem
 from drake_jump.util.errors import InputError
 
 from .test_forceplate import ACCURACY
@@ -285,10 +283,6 @@ def test_subject_prefix_left_side_and_heel(tmp_path, jump, model):
 def test_report_lines_up_a_simulated_and_a_measured_countermovement_jump(tmp_path, capsys):
     """``report cmj.json athlete=trial.c3d``: both get the phase metrics, metric for
     metric, from their own GRF."""
-    from drake_jump import load_countermovement_model, simulate
-    from drake_jump.control.countermovement import CountermovementVariables
-    from drake_jump.ocp.problem import OptimalControlProblem
-
     model = load_countermovement_model("revised")
     problem = OptimalControlProblem.create(model, CountermovementVariables.create())
     jump = simulate(model, problem.control(problem.variables.initial), problem.initial_state)

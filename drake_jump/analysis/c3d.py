@@ -58,7 +58,7 @@ from typing import Any
 
 import numpy as np
 
-from drake_jump.analysis.forceplate import ForcePlateTrial, JointAngleTrial, trial_from_arrays
+from drake_jump.analysis.trial import ForcePlateTrial, JointAngleTrial, trial_from_arrays
 from drake_jump.util.errors import InputError
 from drake_jump.util.files import atomic_write_bytes
 
@@ -128,7 +128,7 @@ def is_c3d(path: str | Path) -> bool:
 def _open(path: str | Path) -> Any:
     """The ezc3d object of a C3D file; one-line InputError if it is missing, not a C3D
     file, corrupt or truncated."""
-    import ezc3d
+    import ezc3d  # here, not at the top: a CSV trial or a report pays nothing for it
 
     path = Path(path)
     try:
@@ -487,68 +487,3 @@ def write_c3d(
     """Write :func:`c3d_bytes` to ``path`` atomically; the path."""
     atomic_write_bytes(path, c3d_bytes(trial, markers, point_rate_hz))
     return Path(path)
-
-
-# ----------------------------------------------------------------------------- simulated
-
-SIMULATED_LABELS = {
-    "toe": "RTOE",
-    "ankle": "RANK",
-    "knee": "RKNE",
-    "hip": "RHIP",
-    "shoulder": "RSHO",
-}
-"""Labels of the markers of a simulated jump's C3D file (the model's joints and the top
-of its HAT)."""
-
-
-def simulated_markers(result: Any, model: Any, time: np.ndarray) -> dict[str, np.ndarray]:
-    """{label: (n, 3) lab positions, m} of the model's toe, ankle, knee, hip and HAT top
-    at the trial times ``time`` (0 = start of the push-off): the initial posture before,
-    the simulated push-off, then the take-off posture carried on the CM's ballistic path
-    (until it is back at its take-off height, then held). Lab axes: X lateral (0.1 m,
-    the right side), Y forward (the model's x), Z up."""
-    from drake_jump.analysis.bookkeeping import POINT_NAMES, segment_kinematics
-
-    t = np.asarray(time, dtype=float)
-    t_to = float(result.time[-1])
-    inside = np.clip(t, 0.0, t_to)
-    kin = segment_kinematics(result, model, inside)
-    points = kin.joint_positions.copy()  # (n, 5, 2) model x, z
-    vx, vz = (float(v) for v in result.cm_velocity[-1])
-    g = 9.81
-    flight = 2.0 * max(vz, 0.0) / g
-    tau = np.clip(t - t_to, 0.0, flight)
-    after = t > t_to
-    points[after, :, 0] += (vx * tau[after])[:, None]
-    points[after, :, 1] += (vz * tau[after] - g * tau[after] ** 2 / 2)[:, None]
-    order = ("toe", "ankle", "knee", "hip", "shoulder")
-    out = {}
-    for landmark, point in zip(order, POINT_NAMES, strict=True):
-        p = points[:, POINT_NAMES.index(point)]
-        out[SIMULATED_LABELS[landmark]] = np.column_stack([np.full(t.size, 0.1), p[:, 0], p[:, 1]])
-    return out
-
-
-def simulated_c3d_bytes(
-    result: Any,
-    model: Any = None,
-    rate_hz: float = 1000.0,
-    point_rate_hz: float = 200.0,
-    **trial_options: Any,
-) -> bytes:
-    """A simulated jump as a C3D file: its force-plate trial
-    (:func:`~drake_jump.analysis.forceplate.simulated_trial` with ``trial_options``;
-    one plate, or two with ``both_legs``) and the markers of :func:`simulated_markers`
-    at ``point_rate_hz``. The file's clock starts at the trial's first sample."""
-    from drake_jump.analysis.bookkeeping import model_for
-    from drake_jump.analysis.forceplate import simulated_trial
-
-    sim = simulated_trial(result, rate_hz=rate_hz, **trial_options)
-    trial = sim.trial
-    ratio = round(rate_hz / point_rate_hz)
-    frames = trial.time.size // ratio
-    frame_times = trial.time[: frames * ratio : ratio]
-    markers = simulated_markers(result, model_for(result, model), frame_times)
-    shifted = ForcePlateTrial(trial.time - trial.time[0], trial.force, trial.legs, trial.source)
-    return c3d_bytes(shifted, markers, point_rate_hz)

@@ -62,6 +62,14 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
+from drake_jump.analysis.c3d import read_c3d_angles, read_c3d_trial
+from drake_jump.analysis.trial import (
+    JOINT_COLUMNS,
+    MAX_FORCE_N,
+    ForcePlateTrial,
+    JointAngleTrial,
+    trial_from_arrays,
+)
 from drake_jump.model.scaling import BODY_MASS_RANGE_KG
 from drake_jump.model.skeleton import GRAVITY
 from drake_jump.sim.result import SimulationResult
@@ -80,10 +88,6 @@ MAX_SAMPLE_RATE_HZ = 100_000.0
 """Highest sampling rate of a simulated trial, Hz (force plates sample at 0.5-10 kHz)."""
 MAX_TRIAL_SAMPLES = 10_000_000
 """Most samples of a simulated trial (80 MB a column; 1000 Hz for 2.8 hours)."""
-MAX_FORCE_N = 1e5
-"""Largest vertical force accepted in a trial, N: a jump stays below 10 kN, and plates
-are rated to 10-40 kN; a sample beyond is a unit or export error (and 1e300 N would
-overflow the metrics)."""
 
 QUIET_PHASE_S = 0.5
 """Default quiet-standing phase: the first 0.5 s of the trial."""
@@ -115,55 +119,6 @@ FORCE_PATTERN = re.compile(r"^(fz|force|vertical ?force|grf|vgrf)")
 
 
 # ----------------------------------------------------------------------------- trials
-
-
-@dataclass(frozen=True)
-class ForcePlateTrial:
-    """Vertical ground reaction force against time."""
-
-    time: np.ndarray
-    """s, (n,), strictly increasing."""
-    force: np.ndarray
-    """Total vertical force of the floor on the body, N, (n,)."""
-    legs: np.ndarray | None = None
-    """Per plate (e.g. left and right leg), N, (n, k); their sum is ``force``."""
-    source: str = ""
-    """File or origin (provenance)."""
-
-    @property
-    def sample_rate(self) -> float:
-        """Hz: samples per second (median interval)."""
-        return float(1.0 / np.median(np.diff(self.time)))
-
-
-def trial_from_arrays(
-    time: Any, force: Any, legs: Any = None, source: str = "trial"
-) -> ForcePlateTrial:
-    """A checked trial: at least 10 finite samples, time strictly increasing."""
-    t = np.asarray(time, dtype=float)
-    f = np.asarray(force, dtype=float)
-    if t.ndim != 1 or f.shape != t.shape:
-        raise InputError(f"{source}: time and force must be equally long columns")
-    if t.size < 10:
-        raise InputError(f"{source}: a trial needs at least 10 samples, got {t.size}")
-    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(f))):
-        raise InputError(f"{source}: time and force must be finite numbers")
-    large = np.flatnonzero(np.abs(f) > MAX_FORCE_N)
-    if legs is not None and not large.size:
-        large = np.flatnonzero(np.any(np.abs(np.asarray(legs, float)) > MAX_FORCE_N, axis=-1))
-    if large.size:
-        k = int(large[0])
-        raise InputError(
-            f"{source}: the force at sample {k + 1} ({t[k]:g} s) exceeds {MAX_FORCE_N:g} N "
-            "in magnitude (not newtons? a plate is rated to 10-40 kN)"
-        )
-    steps = np.diff(t)
-    if np.any(steps <= 0):
-        k = int(np.flatnonzero(steps <= 0)[0])
-        raise InputError(
-            f"{source}: time does not increase at sample {k + 1} ({t[k]:g} s, then {t[k + 1]:g} s)"
-        )
-    return ForcePlateTrial(t, f, None if legs is None else np.asarray(legs, float), source)
 
 
 def _split(line: str) -> list[str]:
@@ -278,26 +233,11 @@ def read_trial(path: str | Path) -> ForcePlateTrial:
     :func:`drake_jump.analysis.c3d.read_c3d`) or a CSV (:func:`parse_trial`); one-line
     InputError if it is missing, unreadable or malformed."""
     if Path(path).suffix.lower() == ".c3d":
-        from drake_jump.analysis.c3d import read_c3d_trial
-
         return read_c3d_trial(path)
     return parse_trial(read_text(path), str(path))
 
 
 # ----------------------------------------------------------------------------- joint angles
-
-JOINT_COLUMNS = ("ankle", "knee", "hip")
-
-
-@dataclass(frozen=True)
-class JointAngleTrial:
-    """Measured anatomical joint angles against time (180 deg = extended, as the model's)."""
-
-    time: np.ndarray
-    """s, (n,), strictly increasing."""
-    angles_deg: np.ndarray
-    """Ankle, knee, hip, deg, (n, 3)."""
-    source: str = ""
 
 
 def is_joint_angle_text(text: str) -> bool:
@@ -335,8 +275,6 @@ def read_joint_angles(path: str | Path) -> JointAngleTrial:
     """Read a joint-angle file (:func:`parse_joint_angles`), or the angles from a C3D
     file's markers (``.c3d``, :func:`drake_jump.analysis.c3d.read_c3d_angles`)."""
     if Path(path).suffix.lower() == ".c3d":
-        from drake_jump.analysis.c3d import read_c3d_angles
-
         return read_c3d_angles(path)
     return parse_joint_angles(read_text(path, "joint-angle file"), str(path))
 

@@ -21,7 +21,7 @@ from drake_jump.util.files import (
 from drake_jump.util.records import provenance
 
 MAX_BUDGET = 200
-"""Most predictions (jumps, or optimisations) of one fit."""
+"""Most residual evaluations of one fit."""
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -70,7 +70,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         "fast settings) or one fixed control (run A, or the countermovement default)",
     )
     p.add_argument(
-        "--budget", type=int, default=30, metavar="N", help="most predictions (default 30)"
+        "--budget",
+        type=int,
+        default=30,
+        metavar="N",
+        help="most evaluations of the least-squares residuals (default 30; each "
+        "finite-difference Jacobian adds one model jump per property)",
     )
     p.add_argument(
         "--model", default="revised", metavar="NAME|PATH", help="reference set (default revised)"
@@ -148,7 +153,8 @@ def run(args: argparse.Namespace) -> int:
     print(
         f"{args.trial}: {kind}, body mass {fitted.subject.body_mass:.1f} kg, height "
         f"{fitted.subject.height:.2f} m; {fit.evaluations} model jumps ({fitted.control} "
-        f"control); {fit.message}"
+        f"control, each {'an optimisation' if fitted.control == 'optimised' else 'one simulation'}"
+        f"); {fit.message}"
     )
     for prop in fit.properties:
         print(f"  {prop.name:14s} x{fit.factors[prop.name]:.4f}  ({', '.join(prop.paths)})")

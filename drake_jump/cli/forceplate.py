@@ -6,6 +6,7 @@ import argparse
 import math
 from pathlib import Path
 
+from drake_jump.analysis.c3d_export import simulated_c3d_bytes
 from drake_jump.analysis.cmj_metrics import PHASE_COLUMNS, countermovement_metrics
 from drake_jump.analysis.forceplate import (
     FLIGHT_THRESHOLD_N,
@@ -22,7 +23,12 @@ from drake_jump.cli.common import add_json_argument, check_json_destination
 from drake_jump.control.spec import parse_interval
 from drake_jump.model.scaling import BODY_MASS_RANGE_KG
 from drake_jump.util.errors import InputError
-from drake_jump.util.files import check_distinct, check_output_file, emit_json
+from drake_jump.util.files import (
+    atomic_write_bytes,
+    check_distinct,
+    check_output_file,
+    emit_json,
+)
 from drake_jump.util.records import provenance
 
 MAX_QUIET_S = 60.0
@@ -183,9 +189,6 @@ def export(args: argparse.Namespace) -> int:
         f"{simulated.rise_after_takeoff_m:.5f} m"
     )
     if out.suffix.lower() == ".c3d":
-        from drake_jump.analysis.c3d import simulated_c3d_bytes
-        from drake_jump.util.files import atomic_write_bytes
-
         options = {"quiet_s": args.quiet, "landing": not args.no_landing}
         options |= {"both_legs": args.both_legs, "noise_n": args.noise, "seed": args.seed}
         if args.rate % 5:

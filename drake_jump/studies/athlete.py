@@ -50,9 +50,16 @@ from drake_jump.analysis.cmj_metrics import (
     simulated_phases,
 )
 from drake_jump.analysis.forceplate import analyse_trial, read_trial
+from drake_jump.control.countermovement import CountermovementVariables
+from drake_jump.control.switch_time import RUN_A_SWITCH_TIMES, SwitchTimeVariables
 from drake_jump.model.params import MUSCLE_NAMES, ModelParameters
 from drake_jump.model.scaling import REFERENCE_HEIGHT_M, ScaledSet, Subject, scale_parameters
 from drake_jump.ocp.fit import FitProperty, FitResult, FitTarget, fit_properties
+from drake_jump.ocp.optimizer import optimize
+from drake_jump.ocp.problem import OptimalControlProblem
+from drake_jump.sim.model import Model, load_countermovement_model
+from drake_jump.sim.simulation import simulate
+from drake_jump.studies.schema import optimizer_settings
 from drake_jump.util.errors import InputError
 
 
@@ -139,14 +146,6 @@ def jump_predictor(
     (module docstring)."""
     if control not in CONTROLS:
         raise InputError(f"control: choose from {', '.join(CONTROLS)}, got {control!r}")
-    from drake_jump.control.countermovement import CountermovementVariables
-    from drake_jump.control.switch_time import RUN_A_SWITCH_TIMES, SwitchTimeVariables
-    from drake_jump.ocp.optimizer import optimize
-    from drake_jump.ocp.problem import OptimalControlProblem
-    from drake_jump.sim.model import Model, load_countermovement_model
-    from drake_jump.sim.simulation import simulate
-    from drake_jump.studies.schema import optimizer_settings
-
     chosen = optimizer_settings({**FAST_SETTINGS, **(settings or {})}, "fit optimiser")
 
     def predict(parameters: ModelParameters) -> dict[str, float]:
