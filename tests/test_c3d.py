@@ -164,7 +164,7 @@ def test_forceplate_and_report_read_c3d(tmp_path, jump, model, capsys):
     path.write_bytes(simulated_c3d_bytes(jump, model, noise_n=2.0))
     assert main(["forceplate", str(path)]) == 0
     out = capsys.readouterr().out
-    assert "height, impulse" in out
+    assert "height, impulse" in out and "C3D: plates 1 (type 2) at 1000 Hz; markers toe RTOE" in out
     result = save_result(jump, tmp_path / "jump.json")
     report = tmp_path / "report"
     options = ["--no-animation", "--no-replay", "--formats", "png", "--figures", "work"]

@@ -120,3 +120,11 @@ def test_a_bad_trial_is_one_line_and_writes_nothing(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and "no quiet standing" in err and str(trial) in err
     assert not out.exists() and not list(tmp_path.glob("*.sdf"))
+
+
+def test_a_bad_c3d_trial_is_one_line(tmp_path, capsys):
+    trial = tmp_path / "t.c3d"
+    trial.write_bytes(b"time,fz\n0,1\n" * 100)
+    assert main(["fit", str(trial), "--out", str(tmp_path / "s.yaml")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and f"{trial}: not a C3D file" in err

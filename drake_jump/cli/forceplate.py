@@ -6,6 +6,7 @@ import argparse
 import math
 from pathlib import Path
 
+from drake_jump.analysis.c3d import is_c3d, read_c3d
 from drake_jump.analysis.c3d_export import simulated_c3d_bytes
 from drake_jump.analysis.cmj_metrics import PHASE_COLUMNS, countermovement_metrics
 from drake_jump.analysis.forceplate import (
@@ -114,7 +115,9 @@ def run(args: argparse.Namespace) -> int:
                 f"--body-mass: must lie in {low:g}-{high:g} kg (a child of 1.0 m to the "
                 f"heaviest athletes), got {args.body_mass:g}"
             )
-    analysis = analyse_trial(read_trial(args.file), args.body_mass, quiet, args.threshold)
+    c3d = read_c3d(args.file) if is_c3d(args.file) else None
+    trial = read_trial(args.file) if c3d is None else c3d.force
+    analysis = analyse_trial(trial, args.body_mass, quiet, args.threshold)
     phases = countermovement_metrics(analysis, args.jump)
     m = analysis.metrics.to_dict()
     if args.json is not None:
@@ -134,6 +137,14 @@ def run(args: argparse.Namespace) -> int:
         f"{args.file}: {analysis.trial.time.size} samples at {analysis.trial.sample_rate:.0f} Hz; "
         f"body weight {m['body_weight_n']:.1f} N (SD {m['quiet_sd_n']:.1f} N in quiet standing)"
     )
+    if c3d is not None:
+        plates = ", ".join(f"{p.number} (type {p.type})" for p in c3d.plates)
+        markers = (
+            "markers " + ", ".join(f"{k} {v}" for k, v in c3d.markers.items())
+            if c3d.angles is not None
+            else f"no joint angles ({c3d.marker_problem})"
+        )
+        print(f"C3D: plates {plates} at {c3d.analog_rate_hz:g} Hz; {markers}")
     print(
         f"onset {m['onset_time_s']:.3f} s, take-off {m['takeoff_time_s']:.4f} s, landing "
         + ("-" if m["landing_time_s"] is None else f"{m['landing_time_s']:.4f} s")
