@@ -136,120 +136,104 @@ def _round(a: np.ndarray, digits: int = 5) -> list:
     return np.round(np.asarray(a, dtype=float), digits).tolist()
 
 
-def _layout(title: str, xtitle: str, ytitle: str, height: int = 230) -> dict:
-    return {
-        "title": {"text": title, "font": {"size": 13}, "x": 0.02},
-        "height": height,
-        "margin": {"l": 55, "r": 10, "t": 30, "b": 40},
-        "xaxis": {"title": {"text": xtitle}},
-        "yaxis": {"title": {"text": ytitle}},
-        "showlegend": False,
-        "uirevision": title,
-    }
+PANELS = (
+    ("stim", "time", "STIM"),
+    ("active_state", "time", "active state"),
+    ("ce_force", "time", "CE force (N)"),
+    ("ce_velocity", "time", "CE velocity (m/s, + lengthening)"),
+    ("ce_force", "length", "CE force (N) against CE length (cm)"),
+    ("active_state", "length", "active state against CE length (cm)"),
+)
+"""The panels of :func:`panels_svg`: (series, against time or CE length, title)."""
 
 
-def series_figure(view: JumpView, what: str, against: str = "time", pinned=None) -> dict:
-    """A figure of one series per MTC against time or CE length (plain dicts: Plotly's
-    validation of graph objects costs more than the jump)."""
-    titles = {
-        "stim": ("STIM", "STIM (-)"),
-        "active_state": ("active state", "active state (-)"),
-        "ce_force": ("CE force", "F_CE (N)"),
-        "ce_velocity": ("CE velocity (+ lengthening)", "v_CE (m/s)"),
-    }
-    title, ytitle = titles[what]
-    data = []
-    for i, m in enumerate(MUSCLES):
-        x = view.time if against == "time" else view.ce_length[:, i] * 100.0
-        data.append(
-            {
-                "type": "scatter",
-                "mode": "lines",
-                "name": m,
-                "x": _round(x),
-                "y": _round(getattr(view, what)[:, i], 4),
-                "line": {"color": COLORS[m], "width": 1.6},
-            }
-        )
-    if pinned is not None:
-        for i, m in enumerate(MUSCLES):
-            x = pinned["time"] if against == "time" else np.asarray(pinned["ce_length"])[:, i] * 100
-            data.append(
-                {
-                    "type": "scatter",
-                    "mode": "lines",
-                    "name": f"{m} (pinned)",
-                    "x": _round(x),
-                    "y": _round(np.asarray(pinned[what])[:, i], 4),
-                    "line": {"color": COLORS[m], "width": 1, "dash": "dot"},
-                }
-            )
-    xtitle = "time (s)" if against == "time" else "CE length (cm)"
-    if against != "time":
-        title = f"{title} against CE length"
-    return {"data": data, "layout": _layout(title, xtitle, ytitle)}
+def panels_svg(view: JumpView, pinned: JumpView | None = None) -> str:
+    """STIM, active state, CE force and velocity per MTC against time, and CE force and
+    active state against CE length (the seed's Fig. 7): six panels of one SVG image (a
+    data URI); a pinned jump dotted beneath."""
+    from drake_jump.explorer import svg
+
+    width, height = 900, 690
+    body: list[str] = []
+    shown = [v for v in (pinned, view) if v is not None]
+    for k, (what, against, title) in enumerate(PANELS):
+        row, col = divmod(k, 2)
+        xs, ys = [], []
+        for v in shown:
+            values = getattr(v, what)
+            for i in range(len(MUSCLES)):
+                xs.append(v.time if against == "time" else v.ce_length[:, i] * 100.0)
+                ys.append(values[:, i])
+        panel = svg.Panel(60 + col * 450, 25 + row * 225, 375, 165, xs, ys)
+        body += panel.frame(title, "time (s)" if against == "time" else "CE length (cm)")
+        j = 0
+        for v in shown:
+            dotted = v is pinned and v is not view
+            for m in MUSCLES:
+                body.append(
+                    panel.polyline(
+                        xs[j], ys[j], COLORS[m], 1.0 if dotted else 1.6, "3,3" if dotted else None
+                    )
+                )
+                j += 1
+    return svg.data_uri(svg.document(width, height, body))
 
 
-def stick_figure(view: JumpView) -> dict:
+def stick_svg(view: JumpView) -> str:
     """Stick figures side by side from start to take-off, each with its vertical ground
-    reaction force (arrow from the toe, :data:`ARROW_M_PER_BW` m per body weight) and CM."""
+    reaction force (red arrow from the toe, :data:`ARROW_M_PER_BW` m per body weight) and
+    its CM (circle); one SVG image (a data URI), 1 m as long across as up."""
+    from drake_jump.explorer import svg
+
+    width, height = 900, 250
     frames = view.frames
-    data = []
     if not frames:
-        return {"data": [], "layout": _layout("jump", "x (m)", "z (m)", 330)}
+        return svg.data_uri(svg.document(width, height, []))
     n = len(frames["time"])
     spacing = 0.45
+    shifted = []
     for k in range(n):
-        pts = np.asarray(frames["points"][k])
+        pts = np.asarray(frames["points"][k], float)
         dx = k * spacing - pts[0, 0]
-        shade = 0.25 + 0.6 * (1 - k / max(n - 1, 1))
-        grey = f"rgb({int(255 * shade)},{int(255 * shade)},{int(255 * shade)})"
-        data.append(
-            {
-                "type": "scatter",
-                "mode": "lines+markers",
-                "x": _round(pts[:, 0] + dx, 4),
-                "y": _round(pts[:, 1], 4),
-                "line": {"color": "#222" if k == n - 1 else grey, "width": 3},
-                "marker": {"size": 5},
-                "hovertext": f"t = {1000 * frames['time'][k]:.0f} ms",
-                "hoverinfo": "text",
-            }
-        )
-        toe = pts[0]
         tip = float(frames["grf"][k]) / view.body_weight_N * ARROW_M_PER_BW
-        data.append(
-            {
-                "type": "scatter",
-                "mode": "lines",
-                "x": [round(toe[0] + dx, 4)] * 2,
-                "y": [round(toe[1], 4), round(toe[1] + tip, 4)],
-                "line": {"color": "#d62728", "width": 2},
-                "hovertext": f"GRF {float(frames['grf'][k]) / view.body_weight_N:.2f} BW",
-                "hoverinfo": "text",
-            }
+        cm = np.asarray(frames["cm"][k], float)
+        shifted.append((pts + [dx, 0.0], (pts[0, 0] + dx, pts[0, 1], tip), cm + [dx, 0.0]))
+    allx = np.concatenate([p[:, 0] for p, _, _ in shifted])
+    ally = np.concatenate([p[:, 1] for p, _, _ in shifted] + [[t for _, (_, _, t), _ in shifted]])
+    xlo, xhi = float(allx.min()) - 0.1, float(allx.max()) + 0.1
+    ylo, yhi = min(0.0, float(ally.min())) - 0.05, max(float(ally.max()), 0.0) + 0.05
+    scale = min((width - 20) / (xhi - xlo), (height - 40) / (yhi - ylo))
+
+    def px(x):
+        return 10 + (np.asarray(x, float) - xlo) * scale
+
+    def py(y):
+        return height - 10 - (np.asarray(y, float) - ylo) * scale
+
+    floor = float(py(0.0))
+    body = [
+        f"<line x1='0' y1='{floor:.1f}' x2='{width}' y2='{floor:.1f}' stroke='#888'/>",
+        f"<text x='6' y='14' {svg.TITLE_FONT}>the push-off to take-off ({n} "
+        f"instants, the last at take-off); red: vertical ground reaction force "
+        f"({ARROW_M_PER_BW} m per body weight); circles: the CM</text>",
+    ]
+    for k, (pts, (tx, ty, tip), cm) in enumerate(shifted):
+        color = "#222" if k == n - 1 else "#999"
+        xy = zip(px(pts[:, 0]), py(pts[:, 1]), strict=True)
+        points = " ".join(f"{a:.1f},{b:.1f}" for a, b in xy)
+        body.append(
+            f"<polyline points='{points}' fill='none' stroke='{color}' stroke-width='3' "
+            "stroke-linejoin='round'/>"
         )
-        cm = np.asarray(frames["cm"][k])
-        data.append(
-            {
-                "type": "scatter",
-                "mode": "markers",
-                "x": [round(cm[0] + dx, 4)],
-                "y": [round(cm[1], 4)],
-                "marker": {"size": 8, "color": "white", "line": {"color": "black", "width": 1}},
-                "hoverinfo": "skip",
-            }
+        body.append(
+            f"<line x1='{float(px(tx)):.1f}' y1='{float(py(ty)):.1f}' x2='{float(px(tx)):.1f}' "
+            f"y2='{float(py(ty + tip)):.1f}' stroke='#d62728' stroke-width='2'/>"
         )
-    layout = _layout(
-        "the push-off: stick figures to take-off; red: vertical ground reaction force "
-        f"({ARROW_M_PER_BW} m per body weight)",
-        "",
-        "height (m)",
-        330,
-    )
-    layout["yaxis"].update({"scaleanchor": "x", "scaleratio": 1})
-    layout["xaxis"].update({"showticklabels": False})
-    return {"data": data, "layout": layout}
+        body.append(
+            f"<circle cx='{float(px(cm[0])):.1f}' cy='{float(py(cm[1])):.1f}' r='4' "
+            "fill='white' stroke='black'/>"
+        )
+    return svg.data_uri(svg.document(width, height, body))
 
 
 def view_payload(view: JumpView) -> dict:
@@ -257,12 +241,6 @@ def view_payload(view: JumpView) -> dict:
     return {
         "state": view.state.to_dict(),
         "summary": view.summary(),
-        "time": _round(view.time),
-        "ce_length": _round(view.ce_length),
-        "stim": _round(view.stim, 4),
-        "active_state": _round(view.active_state, 4),
-        "ce_force": _round(view.ce_force, 2),
-        "ce_velocity": _round(view.ce_velocity, 4),
     }
 
 
@@ -435,33 +413,18 @@ def create_app(
                     html.Span(id="note", style={"color": "#b00020"}),
                 ]
             ),
-            dcc.Graph(id="stick", config={"displaylogo": False}),
+            html.Img(id="stick", alt="stick figures", style={"width": "100%"}),
             html.Div(
                 [
-                    dcc.Graph(
-                        id=f"plot-{w}", style={"flex": "1 1 50%"}, config={"displaylogo": False}
-                    )
-                    for w in ("stim", "active_state")
+                    html.Span(f"■ {m} ", style={"color": COLORS[m], "marginRight": "8px"})
+                    for m in MUSCLES
                 ],
-                style={"display": "flex"},
+                style={"fontSize": "13px"},
             ),
-            html.Div(
-                [
-                    dcc.Graph(
-                        id=f"plot-{w}", style={"flex": "1 1 50%"}, config={"displaylogo": False}
-                    )
-                    for w in ("ce_force", "ce_velocity")
-                ],
-                style={"display": "flex"},
-            ),
-            html.Div(
-                [
-                    dcc.Graph(
-                        id=f"len-{w}", style={"flex": "1 1 50%"}, config={"displaylogo": False}
-                    )
-                    for w in ("ce_force", "active_state")
-                ],
-                style={"display": "flex"},
+            html.Img(
+                id="panels",
+                alt="STIM, active state, CE force and velocity",
+                style={"width": "100%"},
             ),
             html.Div(id="work-table"),
             html.Iframe(
@@ -524,24 +487,19 @@ def create_app(
         Output("takeoff", "children"),
         Output("efficacy", "children"),
         Output("note", "children"),
-        Output("stick", "figure"),
-        *[
-            Output(f"plot-{w}", "figure")
-            for w in ("stim", "active_state", "ce_force", "ce_velocity")
-        ],
-        *[Output(f"len-{w}", "figure") for w in ("ce_force", "active_state")],
+        Output("stick", "src"),
+        Output("panels", "src"),
         Output("work-table", "children"),
         Output("current", "data"),
     ]
 
     @app.callback(
         outputs,
-        [*factor_inputs, *switch_inputs, *other_inputs],
+        [*factor_inputs, *switch_inputs, *other_inputs, Input("pinned", "data")],
         State("tab-id", "data"),
-        State("pinned", "data"),
     )
     def update(*args):
-        *values, tab_id, pinned = args
+        *values, pinned, tab_id = args
         tab = tabs.get(tab_id or "")
         with tabs._lock:
             tab.generation += 1
@@ -560,7 +518,12 @@ def create_app(
                 if not isinstance(err, DrakeJumpError):
                     raise
                 return [f"the model refuses this state: {err}"] + [no_update] * (len(outputs) - 1)
-        pin = pinned if pinned and pinned.get("time") else None
+        pin = None
+        if pinned and pinned.get("summary"):
+            try:  # the pinned jump again (its start is cached): dotted in the panels
+                pin = engine.jump(ExploreState.from_dict(pinned["state"]))
+            except Exception:
+                pin = None
         return [
             "",
             fmt_mm(view.apex_height_m),
@@ -568,12 +531,8 @@ def create_app(
             f"{1000 * view.takeoff_time_s:.1f} ms" if view.took_off else "none",
             f"{view.efficacy_ratio:.3f}",
             view.note,
-            stick_figure(view),
-            *[
-                series_figure(view, w, "time", pin)
-                for w in ("stim", "active_state", "ce_force", "ce_velocity")
-            ],
-            *[series_figure(view, w, "length", pin) for w in ("ce_force", "active_state")],
+            stick_svg(view),
+            panels_svg(view, pin),
             work_table(view),
             view_payload(view),
         ]
@@ -700,7 +659,8 @@ def create_app(
                     f"{fmt_mm(p.get('best_apex_m', float('nan')))}"
                 )
             return html.Div(text, id="reopt-running"), False, no_update, *nothing
-        tab.job = None
+        # the finished job stays: the page may drop this answer for a later poll's
+        # (Dash keeps the latest answer of a callback), which must then say the same
         if job.error is not None:
             return f"Re-optimisation failed: {job.error}", True, no_update, *nothing
         r = job.result
@@ -843,7 +803,7 @@ def study_dict(state: ExploreState, name: str = "explorer") -> dict[str, Any]:
     return {
         "name": name,
         "description": "A state of the drake-jump explorer.",
-        "parameters": state.parameter_set,
+        "model": state.parameter_set,
         "conditions": [
             {
                 "name": "explored",
