@@ -390,6 +390,12 @@ def create_app(
                         n_clicks=0,
                         style={"marginLeft": "6px"},
                     ),
+                    html.Button(
+                        "Export report folder (zip)",
+                        id="export-report",
+                        n_clicks=0,
+                        style={"marginLeft": "6px"},
+                    ),
                     dcc.Download(id="download"),
                     dcc.Upload(
                         html.Button("Load result file…"),
@@ -518,6 +524,8 @@ def create_app(
                 if not isinstance(err, DrakeJumpError):
                     raise
                 return [f"the model refuses this state: {err}"] + [no_update] * (len(outputs) - 1)
+        if meshcat_view is not None:
+            meshcat_view.show(view)
         pin = None
         if pinned and pinned.get("summary"):
             try:  # the pinned jump again (its start is cached): dotted in the panels
@@ -696,7 +704,7 @@ def create_app(
             html.Div([html.Div(text, id="reopt-done"), table]),
             True,
             pin,
-            *[repr(float(v)) for v in r["switch_times"]],
+            *[f"{v:.6f}" for v in r["switch_times"]],
         )
 
     # ------------------------------------------------------------------ export / load
@@ -705,15 +713,26 @@ def create_app(
         Output("download", "data"),
         Input("export-study", "n_clicks"),
         Input("export-result", "n_clicks"),
+        Input("export-report", "n_clicks"),
         State("current", "data"),
+        State("pinned", "data"),
         prevent_initial_call=True,
     )
-    def export(_s, _r, current):
+    def export(_s, _r, _f, current, pinned):
         if not current:
             raise PreventUpdate
         state = ExploreState.from_dict(current["state"])
         if ctx.triggered_id == "export-study":
             return {"content": study_text(state), "filename": "explorer_study.yaml"}
+        if ctx.triggered_id == "export-report":
+            states = {"current": state}
+            if pinned and pinned.get("state"):
+                states["pinned"] = ExploreState.from_dict(pinned["state"])
+            return {
+                "content": report_zip(engine, states),
+                "filename": "explorer_report.zip",
+                "base64": True,
+            }
         return {"content": result_text(engine, state), "filename": "explorer_result.json"}
 
     @app.callback(
@@ -740,7 +759,7 @@ def create_app(
         return [
             f"loaded {filename}",
             *[f"{getattr(state, k)[i]:g}" for k in FACTOR_KINDS for i in range(n6)],
-            *[repr(float(v)) for v in state.switch_times],
+            *[f"{v:.6f}" for v in state.switch_times],
             state.posture,
             f"{state.depth:g}",
             "" if math.isinf(state.ramp_rate) else f"{state.ramp_rate:g}",
@@ -828,6 +847,42 @@ def result_text(engine: JumpEngine, state: ExploreState) -> str:
     model, posture = engine.simulation_model(state)
     result = simulate(model, state.control(), posture=posture)
     return json.dumps(result.record())
+
+
+def report_zip(engine: JumpEngine, states: dict[str, ExploreState]) -> str:
+    """A report folder (``drake-jump report``'s, PNG figures, no animation or replay) of
+    the jumps of ``states`` simulated on the Diagram, zipped, base64."""
+    import base64
+    import io
+    import tempfile
+    import zipfile
+    from pathlib import Path
+
+    from drake_jump.analysis.report import write_report
+    from drake_jump.sim.simulation import simulate
+
+    results, models = {}, {}
+    for name, state in states.items():
+        model, posture = engine.simulation_model(state)
+        results[name] = simulate(model, state.control(), posture=posture)
+        models[name] = model
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "report"
+        write_report(
+            results,
+            out,
+            models=models,
+            title="drake-jump explorer",
+            formats=("png",),
+            animation=False,
+            replay=False,
+        )
+        buffer = io.BytesIO()
+        with zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as z:
+            for path in sorted(out.rglob("*")):
+                if path.is_file():
+                    z.write(path, Path("report") / path.relative_to(out))
+    return base64.b64encode(buffer.getvalue()).decode("ascii")
 
 
 def state_from_record(record: Any, where: str = "result") -> ExploreState:

@@ -246,6 +246,8 @@ class JumpView:
     q: np.ndarray
     """(n, 4) joint positions of the plant."""
     body_weight_N: float
+    takeoff_cm_velocity_m_s: tuple[float, float] = (0.0, 0.0)
+    """(x, z) at take-off."""
     simulation_s: float = 0.0
     note: str = ""
     frames: dict[str, Any] = field(default_factory=dict)
@@ -427,6 +429,14 @@ def _recorder(module):
     return integrate
 
 
+def _cm_horizontal_velocity(terms, heel_point: np.ndarray, y: np.ndarray) -> float:
+    """m/s: the CM's horizontal velocity in state ``y`` (the compiled skeleton terms)."""
+    m, h, cm = np.empty((4, 4)), np.empty(4), np.empty(2)
+    jac, bias, heel = np.empty((2, 4)), np.empty(2), np.empty(5)
+    terms(y[:4], y[4:8], heel_point, m, h, cm, jac, bias, heel)
+    return float(jac[0] @ y[4:8])
+
+
 class _Skeleton:
     """A parameter set's plant and compiled evaluator (shared by every state on it)."""
 
@@ -588,6 +598,7 @@ class JumpEngine:
         )  # fmt: skip
         z0, vz0 = ev._cm_height_velocity(module.skeleton_terms, y0)
         z1, vz1 = ev._cm_height_velocity(module.skeleton_terms, y)
+        vx1 = _cm_horizontal_velocity(module.skeleton_terms, ev.heel_point, y)
         took_off = code == 0
         mass = ev.mass
         work = y[WMTC : WMTC + 6].copy()
@@ -615,6 +626,7 @@ class JumpEngine:
             vertical_grf=fzs[:n].copy(),
             q=ys[:n, :4].copy(),
             body_weight_N=float(mass * GRAVITY),
+            takeoff_cm_velocity_m_s=(float(vx1), float(vz1)),
             simulation_s=elapsed,
             note="" if took_off else "no take-off within the time limit",
         )
