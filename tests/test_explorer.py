@@ -347,3 +347,19 @@ def test_a_second_reoptimise_and_a_closed_tab_leave_the_server_running(served, b
     after.check_clean()
     after.page.close()
     tab.page.close()
+
+
+def test_drake_jump_explore_serves_the_page_from_a_thread_and_stops():
+    import urllib.request
+
+    import drake_jump
+
+    server = drake_jump.explore(port=0)
+    try:
+        assert server.url.startswith("http://127.0.0.1:")
+        page = urllib.request.urlopen(server.url, timeout=30).read().decode()
+        assert "<title>drake-jump explorer</title>" in page
+    finally:
+        server.stop()
+    with pytest.raises(OSError):
+        urllib.request.urlopen(server.url, timeout=5)

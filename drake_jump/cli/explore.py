@@ -60,19 +60,20 @@ def run(args: argparse.Namespace) -> int:
         meshcat_view=viewer,
     )
     server = Server(app, args.host, args.port)
-    where = "this machine only" if args.host in ("127.0.0.1", "localhost", "::1") else "the network"
-    print(
-        f"drake-jump explore: serving {server.url} (bound to {args.host}: {where}); "
-        "Ctrl-C stops it",
-        flush=True,
-    )
+    server.meshcat = viewer  # closed with the server
     try:
+        where = (
+            "this machine only" if args.host in ("127.0.0.1", "localhost", "::1") else "the network"
+        )
+        print(
+            f"drake-jump explore: serving {server.url} (bound to {args.host}: {where}); "
+            "Ctrl-C stops it",
+            flush=True,
+        )
         server.serve_forever()  # Werkzeug's server returns on Ctrl-C
     except KeyboardInterrupt:
         pass
     finally:
         server.stop()
-        if viewer is not None:
-            viewer.close()
     print("drake-jump explore: stopped", file=sys.stderr)
     return 0

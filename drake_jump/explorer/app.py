@@ -984,6 +984,8 @@ class Server:
         self.server = make_server(host, port, app.server, threaded=True)
         self.host, self.port = host, self.server.server_port
         self._thread: threading.Thread | None = None
+        self.meshcat = None
+        """The :class:`~drake_jump.explorer.meshcat_view.MeshcatView` to close with it."""
 
     @property
     def url(self) -> str:
@@ -1000,11 +1002,15 @@ class Server:
         return self
 
     def stop(self) -> None:
-        self.server.shutdown() if self._thread is not None else None
+        if self._thread is not None:  # serving from a thread: end its loop first
+            self.server.shutdown()
         self.server.server_close()
         if self._thread is not None:
             self._thread.join(5)
             self._thread = None
+        if self.meshcat is not None:
+            self.meshcat.close()
+            self.meshcat = None
 
 
 def warm_up(engine: JumpEngine, state: ExploreState | None = None) -> JumpView:
