@@ -363,3 +363,20 @@ def test_drake_jump_explore_serves_the_page_from_a_thread_and_stops():
         server.stop()
     with pytest.raises(OSError):
         urllib.request.urlopen(server.url, timeout=5)
+
+
+def test_the_web_library_is_imported_only_when_the_explorer_starts():
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, drake_jump, drake_jump.explorer, drake_jump.explorer.engine\n"
+        "from drake_jump.cli.main import main\n"
+        "try:\n"
+        "    main(['explore', '--help'])\n"
+        "except SystemExit:\n"
+        "    pass\n"
+        "print(sorted({m.split('.')[0] for m in sys.modules} & {'dash', 'flask', 'plotly'}))\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert done.stdout.strip().splitlines()[-1] == "[]"
