@@ -380,3 +380,36 @@ def test_the_web_library_is_imported_only_when_the_explorer_starts():
     )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert done.stdout.strip().splitlines()[-1] == "[]"
+
+
+def test_export_a_study_and_a_result_and_load_the_result_back(served, browser, tmp_path):
+    import yaml
+
+    tab = Page(browser, _url(served))
+    shown = tab.text("#apex")
+    tab.set("#fmax-RF", "1.15")
+    tab.wait_apex_changed(shown)
+    tab.set("#compliance-GAS", "1.2")
+    with tab.page.expect_download() as download:
+        tab.page.click("#export-study")
+    study = yaml.safe_load(Path(download.value.path()).read_text())
+    (condition,) = study["conditions"]
+    assert condition["manipulations"][:2] == ["tendon-compliance:GAS:1.2", "strengthen:RF:1.15"]
+    with tab.page.expect_download(timeout=WAIT_MS) as download:
+        tab.page.click("#export-result")
+    result = tmp_path / "explorer_result.json"
+    download.value.save_as(result)
+    record = json.loads(result.read_text())
+    apex_mm = 1000 * record["apex_height_m"]
+    assert tab.apex_mm() == pytest.approx(apex_mm, abs=DISPLAYED_MM + ENGINES_MM)
+    # a new tab takes the file's controls and shows its jump
+    other = Page(browser, _url(served))
+    before = other.text("#apex")
+    other.page.set_input_files("#load-result input[type=file]", str(result))
+    other.wait_apex_changed(before)
+    assert other.page.input_value("#fmax-RF") == "1.15"
+    assert other.page.input_value("#compliance-GAS") == "1.2"
+    assert other.text("#apex") == tab.text("#apex")
+    for t in (tab, other):
+        t.check_clean()
+        t.page.close()
