@@ -1,11 +1,12 @@
 """The explorer's web app (Dash): the page, its callbacks, re-optimisation jobs, the server.
 
-Dash (Plotly) because it installs from PyPI as wheels, serves every script and style
-sheet of its components (Plotly.js included) from the local server, keeps the page's
+Dash (Plotly's) because it installs from PyPI as wheels, serves every script and style
+sheet of its components from the local server, keeps the page's
 state in the browser tab (each tab its own controls and stores), drops the response of
 a callback overtaken by a newer request of the same callback, and runs inline in a
 Jupyter notebook. The server is Werkzeug's threaded WSGI server (Flask's), bound to
-127.0.0.1 unless told otherwise.
+127.0.0.1 unless told otherwise. The charts are SVG images written here
+(:mod:`drake_jump.explorer.svg`), faster to show than Plotly's in a browser without a GPU.
 
 Latest value wins: every change of a tab's controls takes a new generation number of
 that tab; a request that waited behind an older one of its tab finds a newer
@@ -130,10 +131,6 @@ class Tabs:
 
 
 # ----------------------------------------------------------------------------- figures
-
-
-def _round(a: np.ndarray, digits: int = 5) -> list:
-    return np.round(np.asarray(a, dtype=float), digits).tolist()
 
 
 PANELS = (
@@ -521,9 +518,12 @@ def create_app(
             except Exception as err:  # a state the model refuses: the reason, in the page
                 from drake_jump.util.errors import DrakeJumpError
 
-                if not isinstance(err, DrakeJumpError):
-                    raise
-                return [f"the model refuses this state: {err}"] + [no_update] * (len(outputs) - 1)
+                what = (
+                    "the model refuses this state"
+                    if isinstance(err, DrakeJumpError)
+                    else (f"this state failed ({type(err).__name__})")
+                )
+                return [f"{what}: {err}"] + [no_update] * (len(outputs) - 1)
         if meshcat_view is not None:
             meshcat_view.show(view)
         pin = None
