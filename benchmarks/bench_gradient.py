@@ -106,7 +106,7 @@ def main() -> None:
         problem,
         OptimizerSettings(method="cmaes+gradient", max_evaluations=800),
     )
-    applied = apply_manipulations(model.parameters, ["fmax:VAS,RF:1.2"])
+    applied = apply_manipulations(model.parameters, ["strengthen:VAS,RF:1.2"])
     warm = SwitchTimeVariables.create(reference.control.switch_on_times)
     stronger = OptimalControlProblem.create(manipulated_model(applied), warm)
     optimisation(

@@ -17,6 +17,7 @@ from drake_jump.control.free import FreeStimulationVariables
 from drake_jump.control.switch_time import SwitchTimeVariables
 from drake_jump.fast.evaluator import CompiledEvaluator
 from drake_jump.fast.gradient import GradientEvaluator
+from drake_jump.ocp.multistart import multistart
 from drake_jump.ocp.optimizer import GradientSettings, OptimizerSettings, optimize
 from drake_jump.ocp.problem import OptimalControlProblem
 from drake_jump.util.errors import InputError
@@ -153,3 +154,26 @@ def test_gradient_back_end_refuses_the_diagram_engine_in_one_line(model):
 def test_unknown_gradient_solver_is_refused():
     with pytest.raises(InputError, match="gradient solver 'newton'"):
         GradientSettings(solver="newton")
+
+
+@pytest.mark.heavy
+def test_multistart_maps_the_default_optimum_and_a_lower_one(model, tmp_path):
+    # twelve starts around run A's switch times reach the CMA-ES optimum (1.43652 m,
+    # README: VAS first, RF last; two of the twelve end there on this machine, so one
+    # start's path may differ on another CPU) and lower local optima; each optimum is
+    # stationary (projected gradient under 1 mm per scale) and the table is best first
+    from drake_jump.cli import main
+
+    problem = OptimalControlProblem.create(model)
+    optima = multistart(problem, 12)
+    apexes = [o.apex_height_m for o in optima]
+    assert apexes == sorted(apexes, reverse=True)
+    assert apexes[0] == pytest.approx(1.43652, abs=5e-5)  # the README's optimum, 0.05 mm
+    assert optima[0].switch_order[0] == "VAS" and optima[0].switch_order[-1] == "RF"
+    assert len(optima) >= 2 and all(o.gradient_norm_m < 1e-3 for o in optima)
+    assert sum(o.starts for o in optima) <= 12
+    out = tmp_path / "optima.csv"
+    assert main(["optimize", "--starts", "2", "--optima", str(out), "--no-progress"]) == 0
+    header = out.read_text().splitlines()[0].split(",")
+    assert header[:2] == ["apex_height_m", "below_best_mm"] and header[-1] == "GLU_s"
+    assert main(["optimize", "--starts", "2", "--json", str(tmp_path / "r.json")]) == 2

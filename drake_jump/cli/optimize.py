@@ -36,11 +36,18 @@ from drake_jump.control.registry import FAMILIES
 from drake_jump.model.params import MUSCLE_NAMES
 from drake_jump.ocp.checkpoint import check_file_kind
 from drake_jump.ocp.engines import DEFAULT_ENGINE, ENGINES
+from drake_jump.ocp.multistart import multistart, optima_table
 from drake_jump.ocp.optimizer import optimize
 from drake_jump.ocp.problem import DEFAULT, OptimalControlProblem
 from drake_jump.ocp.records import result_record
 from drake_jump.util.errors import InputError
-from drake_jump.util.files import check_distinct, check_output_file, emit_json
+from drake_jump.util.files import (
+    atomic_write_text,
+    check_distinct,
+    check_output_file,
+    emit_json,
+)
+from drake_jump.util.tables import csv_table
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -130,6 +137,22 @@ def add_arguments(parser: argparse.ArgumentParser, families: Iterable[type[Contr
         help="write the optimiser's state here after every generation",
     )
     p.add_argument("--resume", action="store_true", help="continue the run saved in --checkpoint")
+    p.add_argument(
+        "--starts",
+        type=int,
+        default=None,
+        metavar="N",
+        help="map the local optima instead: the gradient's local search (L-BFGS-B, or "
+        "--gradient-solver's settings) from the initial values and N-1 space-filling "
+        "starts around them; prints each optimum's apex, switch order and gradient norm",
+    )
+    p.add_argument(
+        "--optima",
+        default=None,
+        metavar="FILE",
+        help="with --starts: write the optima as CSV (apex, switch order, gradient norm, "
+        "decision variables)",
+    )
     add_json_argument(p)
     add_family_arguments(p, OPTIMIZE, families)
     p.set_defaults(handler=run, prog=p.prog)
@@ -170,6 +193,10 @@ def run(args: argparse.Namespace) -> int:
         engine=args.engine,
         minimum_cm_height=parse_depth(args.minimum_cm_height),
     )
+    if args.starts is not None:
+        return _map_optima(args, problem, settings)
+    if args.optima is not None:
+        raise InputError("--optima needs --starts N")
     if settings.method == "nlopt" and (args.workers != 1 or args.scheduler):
         print(f"{args.prog}: note: NLopt evaluates serially in this process", file=sys.stderr)
     result = optimize(
@@ -207,6 +234,33 @@ def run(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return EXIT_INTERRUPTED
+    return 0
+
+
+def _map_optima(args: argparse.Namespace, problem, settings) -> int:
+    """``--starts N``: the local optima (:func:`drake_jump.ocp.multistart.multistart`)."""
+    if args.json is not None or args.checkpoint is not None or args.resume:
+        raise InputError(
+            "--starts maps local optima: use --optima FILE, not --json or --checkpoint"
+        )
+    if isinstance(args.starts, bool) or args.starts < 1:
+        raise InputError(f"--starts: must be >= 1, got {args.starts}")
+    if args.optima is not None:
+        check_output_file(args.optima, "--optima")
+        check_distinct([("--optima", args.optima)], [model_input(args.model)])
+
+    def said(i: int, apex: float) -> None:
+        if args.progress:
+            print(f"start {i + 1}/{args.starts}: {apex:.5f} m", file=sys.stderr, flush=True)
+
+    optima = multistart(problem, args.starts, settings.gradient, seed=settings.seed, on_start=said)
+    table = optima_table(optima)
+    print(table.markdown(title=True))
+    if args.optima is not None:
+        names = problem.variables.names
+        rows = [(*row, *o.decision_vector) for row, o in zip(table.rows, optima, strict=True)]
+        header = [c.csv_header for c in table.columns] + [f"{n}_s" for n in names]
+        atomic_write_text(Path(args.optima), csv_table(header, rows))
     return 0
 
 

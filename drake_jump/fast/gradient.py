@@ -77,7 +77,8 @@ class ObjectiveGradient:
     value: float
     """The objective (m) of the jump at ``x``."""
     gradient: np.ndarray
-    """(n,) d objective / d x_i (m per unit of each variable; m/s for times)."""
+    """(n,) d objective / d x_i (m per unit of each variable; m/s for times); NaN for a
+    jump that ended on the engine's work limit (too stiff to integrate)."""
     outcome: JumpOutcome
     one_sided: tuple[str, ...] = ()
     """Variables whose derivative is one-sided here (a perturbation one way changes the
@@ -219,6 +220,8 @@ class GradientEvaluator:
             and np.array_equal(nodes, trace.t[1:n][trace.starts[1:n]])
             and bool(trace.starts[0])
         )
+        if takeoff.work_limit:  # too stiff to integrate: no gradient (a failed candidate)
+            return ObjectiveGradient(value, np.full(len(x), np.nan), outcome, (), ())
         if not steps_ok:  # no take-off (or steps that do not match the breakpoints)
             for i in range(len(x)):
                 gradient[i] = self._central(variables, x, i, scale, lower, upper, init, objective)

@@ -129,6 +129,10 @@ class OptimizerEntry:
     gradient_max_iterations: Whole = key(
         GradientSettings.max_iterations, help="gradient back end: most (major) iterations"
     )
+    gradient_rtol: Positive = key(
+        GradientSettings.rtol,
+        help="gradient back end: relative tolerance of the integrator for its jumps",
+    )
 
     def settings(self) -> OptimizerSettings:
         """The :class:`~drake_jump.ocp.optimizer.OptimizerSettings` of these keys

@@ -38,6 +38,8 @@ from drake_jump.util.errors import InputError
 SOLVERS = ("snopt", "ipopt", "lbfgs")
 """The solvers of the gradient back end (module docstring)."""
 CONVERGED = ("kSolutionFound",)
+FTOL = 1e-13
+"""L-BFGS-B's relative change of the cost to stop at (1e-13 of 1400 mm: 0.1 nm)."""
 BUDGET = "budget"
 
 
@@ -53,6 +55,11 @@ class GradientSettings:
     gradient tolerance (L-BFGS-B's gtol)."""
     max_iterations: int = 200
     """The solver's most (major) iterations."""
+    rtol: float = 1e-8
+    """Relative tolerance of the compiled integrator for the jumps and their gradients:
+    tighter than the engine's default (1e-6), whose changes of step sequence put jumps of
+    a few micrometres into the apex (benchmarks/bench_gradient.py), the size of the
+    improvements a polish looks for."""
 
     def __post_init__(self) -> None:
         if self.solver not in SOLVERS:
@@ -60,6 +67,8 @@ class GradientSettings:
         if not number(self.tol, "tol") > 0:
             raise InputError(f"tol: must be > 0, got {self.tol}")
         whole(self.max_iterations, "max_iterations", 1)
+        if not 0 < number(self.rtol, "rtol") < 1e-2:
+            raise InputError(f"rtol: must lie in (0, 0.01), got {self.rtol}")
 
 
 @dataclass
@@ -74,7 +83,7 @@ class _BudgetSpent(Exception):
     """Raised inside the cost when the next evaluation would exceed the budget."""
 
 
-def _gradient_evaluator(problem):
+def _gradient_evaluator(problem, rtol: float):
     """The problem's gradient evaluator; an InputError naming what is missing when its
     engine has no sensitivities."""
     if problem.engine != "compiled":
@@ -82,7 +91,7 @@ def _gradient_evaluator(problem):
             f"the gradient back end needs the compiled engine (its sensitivities): "
             f"engine {problem.engine} has none; use --engine compiled or another optimizer"
         )
-    return GradientEvaluator(make_evaluator(problem.model, "compiled"))
+    return GradientEvaluator(make_evaluator(problem.model, "compiled", rtol=rtol, atol=rtol * 1e-2))
 
 
 class GradientBackend(Backend):
@@ -107,7 +116,7 @@ class GradientBackend(Backend):
     def run(self, run: RunContext) -> None:
         s, v, gs = run.state, run.problem.variables, run.settings.gradient
         problem = run.problem
-        evaluator = _gradient_evaluator(problem)
+        evaluator = _gradient_evaluator(problem, gs.rtol)
         if s.gradient is None:
             s.gradient = GradientRecord.starting(run, v.initial, v.lower, v.upper)
         record = s.gradient
@@ -154,7 +163,7 @@ class GradientBackend(Backend):
             values = ExtractValue(u).ravel() if is_autodiff else np.asarray(u, float)
             x = np.clip(values * scale, lower, upper)
             f, g = evaluate(x)
-            if not np.isfinite(f):
+            if not (np.isfinite(f) and np.all(np.isfinite(g))):
                 f, g = 0.0, np.zeros(x.size)  # a failed jump: worse than any (cost 0)
             cost_mm = -1000.0 * f
             if not is_autodiff:
@@ -168,7 +177,7 @@ class GradientBackend(Backend):
             def cost_and_gradient(u: np.ndarray) -> tuple[float, np.ndarray]:
                 x = np.clip(u * scale, lower, upper)
                 f, g = evaluate(x)
-                if not np.isfinite(f):
+                if not (np.isfinite(f) and np.all(np.isfinite(g))):
                     return 0.0, np.zeros(x.size)
                 return -1000.0 * f, -1000.0 * g * scale
 
@@ -179,7 +188,13 @@ class GradientBackend(Backend):
                     jac=True,
                     method="L-BFGS-B",
                     bounds=list(zip(lower / scale, upper / scale, strict=True)),
-                    options={"maxiter": int(gs.max_iterations), "gtol": float(gs.tol)},
+                    # ftol: the apex is about 1400 mm and the gains a polish looks for
+                    # micrometres (relative 1e-9, L-BFGS-B's default ftol 2e-9)
+                    options={
+                        "maxiter": int(gs.max_iterations),
+                        "gtol": float(gs.tol),
+                        "ftol": FTOL,
+                    },
                 )
                 reason = "kSolutionFound" if found.success else f"L-BFGS-B: {found.message}"
             except _BudgetSpent:
