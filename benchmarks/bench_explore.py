@@ -17,6 +17,7 @@ The server runs in this process on a free port of 127.0.0.1 and stops at the end
 from __future__ import annotations
 
 import argparse
+import random
 import statistics
 import time
 from dataclasses import replace
@@ -28,6 +29,8 @@ from drake_jump.explorer.app import Server, create_app, reoptimise, warm_up
 from drake_jump.explorer.engine import ExploreState, JumpEngine
 
 CHROMIUM = "/usr/bin/chromium"
+NEW_VALUE_OFFSET = random.Random().uniform(0.0001, 0.0049)
+"""Added to the F_max factors measured as new: values no earlier run has solved."""
 CHANGE_JS = """async ([sel, val]) => {
   const apex = document.querySelector('#apex'); const old = apex.textContent;
   const input = document.querySelector(sel);
@@ -66,8 +69,9 @@ def engine_figures(engine: JumpEngine, n: int) -> None:
         view = engine.jump(replace(base, switch_times=tuple(t)))
         switch.append(time.perf_counter() - t0)
         sim.append(view.simulation_s)
+    fresh = NEW_VALUE_OFFSET  # not solved in an earlier run (the equilibria are kept on disk)
     for k in range(n):
-        f = (1.0, 1.0, 1.0 + 0.01 * (k + 1) + 0.0037, 1.0, 1.0, 1.0)
+        f = (1.0, 1.0, round(1.0 + 0.01 * (k + 1) + fresh, 6), 1.0, 1.0, 1.0)
         t0 = time.perf_counter()
         engine.jump(replace(base, fmax=f))
         new_fmax.append(time.perf_counter() - t0)
@@ -103,7 +107,10 @@ def browser_figures(server: Server, engine: JumpEngine, n: int, soak: bool) -> N
         page.wait_for_timeout(1000)
         for kind, values in (
             ("switch time", [f"{0.090 + 0.0005 * k:.4f}" for k in range(n)]),
-            ("F_max factor", [f"{1.0 + 0.01 * (k + 1) + 0.0071:.4f}" for k in range(n)]),
+            (
+                "F_max factor",
+                [f"{1.0 + 0.01 * (k + 1) + NEW_VALUE_OFFSET + 0.0031:.6f}" for k in range(n)],
+            ),
         ):
             selector = "#switch-GLU" if kind == "switch time" else "#fmax-VAS"
             shown, painted = [], []
