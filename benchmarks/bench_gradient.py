@@ -13,10 +13,12 @@ optimum: apex, evaluations, wall time.
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import time
 
 import numpy as np
+from doc_tables import ROOT, publish  # benchmarks/doc_tables.py, beside this script
 
 import drake_jump
 from drake_jump.control.free import FreeStimulationVariables
@@ -24,9 +26,14 @@ from drake_jump.control.switch_time import SwitchTimeVariables
 from drake_jump.fast.evaluator import CompiledEvaluator
 from drake_jump.fast.gradient import GradientEvaluator
 from drake_jump.model.manipulations import apply_manipulations
+from drake_jump.ocp.multistart import multistart
 from drake_jump.ocp.optimizer import GradientSettings, OptimizerSettings, optimize
 from drake_jump.ocp.problem import OptimalControlProblem
 from drake_jump.sim.model import manipulated_model
+
+ROWS: list[str] = []
+BEGIN = "<!-- gradient table: written by benchmarks/bench_gradient.py -->"
+END = "<!-- end of gradient table -->"
 
 
 def _timed(function, repeats=7):
@@ -70,10 +77,9 @@ def optimisation(label, problem, settings):
     t = time.perf_counter()
     result = optimize(problem, settings)
     took = time.perf_counter() - t
-    print(
-        f"| {label} | {result.apex_height_m:.5f} | {result.evaluations} | {took:.2f} |",
-        flush=True,
-    )
+    row = f"| {label} | {result.apex_height_m:.5f} | {result.evaluations} | {took:.1f} |"
+    print(row, flush=True)
+    ROWS.append(row)
     return result
 
 
@@ -83,39 +89,74 @@ def main() -> None:
     args = parser.parse_args()
     rng = np.random.default_rng(0)
     model = drake_jump.load_model("revised")
-    print("| family | variables | controls | largest relative error | jump-times per gradient |")
-    print("|---|---|---|---|---|")
     families = {
         "switch times": SwitchTimeVariables.create(),
         "switch times, ramp 10/s": SwitchTimeVariables.create(ramp_rate=10.0),
         "free form, 20 nodes": FreeStimulationVariables.create(nodes=20),
     }
+    accuracy = []
     for name, variables in families.items():
         n = args.controls if len(variables.names) < 20 else max(1, args.controls // 10)
-        accuracy_and_cost(name, OptimalControlProblem.create(model, variables), n, rng)
-    print()
-    print("| optimisation | apex (m) | evaluations | wall time (s) |")
-    print("|---|---|---|---|")
+        problem = OptimalControlProblem.create(model, variables)
+        accuracy.append(accuracy_and_cost(name, problem, n, rng))
     problem = OptimalControlProblem.create(model)
     for solver in ("lbfgs", "snopt", "ipopt"):
         settings = OptimizerSettings(method="gradient", gradient=GradientSettings(solver=solver))
-        optimisation(f"gradient ({solver}) from the initial guess", problem, settings)
-    optimisation("CMA-ES (default)", problem, OptimizerSettings())
-    reference = optimisation(
-        "CMA-ES stopped early (800 jumps), then L-BFGS-B",
-        problem,
-        OptimizerSettings(method="cmaes+gradient", max_evaluations=800),
+        optimisation(f"gradient ({solver}) from run A's switch times", problem, settings)
+    reference = optimisation("CMA-ES (the default)", problem, OptimizerSettings())
+    t = time.perf_counter()
+    optima = multistart(problem, 12)
+    took = time.perf_counter() - t
+    ROWS.append(
+        f"| gradient from 12 space-filling starts (`--starts 12`): best of "
+        f"{len(optima)} optima | {optima[0].apex_height_m:.5f} | "
+        f"{sum(o.evaluations for o in optima)} | {took:.1f} |"
     )
+    print(ROWS[-1], flush=True)
     applied = apply_manipulations(model.parameters, ["strengthen:VAS,RF:1.2"])
     warm = SwitchTimeVariables.create(reference.control.switch_on_times)
     stronger = OptimalControlProblem.create(manipulated_model(applied), warm)
     optimisation(
-        "stronger VAS/RF, L-BFGS-B from the reference's optimum",
+        "VAS, RF x 1.2: L-BFGS-B from the reference's optimum",
         stronger,
         OptimizerSettings(method="gradient"),
     )
     optimisation(
-        "stronger VAS/RF, CMA-ES from the reference's optimum", stronger, OptimizerSettings()
+        "VAS, RF x 1.2: CMA-ES from the reference's optimum", stronger, OptimizerSettings()
+    )
+    free = OptimalControlProblem.create(model, FreeStimulationVariables.create(nodes=20))
+    optimisation(
+        "free form, 20 nodes: L-BFGS-B (rtol 1e-9) from the bang-bang optimum, 150 evaluations",
+        free,
+        OptimizerSettings(
+            method="gradient", max_evaluations=150, gradient=GradientSettings(rtol=1e-9)
+        ),
+    )
+    stamp = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
+    load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
+    block = "\n".join(
+        [
+            BEGIN,
+            f"Measured {stamp} by `benchmarks/bench_gradient.py` on {os.cpu_count()} cores "
+            f"(load average {load} at the end). Gradients against central differences of "
+            "whole jumps, both at rtol 1e-10, over random controls; a jump-time is the wall "
+            "time of one plain jump on the same engine (median).",
+            "",
+            "| family | variables | controls | largest relative error | jump-times per gradient |",
+            "|---|---|---|---|---|",
+            *accuracy,
+            "",
+            "| optimisation | apex (m) | evaluations | wall time (s) |",
+            "|---|---|---|---|",
+            *ROWS,
+            END,
+            "",
+        ]
+    )
+    publish(
+        block,
+        ROOT / "docs" / "gradient_table.md",
+        [ROOT / "README.md", ROOT / "docs" / "gradients.md"],
     )
 
 

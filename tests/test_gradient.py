@@ -13,10 +13,13 @@ import numpy as np
 import pytest
 
 import drake_jump
+from drake_jump.cli import main
 from drake_jump.control.free import FreeStimulationVariables
 from drake_jump.control.switch_time import SwitchTimeVariables
 from drake_jump.fast.evaluator import CompiledEvaluator
 from drake_jump.fast.gradient import GradientEvaluator
+from drake_jump.ocp.backends.gradient import GradientRecord
+from drake_jump.ocp.checkpoint import read_checkpoint
 from drake_jump.ocp.multistart import multistart
 from drake_jump.ocp.optimizer import GradientSettings, OptimizerSettings, optimize
 from drake_jump.ocp.problem import OptimalControlProblem
@@ -162,8 +165,6 @@ def test_multistart_maps_the_default_optimum_and_a_lower_one(model, tmp_path):
     # README: VAS first, RF last; two of the twelve end there on this machine, so one
     # start's path may differ on another CPU) and lower local optima; each optimum is
     # stationary (projected gradient under 1 mm per scale) and the table is best first
-    from drake_jump.cli import main
-
     problem = OptimalControlProblem.create(model)
     optima = multistart(problem, 12)
     apexes = [o.apex_height_m for o in optima]
@@ -177,3 +178,26 @@ def test_multistart_maps_the_default_optimum_and_a_lower_one(model, tmp_path):
     header = out.read_text().splitlines()[0].split(",")
     assert header[:2] == ["apex_height_m", "below_best_mm"] and header[-1] == "GLU_s"
     assert main(["optimize", "--starts", "2", "--json", str(tmp_path / "r.json")]) == 2
+
+
+def test_a_gradient_run_interrupted_and_resumed_ends_where_one_run_ends(model, tmp_path):
+    # the solvers are deterministic and replayed from the recorded jumps and gradients:
+    # a run stopped by Ctrl-C and resumed from its checkpoint ends at the point and apex
+    # of one uninterrupted run, with the same count of evaluations
+    problem = OptimalControlProblem.create(model)
+    settings = OptimizerSettings(method="gradient", max_evaluations=40)
+    whole = optimize(problem, settings)
+    path = tmp_path / "run.ckpt"
+
+    def interrupt(entry):
+        if entry["generation"] == 8:
+            raise KeyboardInterrupt
+
+    cut = optimize(problem, settings, checkpoint=path, callback=interrupt)
+    assert cut.status == "interrupted" and cut.evaluations < whole.evaluations
+    record = read_checkpoint(path).state.gradient
+    assert type(record) is GradientRecord and len(record.gradients) == len(record.cache) >= 8
+    resumed = optimize(problem, settings, checkpoint=path, resume=True)
+    assert resumed.resumed and resumed.evaluations == whole.evaluations
+    np.testing.assert_array_equal(resumed.decision_vector_s, whole.decision_vector_s)
+    assert resumed.apex_height_m == whole.apex_height_m
