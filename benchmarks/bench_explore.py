@@ -178,7 +178,7 @@ def main() -> None:
     engine = JumpEngine()
     t0 = time.perf_counter()
     warm_up(engine)
-    print(f"warm-up (skeleton, compiled recorder, start): {time.perf_counter() - t0:.1f} s")
+    print(f"warm-up (skeleton, compiled jump, start): {time.perf_counter() - t0:.1f} s")
     engine_figures(engine, args.changes)
     reoptimise_figures(engine)
     if args.no_browser or not Path(CHROMIUM).is_file():

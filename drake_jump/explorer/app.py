@@ -1014,5 +1014,5 @@ class Server:
 
 
 def warm_up(engine: JumpEngine, state: ExploreState | None = None) -> JumpView:
-    """Build the default skeleton, compile the recorder and solve the start (a few s once)."""
+    """Build the default skeleton, load its compiled jump and solve the start (a few s once)."""
     return engine.jump(state or ExploreState())

@@ -14,8 +14,9 @@ the strings of a study file's condition), so what the page shows is what
 :class:`JumpEngine` simulates a state in a few milliseconds: one skeleton (plant and
 compiled module) per parameter set and leg count, built once; the muscles' parameters
 packed per state; the start's static equilibrium cached per state; and the compiled
-Dormand-Prince integrator of :mod:`drake_jump.fast.integrator_template` run by a copy
-that records every accepted step (:func:`_recorder`), so the page has the time series
+Dormand-Prince integrator of :mod:`drake_jump.fast.integrator_template` keeps its
+accepted steps (:class:`~drake_jump.fast.integrator.StepTrace`) and the generated
+module's ``series`` gives the time series at them, so the page has the time series
 without the Diagram's 150 ms.
 """
 
@@ -26,7 +27,6 @@ import threading
 from collections import OrderedDict
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field, replace
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -272,29 +272,6 @@ class JumpView:
         }
 
 
-RECORDER_TEMPLATE = Path(__file__).with_name("recorder_template.py")
-BINDINGS = ("# <bindings>", "# </bindings>")
-
-
-def _recorder(module):
-    """The recording integrator (:mod:`drake_jump.explorer.recorder_template`) of a
-    generated jump module of :mod:`drake_jump.fast.codegen`: written beside it once per
-    machine, compiled once per machine (numba's cache by content), imported once per
-    process. Its file is named by the hash of its text, which names the jump module
-    (itself named by the hash of everything compiled into it)."""
-    import hashlib
-
-    from drake_jump.fast import codegen
-
-    template = RECORDER_TEMPLATE.read_text()
-    start, end = (template.index(marker) for marker in BINDINGS)
-    binding = f"from {module.__name__} import dopri_step, rhs, segment, stimulation\n"
-    text = template[:start] + binding + template[end + len(BINDINGS[1]) :]
-    path = codegen.cache_directory() / f"record_{hashlib.sha256(text.encode()).hexdigest()[:24]}.py"
-    codegen._create(path, text)
-    return codegen._import(path).integrate
-
-
 def _cm_horizontal_velocity(terms, heel_point: np.ndarray, y: np.ndarray) -> float:
     """m/s: the CM's horizontal velocity in state ``y`` (the compiled skeleton terms)."""
     m, h, cm = np.empty((4, 4)), np.empty(4), np.empty(2)
@@ -313,7 +290,6 @@ class _Skeleton:
         self.parameters = parameters
         self.model = Model(parameters)
         self.evaluator = CompiledEvaluator(self.model)
-        self.recorders: dict[Any, Any] = {}
         self.gravity: dict[tuple[float, ...], np.ndarray] = {}
         self.depths: dict[float, tuple[float, ...]] = {}
         plant = self.model.plant
@@ -323,11 +299,6 @@ class _Skeleton:
         hat = SEGMENT_NAMES.index("hat")
         self.hat_length = float(self.model.jumper.skeleton.segment_lengths[hat])
         self.lock = threading.Lock()
-
-    def recorder(self, kernel):
-        if kernel not in self.recorders:
-            self.recorders[kernel] = _recorder(self.evaluator.compiled(kernel))
-        return self.recorders[kernel]
 
     def generalized_gravity(self, phi: tuple[float, ...]) -> np.ndarray:
         if phi not in self.gravity:
@@ -436,7 +407,8 @@ class JumpEngine:
         figures (equally spaced in time, the last at take-off)."""
         import time as _time
 
-        from drake_jump.fast.integrator import STATE_SCALE, WCE, WMTC, State
+        from drake_jump.fast import integrator as core
+        from drake_jump.fast.integrator import WCE, WMTC, State, StepTrace
         from drake_jump.model.skeleton import GRAVITY, apex_height, effective_energy
 
         sk, params, init = self.start(state)
@@ -445,23 +417,22 @@ class JumpEngine:
         ev = sk.evaluator
         table, const = physics.pack(params)
         args = ev.args(control, init)._replace(table=table, const=const)
-        y0 = np.zeros(State.SIZE)
-        from drake_jump.model.skeleton import posture_to_positions
-
-        y0[State.Q : State.Q + 4] = posture_to_positions(init.posture_phi)
-        y0[State.GAMMA : State.GAMMA + 6] = np.asarray(init.gamma0) / const[physics.HATZE_C]
-        y0[State.LCE : State.LCE + 6] = init.lce_rel0
+        y0 = ev.initial_vector(init, const)
         with sk.lock:
-            record = sk.recorder(control.kernel)
             module = ev.compiled(control.kernel)
-        cap = MAX_RECORDED_STEPS
-        ts, ys = np.empty(cap), np.empty((cap, State.SIZE))
-        stims, outs = np.empty((cap, 6)), np.empty((cap, 6, physics.N_OUTPUTS))
-        fzs = np.empty(cap)
-        code, t_end, y, n, _ = record(
-            y0, args, control.breakpoints(init.stim0), control.max_time_s, ev.rtol, ev.atol,
-            STATE_SCALE, ev.max_evaluations, ts, ys, stims, outs, fzs,
-        )  # fmt: skip
+        trace = StepTrace.empty(MAX_RECORDED_STEPS)
+        takeoff = ev.takeoff(control, init, trace, args)
+        code = core.TOOK_OFF if takeoff.took_off else core.TIME_LIMIT
+        y = takeoff.state
+        t_end = takeoff.time_s if takeoff.took_off else control.max_time_s
+        n = min(int(trace.count[0]), MAX_RECORDED_STEPS - 1) + 1
+        ts, ys = np.empty(n), np.empty((n, State.SIZE))
+        stims, outs = np.empty((n, 6)), np.empty((n, 6, physics.N_OUTPUTS))
+        fzs = np.empty(n)
+        if trace.count[0] <= MAX_RECORDED_STEPS:
+            module.series(trace, y, t_end, args, ts, ys, stims, outs, fzs)
+        else:  # too many steps to keep: the jump's numbers without its series
+            n = 0
         z0, vz0 = ev._cm_height_velocity(module.skeleton_terms, y0)
         z1, vz1 = ev._cm_height_velocity(module.skeleton_terms, y)
         vx1 = _cm_horizontal_velocity(module.skeleton_terms, ev.heel_point, y)

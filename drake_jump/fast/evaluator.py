@@ -100,11 +100,13 @@ class CompiledEvaluator:
             self._modules[kernel] = jump_module(self.model.plant, heel, kernel)
         return self._modules[kernel]
 
-    def initial_vector(self, init: InitialState) -> np.ndarray:
-        """The state vector at rest in ``init``."""
+    def initial_vector(self, init: InitialState, const: np.ndarray | None = None) -> np.ndarray:
+        """The state vector at rest in ``init`` (``const``: the muscles' common constants,
+        default the model's)."""
+        const = self.const if const is None else const
         y = np.zeros(State.SIZE)
         y[State.Q : State.Q + 4] = posture_to_positions(init.posture_phi)
-        y[State.GAMMA : State.GAMMA + 6] = np.asarray(init.gamma0) / self.const[physics.HATZE_C]
+        y[State.GAMMA : State.GAMMA + 6] = np.asarray(init.gamma0) / const[physics.HATZE_C]
         y[State.LCE : State.LCE + 6] = init.lce_rel0
         return y
 
@@ -128,16 +130,21 @@ class CompiledEvaluator:
         )
 
     def takeoff(
-        self, control: Control, initial_state: InitialState, trace: core.StepTrace | None = None
+        self,
+        control: Control,
+        initial_state: InitialState,
+        trace: core.StepTrace | None = None,
+        args: RhsArgs | None = None,
     ) -> CompiledTakeoff:
         """Integrate to take-off and return the state there; ``trace``
         (:class:`~drake_jump.fast.integrator.StepTrace`) receives the accepted steps when
-        it has rows for them."""
+        it has rows for them; ``args``: the right-hand side's record (default
+        :meth:`args`; e.g. with the muscle table of a manipulated set on this skeleton)."""
         max_time = control.max_time_s if self.max_time is None else self.max_time
-        args = self.args(control, initial_state)
+        args = self.args(control, initial_state) if args is None else args
         compiled = self.compiled(control.kernel)
         code, t, y, _, evals = compiled.integrate(
-            self.initial_vector(initial_state),
+            self.initial_vector(initial_state, args.const),
             args,
             control.breakpoints(initial_state.stim0),
             max_time,

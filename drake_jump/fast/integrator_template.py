@@ -28,6 +28,8 @@ from drake_jump.fast.integrator import (
     _A,
     _C,
     _E,
+    GAMMA,
+    LCE,
     N_MUSCLES,
     NQ,
     STEP_FAILURE,
@@ -324,3 +326,45 @@ def first_change(trace, t0, h, parameters, changed):
                 if out_a[i] != out_b[i]:
                     return j
     return trace.count[0]
+
+
+@jit
+def series(trace, y_end, t_end, args, ts, ys, stims, outs, fzs):
+    """The time series of a traced jump (:func:`integrate` with a ``trace``): at the start
+    of every recorded step and at its end ``t_end`` (state ``y_end``), the time, the
+    state, STIM, the MTC outputs (:func:`drake_jump.model.physics.evaluate_mtcs`) and the
+    vertical ground force, into rows ``0 .. trace.count[0]`` of the arrays given (as
+    many rows as the steps and one). The same functions as the jump's right-hand side:
+    nothing is integrated again."""
+    n = trace.count[0]
+    m = y_end.shape[0]
+    y = np.empty(m)
+    dydt = np.empty(m)
+    st = np.empty(N_MUSCLES)
+    gamma = np.empty(N_MUSCLES)
+    lce = np.empty(N_MUSCLES)
+    out = np.empty((N_MUSCLES, physics.N_OUTPUTS))
+    torque = np.empty(3)
+    c_max = args.const[physics.HATZE_C]
+    for j in range(n + 1):
+        t = trace.t[j] if j < n else t_end
+        for i in range(m):
+            y[i] = trace.y[j, i] if j < n else y_end[i]
+        if j < n and (j == 0 or trace.starts[j]):
+            segment(t, args.stim_parameters, args.phase)
+        fzs[j] = rhs(t, y, args, dydt)
+        stimulation(t, args.stim_parameters, args.phase, st)
+        for i in range(N_MUSCLES):
+            st[i] = min(1.0, max(0.0, st[i]))
+            gamma[i] = y[GAMMA + i] * c_max
+            lce[i] = y[LCE + i] * args.table[i, physics.LCE_OPT]
+        physics.evaluate_mtcs(
+            y[1:NQ], y[NQ + 1 : 2 * NQ], gamma, lce, st, args.table, args.const, out, torque
+        )
+        ts[j] = t
+        for i in range(m):
+            ys[j, i] = y[i]
+        for i in range(N_MUSCLES):
+            stims[j, i] = st[i]
+            for c in range(physics.N_OUTPUTS):
+                outs[j, i, c] = out[i, c]
