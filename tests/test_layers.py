@@ -100,6 +100,10 @@ LOCAL_IMPORTS_ALLOWED = {
     "drake_jump/cli/main.py": "the entry point installs its Ctrl-C and SIGTERM handlers "
     "before it imports any of the package (cli.common brings in pydrake), so its own "
     "imports of the package wait inside main()",
+    "drake_jump/cli/explore.py": "the explorer's web library (dash) is imported only when "
+    "the explorer starts: `drake-jump explore --help` and the other commands do not load it",
+    "drake_jump/explorer/__init__.py": "`drake_jump.explore()` imports the web library only "
+    "when it is called (`import drake_jump.explorer` does not load dash)",
 }
 """Files whose function-local imports of the package are deliberate, with why."""
 

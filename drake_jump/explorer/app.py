@@ -31,13 +31,24 @@ from typing import Any
 
 import numpy as np
 
+from drake_jump.analysis.report import write_report
+from drake_jump.analysis.results import result_from_record
+from drake_jump.control.switch_time import SwitchTimeVariables
+from drake_jump.explorer import svg
 from drake_jump.explorer.engine import (
     DEPTH,
     MUSCLES,
     ExploreState,
     JumpEngine,
     JumpView,
+    check_state,
 )
+from drake_jump.ocp.backends.cmaes import CmaesSettings
+from drake_jump.ocp.optimizer import optimize
+from drake_jump.ocp.problem import OptimalControlProblem
+from drake_jump.ocp.settings import OptimizerSettings
+from drake_jump.sim.simulation import simulate
+from drake_jump.util.errors import DrakeJumpError, InputError
 
 COLORS = dict(
     zip(MUSCLES, ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b"), strict=True)
@@ -57,8 +68,6 @@ ARROW_M_PER_BW = 0.25
 
 def reoptimise_settings():
     """The optimiser settings of the page's re-optimise button."""
-    from drake_jump.ocp.backends.cmaes import CmaesSettings
-    from drake_jump.ocp.settings import OptimizerSettings
 
     return OptimizerSettings(
         max_evaluations=REOPT_MAX_EVALUATIONS,
@@ -69,9 +78,6 @@ def reoptimise_settings():
 def reoptimise(engine: JumpEngine, state: ExploreState, callback=None):
     """Optimise the switch times of ``state``'s model from its control (the button's run):
     the OptimizationResult."""
-    from drake_jump.control.switch_time import SwitchTimeVariables
-    from drake_jump.ocp.optimizer import optimize
-    from drake_jump.ocp.problem import OptimalControlProblem
 
     model, posture = engine.simulation_model(state)
     variables = SwitchTimeVariables.create(
@@ -148,7 +154,6 @@ def panels_svg(view: JumpView, pinned: JumpView | None = None) -> str:
     """STIM, active state, CE force and velocity per MTC against time, and CE force and
     active state against CE length (the seed's Fig. 7): six panels of one SVG image (a
     data URI); a pinned jump dotted beneath."""
-    from drake_jump.explorer import svg
 
     width, height = 900, 690
     body: list[str] = []
@@ -180,7 +185,6 @@ def stick_svg(view: JumpView) -> str:
     """Stick figures side by side from start to take-off, each with its vertical ground
     reaction force (red arrow from the toe, :data:`ARROW_M_PER_BW` m per body weight) and
     its CM (circle); one SVG image (a data URI), 1 m as long across as up."""
-    from drake_jump.explorer import svg
 
     width, height = 900, 250
     frames = view.frames
@@ -516,8 +520,6 @@ def create_app(
             try:
                 view = engine.jump(state)
             except Exception as err:  # a state the model refuses: the reason, in the page
-                from drake_jump.util.errors import DrakeJumpError
-
                 what = (
                     "the model refuses this state"
                     if isinstance(err, DrakeJumpError)
@@ -748,7 +750,6 @@ def create_app(
         prevent_initial_call=True,
     )
     def load(contents, filename):
-        from drake_jump.util.errors import DrakeJumpError
 
         n_out = 1 + 4 * n6 + 4
         try:
@@ -842,7 +843,6 @@ def study_text(state: ExploreState) -> str:
 def result_text(engine: JumpEngine, state: ExploreState) -> str:
     """The result file (JSON record, as ``drake-jump simulate --json``) of ``state``'s jump,
     simulated on the Diagram."""
-    from drake_jump.sim.simulation import simulate
 
     model, posture = engine.simulation_model(state)
     result = simulate(model, state.control(), posture=posture)
@@ -857,9 +857,6 @@ def report_zip(engine: JumpEngine, states: dict[str, ExploreState]) -> str:
     import tempfile
     import zipfile
     from pathlib import Path
-
-    from drake_jump.analysis.report import write_report
-    from drake_jump.sim.simulation import simulate
 
     results, models = {}, {}
     for name, state in states.items():
@@ -887,8 +884,6 @@ def report_zip(engine: JumpEngine, states: dict[str, ExploreState]) -> str:
 
 def state_from_record(record: Any, where: str = "result") -> ExploreState:
     """The explorer state of a result record (its manipulations and switch times)."""
-    from drake_jump.analysis.results import result_from_record
-    from drake_jump.util.errors import InputError
 
     loaded = result_from_record(record, where)
     result = loaded.result
@@ -930,7 +925,6 @@ def state_from_record(record: Any, where: str = "result") -> ExploreState:
         else:
             raise InputError(f"{where}: manipulation {s!r} is not an explorer control")
     state, errors = ExploreState(), []
-    from drake_jump.explorer.engine import check_state
 
     state, errors = check_state(values)
     if state is None:
@@ -940,8 +934,6 @@ def state_from_record(record: Any, where: str = "result") -> ExploreState:
 
 def state_from_result_upload(contents: str, filename: str) -> ExploreState:
     import base64
-
-    from drake_jump.util.errors import InputError
 
     if not contents or "," not in contents:
         raise InputError("empty upload")
@@ -958,7 +950,6 @@ def state_from_result_upload(contents: str, filename: str) -> ExploreState:
 
 def check_port(host: str, port: int) -> None:
     """InputError (one line) when ``host:port`` cannot be bound (in use, or not ours)."""
-    from drake_jump.util.errors import InputError
 
     if not 0 < int(port) < 65536:
         raise InputError(f"--port: {port} is not a port number (1 to 65535)")

@@ -37,8 +37,17 @@ from drake_jump.control.switch_time import (
     RUN_A_SWITCH_TIMES,
     SwitchTimeControl,
 )
+from drake_jump.fast import integrator as core
+from drake_jump.fast.evaluator import CompiledEvaluator
+from drake_jump.fast.integrator import WCE, WMTC, State, StepTrace
 from drake_jump.model import physics
-from drake_jump.model.params import MUSCLE_NAMES, SEGMENT_NAMES
+from drake_jump.model.equilibrium import solve_equilibrium
+from drake_jump.model.manipulations import apply_manipulations
+from drake_jump.model.params import MUSCLE_NAMES, SEGMENT_NAMES, load_parameters
+from drake_jump.model.posture import squat_depth_posture
+from drake_jump.model.skeleton import GRAVITY, apex_height, effective_energy
+from drake_jump.sim.model import Model, manipulated_model
+from drake_jump.util.errors import InputError
 
 MUSCLES = MUSCLE_NAMES
 PARAMETER_SETS = ("revised", "original")
@@ -129,8 +138,6 @@ class ExploreState:
     def from_dict(cls, values: Mapping[str, Any]) -> ExploreState:
         state, errors = check_state(values)
         if state is None:
-            from drake_jump.util.errors import InputError
-
             raise InputError("; ".join(errors))
         return state
 
@@ -284,8 +291,6 @@ class _Skeleton:
     """A parameter set's plant and compiled evaluator (shared by every state on it)."""
 
     def __init__(self, parameters) -> None:
-        from drake_jump.fast.evaluator import CompiledEvaluator
-        from drake_jump.sim.model import Model
 
         self.parameters = parameters
         self.model = Model(parameters)
@@ -307,8 +312,6 @@ class _Skeleton:
 
     def depth_posture(self, depth: float) -> tuple[float, ...]:
         if depth not in self.depths:
-            from drake_jump.model.posture import squat_depth_posture
-
             self.depths[depth] = tuple(squat_depth_posture(self.parameters, depth))
         return self.depths[depth]
 
@@ -351,9 +354,6 @@ class JumpEngine:
         key = (state.parameter_set, state.one_leg)
         with self._lock:
             if key not in self._skeletons:
-                from drake_jump.model.manipulations import apply_manipulations
-                from drake_jump.model.params import load_parameters
-
                 params = load_parameters(state.parameter_set)
                 if state.one_leg:
                     params = apply_manipulations(params, ["one-leg"]).parameters
@@ -366,9 +366,6 @@ class JumpEngine:
     def start(self, state: ExploreState):
         """(skeleton, parameters, initial state) of a state; InputError,
         ParameterError or EquilibriumError for one the model refuses."""
-        from drake_jump.model.equilibrium import solve_equilibrium
-        from drake_jump.model.manipulations import apply_manipulations
-        from drake_jump.util.errors import InputError
 
         sk = self.skeleton(state)
         if state.posture == DEPTH:
@@ -406,10 +403,6 @@ class JumpEngine:
         """The jump of ``state`` to take-off, with its time series and ``frames`` stick
         figures (equally spaced in time, the last at take-off)."""
         import time as _time
-
-        from drake_jump.fast import integrator as core
-        from drake_jump.fast.integrator import WCE, WMTC, State, StepTrace
-        from drake_jump.model.skeleton import GRAVITY, apex_height, effective_energy
 
         sk, params, init = self.start(state)
         control = state.control()
@@ -485,9 +478,6 @@ class JumpEngine:
     def simulation_model(self, state: ExploreState):
         """The Model and posture ``drake_jump.simulate`` and ``optimize`` take for ``state``
         (the public path: :func:`~drake_jump.sim.model.manipulated_model`)."""
-        from drake_jump.model.manipulations import apply_manipulations
-        from drake_jump.model.params import load_parameters
-        from drake_jump.sim.model import manipulated_model
 
         applied = apply_manipulations(load_parameters(state.parameter_set), state.manipulations())
         return manipulated_model(applied), applied.settings.posture_name

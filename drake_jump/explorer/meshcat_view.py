@@ -16,6 +16,7 @@ import numpy as np
 
 from drake_jump.explorer.engine import ExploreState, JumpEngine, JumpView
 from drake_jump.model.skeleton import GRAVITY
+from drake_jump.sim.diagram import build_replay_diagram
 
 SLOW_MOTION = 4.0
 FRAMES_PER_SECOND = 30.0
@@ -114,8 +115,6 @@ class MeshcatView:
     def _replay(self, state: ExploreState):
         from pydrake.geometry import Box, Rgba
         from pydrake.math import RigidTransform
-
-        from drake_jump.sim.diagram import build_replay_diagram
 
         key = (state.parameter_set, state.one_leg)
         if key not in self._replays:
