@@ -50,7 +50,7 @@ def accuracy_and_cost(name, problem, controls, rng):
     default = CompiledEvaluator(problem.model)
     tight = CompiledEvaluator(problem.model, rtol=1e-10, atol=1e-12)
     gradient, tight_gradient = GradientEvaluator(default), GradientEvaluator(tight)
-    worst, costs = 0.0, []
+    worst, costs, stiff = 0.0, [], 0
     for _ in range(controls):
         x = np.clip(v.initial + rng.normal(size=v.initial.size) * v.scale, v.lower, v.upper)
         found = tight_gradient(v, x, problem.initial_state, problem.objective)
@@ -61,8 +61,9 @@ def accuracy_and_cost(name, problem, controls, rng):
             fa = problem.objective(tight(v.control(a), problem.initial_state))
             fb = problem.objective(tight(v.control(b), problem.initial_state))
             reference = (fb - fa) / (b[i] - a[i])
-            if reference != 0.0:
+            if reference != 0.0 and v.names[i] not in found.whole_jumps:
                 worst = max(worst, abs(found.gradient[i] - reference) / abs(reference))
+        stiff += bool(found.whole_jumps)
         gradient(v, x, problem.initial_state, problem.objective)  # compiled
         jump = _timed(lambda x=x: default(v.control(x), problem.initial_state))
         grad = _timed(lambda x=x: gradient(v, x, problem.initial_state, problem.objective), 3)
@@ -139,8 +140,10 @@ def main() -> None:
             BEGIN,
             f"Measured {stamp} by `benchmarks/bench_gradient.py` on {os.cpu_count()} cores "
             f"(load average {load} at the end). Gradients against central differences of "
-            "whole jumps, both at rtol 1e-10, over random controls; a jump-time is the wall "
-            "time of one plain jump on the same engine (median).",
+            "whole jumps, both at rtol 1e-10, over random controls (the largest error of the "
+            "replayed variables; a stiff control, whose PE elements carry kilonewtons, is "
+            "differentiated by whole jumps); a jump-time is the wall time of one plain jump "
+            "on the same engine (median).",
             "",
             "| family | variables | controls | largest relative error | jump-times per gradient |",
             "|---|---|---|---|---|",

@@ -201,3 +201,21 @@ def test_a_gradient_run_interrupted_and_resumed_ends_where_one_run_ends(model, t
     assert resumed.resumed and resumed.evaluations == whole.evaluations
     np.testing.assert_array_equal(resumed.decision_vector_s, whole.decision_vector_s)
     assert resumed.apex_height_m == whole.apex_height_m
+
+
+def test_a_stiff_jump_is_differentiated_by_whole_jumps(model):
+    # these switch times load the PE elements with 13.6 kN: the steps are limited by the
+    # explicit integrator's stability and a replay's quotient is 1159 m/s where the jump's
+    # derivative is 0.24 m/s; the gradient is then central differences of whole jumps
+    # (1 %: their step, 0.2 ms, against the apex's curvature there)
+    problem = OptimalControlProblem.create(model)
+    v = problem.variables
+    x = np.array([0.1182319, 0.13508, 0.11694162, 0.0869253, 0.07069157])
+    evaluator = CompiledEvaluator(problem.model)
+    found = GradientEvaluator(evaluator)(v, x, problem.initial_state, problem.objective)
+    assert found.outcome.peak_pe_force_N > 10_000
+    assert found.whole_jumps == v.names
+    i = v.names.index("VAS")
+    tight = CompiledEvaluator(problem.model, **TIGHT)
+    reference = _central(problem, tight, x, i, 1e-3 * v.scale[i])
+    assert found.gradient[i] == pytest.approx(reference, rel=0.01)

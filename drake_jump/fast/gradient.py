@@ -27,6 +27,8 @@ How the steps follow a perturbation:
 - A perturbation that adds breakpoints (a level that was its neighbour's, in the
   free-form family; two switches at one time split apart) splits the steps there, and
   both controls are replayed on the split steps.
+- A stiff jump (its steps limited by stability, :data:`STIFF_REJECTIONS`) and a jump
+  that does not take off are differentiated by central differences of whole jumps.
 - Where a perturbation changes the breakpoints otherwise (a ramp's end crossing
   take-off), the step is taken the other way (the
   derivative is then one-sided, :attr:`ObjectiveGradient.one_sided`); where both ways
@@ -58,9 +60,25 @@ switch time): small enough that the quotient's truncation error (first order) is
 1e-6 of the derivative, large enough that rounding (about 1e-16 of the apex over the
 step) stays below it (docs/gradients.md)."""
 
-WHOLE_JUMP_STEP = 1e-3
-"""The step of the central differences of whole jumps (units of each variable's scale),
-where the steps cannot follow a perturbation."""
+WHOLE_JUMP_STEP = 1e-2
+"""The step of the central differences of whole jumps (units of each variable's scale:
+0.2 ms of a switch time), where the steps cannot follow a perturbation or are stiff."""
+
+STIFF_REJECTIONS = 1.0
+"""Rejected steps per accepted step above which a jump's steps are limited by the
+explicit integrator's stability, not its accuracy (a jump that loads its PE elements
+with kilonewtons: 2-2.5 rejected per accepted step and 3000 steps, against 0.3-0.4 and
+about 110 for the jumps near an optimum). On such steps a replay's quotient is the
+derivative of a scheme at its stability limit, not of the jump (1159 against 0.24 m/s
+at rtol 1e-6; equal only at rtol 1e-12): the gradient is then taken by central
+differences of whole jumps."""
+
+STIFF_PE_FORCE_N = 1000.0
+"""N: a jump whose parallel elastic elements carry more than this is stiff too, at any
+tolerance (those elements only keep the joints from overextending, steeply: such a jump
+takes 170,000-290,000 steps of 10 ns at rtol 1e-10, and its replayed quotient still
+differs from central differences by a factor of two there). Near an optimum they carry
+nothing."""
 
 Objective = Callable[[JumpOutcome], float]
 
@@ -222,7 +240,12 @@ class GradientEvaluator:
         )
         if takeoff.work_limit:  # too stiff to integrate: no gradient (a failed candidate)
             return ObjectiveGradient(value, np.full(len(x), np.nan), outcome, (), ())
-        if not steps_ok:  # no take-off (or steps that do not match the breakpoints)
+        if steps_ok:
+            segments = int(np.count_nonzero(trace.starts[:n]))
+            rejected = (takeoff.evaluations - 1 - segments - 6 * n) / 6
+            stiff = rejected > STIFF_REJECTIONS * n or takeoff.peak_pe_force_N > STIFF_PE_FORCE_N
+            steps_ok = not stiff
+        if not steps_ok:  # no take-off, stiff steps (or steps unlike the breakpoints)
             for i in range(len(x)):
                 gradient[i] = self._central(variables, x, i, scale, lower, upper, init, objective)
             return ObjectiveGradient(value, gradient, outcome, (), tuple(names))
