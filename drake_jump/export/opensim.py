@@ -295,7 +295,10 @@ def _muscle(osim, muscle: MuscleParameters, vmax: float, r_pe: float):
     path = osim.FunctionBasedPath()
     path.setName("path")
     coordinate_paths = [f"/jointset/{c[2:]}/{c}" for c in poly.coordinates]
-    path.setCoordinatePaths(osim.StdVectorString(coordinate_paths))
+    # a list, not osim.StdVectorString: once ezc3d has converted a list of strings (a C3D
+    # file's labels), SWIG's shared record of std::vector<std::string> is ezc3d's, and
+    # OpenSim then refuses its own StdVectorString (a list is converted either way)
+    path.setCoordinatePaths(list(coordinate_paths))
     path.setLengthFunction(function)
     m = osim.DeGrooteFregly2016Muscle()
     m.setName(muscle.name)
