@@ -156,11 +156,7 @@ def main() -> None:
             "",
         ]
     )
-    publish(
-        block,
-        ROOT / "docs" / "gradient_table.md",
-        [ROOT / "README.md", ROOT / "docs" / "gradients.md"],
-    )
+    publish(block, ROOT / "docs" / "gradient_table.md", [ROOT / "docs" / "gradients.md"])
 
 
 if __name__ == "__main__":
